@@ -14,11 +14,14 @@ from __future__ import annotations
 
 import numpy as np
 
+import sympy as sp
+
 from ..codegen.model import Model
-from ..errors import SingularityError
+from ..codegen.reduced import BLOCK_SINGULAR, FORCE_MAP_SINGULAR, GUARD, NOT_SPD, generate_reduced
+from ..errors import KinematicsError, SingularityError
 from ..kinematics.srspm import ik
 from ..kinematics.tracking import newton
-from ..mechanisms.srspm import extended_mechanism, parameter_values
+from ..mechanisms.srspm import extended_mechanism, inverse_kinematics, parameter_values, stroke_symbols
 from ..mechanisms.srspm_parameters import SRSPMParameters
 from .constrained import COND_LIMIT, Projection, solve_spd
 
@@ -28,6 +31,7 @@ PSI = slice(12, 18)
 LEGS = slice(18, 24)
 
 _MODELS = {}
+_REDUCED = {}
 
 
 def extended_model(backend=None) -> Model:
@@ -108,11 +112,85 @@ class _Extended:
         return q[LEGS]
 
 
+def reduced_task_kernel(model: Model, projection: Projection, cond_limit=COND_LIMIT):
+    """The compiled ECS -> task-space right-hand side (:mod:`pmdyn.codegen.reduced`) of the model: the
+    symbolic closed-form IK, the model's constraint and dynamics kernels and the per-leg block reduction in
+    one C function. None without a C backend."""
+    key = (model.key, cond_limit)
+    if key not in _REDUCED:
+        mech = model.mechanism
+        values, guards = inverse_kinematics()
+        index = {c: i for i, c in enumerate(mech.coordinates)}
+        mapping = [(index[c], e) for c, e in values.items()]
+        B = sp.Matrix(mech.forces).jacobian(sp.Matrix(mech.inputs))
+        solver = projection.solver
+        _REDUCED[key] = generate_reduced(
+            f"{mech.name}-task-rhs", model.key, mapping, [(f"leg {i} {why}", e) for i, why, e in guards],
+            mech.coordinates[:6], mech.parameters, stroke_symbols(), n=mech.n, indep=projection.indep,
+            constraint_kernel=model.constraint_kernel, dynamics_kernel=model.kernel,
+            block_rows=solver.block_rows, block_cols=projection.dep[solver.block_cols],
+            input_matrix=np.array(B, dtype=float) if not B.free_symbols else None, cond_limit=cond_limit)
+    return _REDUCED[key]
+
+
 class ExtendedTask(_Extended):
-    """ECS mapped to task space: the state is (x, xdot), x = (x, y, z, c1, c2, c3)."""
+    """ECS mapped to task space: the state is (x, xdot), x = (x, y, z, c1, c2, c3).
+
+    With the C backend, :meth:`rhs` and :meth:`inverse_dynamics` run as one compiled call each (the
+    generated IK, kernels and block reduction, :func:`reduced_task_kernel`); :meth:`accelerations` is the
+    numpy path, which the tests compare with it and which words the errors.
+    """
 
     name = "ecs-task"
     indep = list(range(6))
+
+    def __init__(self, params=None, backend=None, cond_limit=COND_LIMIT, fast=True):
+        super().__init__(params, backend, cond_limit)
+        self.fast = reduced_task_kernel(self.model, self.projection, cond_limit) if fast else None
+        if self.fast is not None:
+            stroke = self.params.stroke if self.params.stroke is not None else (-np.inf, np.inf)
+            self.fast.set_parameters(self.p, stroke)
+
+    def _fail(self, code, t, y):
+        """Word the failure of the compiled path: the numpy path raises the precise error at the same state."""
+        self.accelerations(t, y)
+        what = {GUARD: "closed-form IK guard", BLOCK_SINGULAR: "J_y block singular", NOT_SPD: "M_x not SPD",
+                FORCE_MAP_SINGULAR: "actuator map singular"}.get(code, f"code {code}")
+        err = KinematicsError if code == GUARD else SingularityError
+        raise err(f"compiled ECS->task right-hand side failed ({what}){_Where(t, y[:6])}, but the numpy path "
+                  f"did not: info = {self.fast.info.tolist()}")
+
+    def rhs(self, t, y):
+        if self.fast is None:
+            return super().rhs(t, y)
+        code, out = self.fast.rhs(y, self.forces)
+        if code:
+            self._fail(code, t, y)
+        return out
+
+    def inverse_dynamics(self, x, xdot, xddot, t=None):
+        """Actuator forces (N) that give the pose accelerations xddot at (x, xdot): the computed-torque
+        control law's model term. Returns (f, Q_x) with Q_x = S^T (M qdd + h + G) the task-space force."""
+        y = np.concatenate([np.asarray(x, float), np.asarray(xdot, float)])
+        if self.fast is not None:
+            code, out = self.fast.inverse(y, xddot)
+            if code == 0:
+                return out[6:].copy(), out[:6].copy()
+            self._fail(code, t, y)
+        return self.inverse_dynamics_reference(x, xdot, xddot, t)
+
+    def inverse_dynamics_reference(self, x, xdot, xddot, t=None):
+        """The numpy path of :meth:`inverse_dynamics`."""
+        y = np.concatenate([np.asarray(x, float), np.asarray(xdot, float)])
+        q, qd, factored = self.expand(y, t)
+        T = self.model.evaluate(q, qd, self.p)
+        Qx = self.projection.inverse(T.M, T.h, T.G, T.J, T.gamma, np.asarray(xddot, float), _Where(t, q),
+                                     self.cond_limit, factored)
+        S = factored[0]
+        B = np.array(sp.Matrix(self.model.mechanism.forces).jacobian(sp.Matrix(self.model.mechanism.inputs)),
+                     dtype=float)
+        A = S.T @ B
+        return np.linalg.solve(A, Qx), Qx
 
     def configuration(self, x, t=None):
         theta, phi, psi = ik(self.params, x)

@@ -27,8 +27,8 @@ from pmdyn.kinematics.rotations import cayley, cayley_rate_world, skew
 __all__ = ["ik", "ik_velocity", "ik_acceleration", "ik_jacobian", "leg_jacobian", "platform_vertices", "leg_axes",
            "MIN_LEG_LENGTH", "MIN_COS_PSI"]
 
-MIN_LEG_LENGTH = 1e-9   # m: below this the leg direction is undefined
-MIN_COS_PSI = 1e-9      # below this phi = atan2(d_x, d_z) is undefined (d_x = d_z = 0 up to rounding)
+# the same guards as the symbolic IK that the fast path is generated from
+from pmdyn.mechanisms.srspm import MIN_COS_PSI, MIN_LEG_LENGTH  # noqa: E402
 
 
 def _as_poses(x, name="x", like=None):

@@ -85,3 +85,45 @@ def parameter_values(params: SRSPMParameters) -> dict:
             v[f"b{i}_{ax}"] = float(params.base_points[i - 1, j])
             v[f"a{i}_{ax}"] = float(params.platform_points[i - 1, j])
     return {k: float(val) for k, val in v.items()}
+
+
+# guards of the closed-form inverse kinematics: every value must be > 0 where the map is valid
+MIN_LEG_LENGTH = 1e-9   # m: below this the leg direction is undefined
+MIN_COS_PSI = 1e-9      # below this phi = atan2(d_x, d_z) is undefined
+
+
+def stroke_symbols():
+    """The run-time stroke limits (m) of the IK guards: l_min, l_max (use -inf/inf for no stroke)."""
+    return sp.symbols("l_min l_max", real=True)
+
+
+def inverse_kinematics():
+    """The closed-form inverse kinematics of the extended coordinates (conventions §4.3), symbolically.
+
+    For every leg, ``d_i = p + R(c) a_i - b_i`` is the leg vector; ``l_i = |d_i|``,
+    ``phi_i = atan2(d_x, d_z)`` and ``psi_i = atan2(-d_y, sqrt(d_x^2 + d_z^2))`` invert
+    ``d_i = l_i R_y(phi_i) R_x(psi_i) e_z`` on the branch ``cos psi_i > 0`` (this is the constraint of
+    :func:`extended_mechanism` solved for the leg coordinates; the tests check ``eta(q(x)) = 0``).
+
+    Returns ``(values, guards)``: ``values`` maps each of phi_1..6, psi_1..6, l_1..6 to its expression in
+    the pose and the parameters; ``guards`` is a list of ``(leg, reason, expression)`` whose expression is
+    positive exactly where the map is valid (leg length, stroke ``[l_min, l_max]``, U-joint gimbal).
+    """
+    pose, phi, psi, l = coordinates()
+    x, y, z, c1, c2, c3 = pose
+    R = cayley([c1, c2, c3])
+    p = sp.Matrix([x, y, z])
+    l_min, l_max = stroke_symbols()
+    values, guards = {}, []
+    for i in LEGS:
+        b = sp.Matrix(sp.symbols(f"b{i}_x b{i}_y b{i}_z", real=True))
+        a = sp.Matrix(sp.symbols(f"a{i}_x a{i}_y a{i}_z", real=True))
+        dx, dy, dz = p + R * a - b
+        h = sp.sqrt(dx ** 2 + dz ** 2)
+        length = sp.sqrt(dx ** 2 + dy ** 2 + dz ** 2)
+        values[phi[i - 1]] = sp.atan2(dx, dz)
+        values[psi[i - 1]] = sp.atan2(-dy, h)
+        values[l[i - 1]] = length
+        guards += [(i, "length", length - MIN_LEG_LENGTH), (i, "stroke_min", length - l_min),
+                   (i, "stroke_max", l_max - length), (i, "gimbal", h - MIN_COS_PSI * length)]
+    return values, guards

@@ -1,0 +1,436 @@
+"""One compiled function for the whole right-hand side of a mechanism reduced to independent coordinates.
+
+The dynamics kernel of :mod:`pmdyn.codegen.model` gives M, h, G, Q, J and gamma in the full coordinates q;
+mapping them to the independent coordinates x (thesis Eq. 5.6) in numpy costs some twenty small array
+operations per call, an order of magnitude more than the kernel itself. This module generates one C
+translation unit that does the whole right-hand side in a single foreign call:
+
+1. the dependent coordinates from a closed-form map ``y = y(x)`` (e.g. the SRSPM's inverse kinematics),
+   generated from its symbolic expressions like any kernel, with *guards* (expressions that must be
+   positive where the map is valid);
+2. the constraint Jacobian J at q and, per block of the dependent part J_y (found from the sparsity
+   pattern, e.g. one 3x3 block per leg), its inverse with an infinity-norm condition check;
+3. S = [I; -J_y^-1 J_x], qdot = S xdot, then the dynamics kernel at (q, qdot);
+4. c = [0; -J_y^-1 gamma], M_x = S^T M S, b_x = S^T (Q - h - G - M c), a Cholesky factorisation of M_x
+   and the solve for xddot.
+
+The generated model expressions come only from the kernels (their C sources are compiled into the same
+library); what this module writes itself is generic dense linear algebra with the kernels' sparsity
+patterns as index tables. Failures return a code that the Python side turns into the error of the
+numpy path (:class:`ReducedKernel` documents them). The numpy path stays the reference the tests
+compare with.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import json
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import sympy as sp
+
+from . import cache
+from .kernel import CFLAGS, GENERATOR_VERSION, Kernel, compiler, lower
+from .progress import stage
+
+REDUCED_VERSION = "pmdyn-reduced-2"
+
+# return codes of the generated functions
+OK, GUARD, BLOCK_SINGULAR, NOT_SPD, FORCE_MAP_SINGULAR = 0, 1, 2, 3, 4
+
+
+def _ints(name, values):
+    values = [int(v) for v in np.ravel(values)]
+    return f"static const int {name}[{max(len(values), 1)}] = {{{', '.join(map(str, values)) or '0'}}};"
+
+
+def _doubles(name, values):
+    values = [float(v) for v in np.ravel(values)]
+    return f"static const double {name}[{max(len(values), 1)}] = {{{', '.join(repr(v) for v in values) or '0.0'}}};"
+
+
+_DRIVER = r"""
+/* --- generic reduction to independent coordinates (pmdyn.codegen.reduced) --- */
+#include <math.h>
+#include <string.h>
+
+void @MAP@(const double *restrict x, const double *restrict p, const double *restrict lim, double *restrict out);
+void @CON@(const double *restrict q, const double *restrict p, double *restrict out);
+void @DYN@(const double *restrict q, const double *restrict qd, const double *restrict u, const double *restrict p,
+           double *restrict out);
+
+/* inverse of the s x s matrix A (row-major) by Gauss-Jordan with partial pivoting; returns det (0 if singular) */
+static double inv_small(int s, const double *A, double *Ainv)
+{
+    double W[2 * MAXS * MAXS];
+    double det = 1.0;
+    for (int i = 0; i < s; i++)
+        for (int j = 0; j < s; j++) {
+            W[i * 2 * s + j] = A[i * s + j];
+            W[i * 2 * s + s + j] = (i == j) ? 1.0 : 0.0;
+        }
+    for (int k = 0; k < s; k++) {
+        int piv = k;
+        for (int i = k + 1; i < s; i++)
+            if (fabs(W[i * 2 * s + k]) > fabs(W[piv * 2 * s + k])) piv = i;
+        if (W[piv * 2 * s + k] == 0.0) return 0.0;
+        if (piv != k) {
+            det = -det;
+            for (int j = 0; j < 2 * s; j++) {
+                double t = W[k * 2 * s + j]; W[k * 2 * s + j] = W[piv * 2 * s + j]; W[piv * 2 * s + j] = t;
+            }
+        }
+        double d = W[k * 2 * s + k];
+        det *= d;
+        for (int j = 0; j < 2 * s; j++) W[k * 2 * s + j] /= d;
+        for (int i = 0; i < s; i++) {
+            if (i == k) continue;
+            double f = W[i * 2 * s + k];
+            if (f != 0.0)
+                for (int j = 0; j < 2 * s; j++) W[i * 2 * s + j] -= f * W[k * 2 * s + j];
+        }
+    }
+    for (int i = 0; i < s; i++)
+        for (int j = 0; j < s; j++) Ainv[i * s + j] = W[i * 2 * s + s + j];
+    return det;
+}
+
+static double norm_inf(int s, const double *A)
+{
+    double m = 0.0;
+    for (int i = 0; i < s; i++) {
+        double r = 0.0;
+        for (int j = 0; j < s; j++) r += fabs(A[i * s + j]);
+        if (r > m) m = r;
+    }
+    return m;
+}
+
+/* state shared by the right-hand side and the inverse dynamics */
+typedef struct {
+    double q[N], qd[N], S[N * NX], c[N], M[N * N], h[N], G[N], Q[N];
+} reduced_t;
+
+/* steps 1-4 up to the bias c; returns a code, fills info on failure */
+static int prepare(const double *y, const double *u, const double *p, const double *lim, reduced_t *r,
+                   double *info)
+{
+    double mo[NMAP_OUT], co[NCON_OUT], dy[NDYN_OUT];
+    double J[K * N];
+    double Binv[NB][BS * BS];
+    @MAP@(y, p, lim, mo);
+    for (int g = 0; g < NGUARD; g++)
+        if (!(mo[NDEPV + g] > 0.0)) { info[0] = g; return GUARD_CODE; }
+    for (int i = 0; i < NX; i++) r->q[indep[i]] = y[i];
+    for (int k = 0; k < NDEPV; k++) r->q[map_q[k]] = mo[k];
+
+    @CON@(r->q, p, co);
+    memset(J, 0, sizeof J);
+    for (int k = 0; k < NJ_CON; k++) J[jc_rows[k] * N + jc_cols[k]] = co[jc_off + k];
+
+    /* per-block inverses of J_y with their condition numbers */
+    double worst = 0.0; int worst_b = -1;
+    for (int b = 0; b < NB; b++) {
+        double B[BS * BS];
+        for (int i = 0; i < BS; i++)
+            for (int j = 0; j < BS; j++) B[i * BS + j] = J[blk_rows[b * BS + i] * N + blk_cols[b * BS + j]];
+        double det = inv_small(BS, B, Binv[b]);
+        double cond = (det == 0.0) ? INFINITY : norm_inf(BS, B) * norm_inf(BS, Binv[b]);
+        if (!(cond <= worst) ) { worst = cond; worst_b = b; }
+        if (!(cond <= COND_LIMIT)) { info[0] = b; info[1] = cond; info[2] = det; return BLOCK_CODE; }
+    }
+    info[1] = worst; info[0] = worst_b;
+
+    /* S = [I; -J_y^-1 J_x] and qd = S xd */
+    memset(r->S, 0, sizeof r->S);
+    for (int i = 0; i < NX; i++) r->S[indep[i] * NX + i] = 1.0;
+    for (int b = 0; b < NB; b++)
+        for (int i = 0; i < BS; i++) {
+            int qi = blk_cols[b * BS + i];
+            for (int j = 0; j < NX; j++) {
+                double s = 0.0;
+                for (int k = 0; k < BS; k++) s += Binv[b][i * BS + k] * J[blk_rows[b * BS + k] * N + indep[j]];
+                r->S[qi * NX + j] = -s;
+            }
+        }
+    for (int i = 0; i < N; i++) {
+        double s = 0.0;
+        for (int j = 0; j < NX; j++) s += r->S[i * NX + j] * y[NX + j];
+        r->qd[i] = s;
+    }
+
+    @DYN@(r->q, r->qd, u, p, dy);
+    memset(r->M, 0, sizeof r->M);
+    for (int k = 0; k < NM; k++) {
+        double v = dy[m_off + k];
+        r->M[m_rows[k] * N + m_cols[k]] = v;
+        r->M[m_cols[k] * N + m_rows[k]] = v;
+    }
+    double gam[K];
+    memset(r->h, 0, sizeof r->h); memset(r->G, 0, sizeof r->G); memset(r->Q, 0, sizeof r->Q);
+    memset(gam, 0, sizeof gam);
+    for (int k = 0; k < NH; k++) r->h[h_rows[k]] = dy[h_off + k];
+    for (int k = 0; k < NG; k++) r->G[g_rows[k]] = dy[g_off + k];
+    for (int k = 0; k < NQ; k++) r->Q[q_rows[k]] = dy[q_off + k];
+    for (int k = 0; k < NGAM; k++) gam[gam_rows[k]] = dy[gam_off + k];
+
+    /* c = [0; -J_y^-1 gamma] */
+    memset(r->c, 0, sizeof r->c);
+    for (int b = 0; b < NB; b++)
+        for (int i = 0; i < BS; i++) {
+            double s = 0.0;
+            for (int k = 0; k < BS; k++) s += Binv[b][i * BS + k] * gam[blk_rows[b * BS + k]];
+            r->c[blk_cols[b * BS + i]] = -s;
+        }
+    return 0;
+}
+
+/* w = S^T v */
+static void st_times(const reduced_t *r, const double *v, double *w)
+{
+    for (int j = 0; j < NX; j++) {
+        double s = 0.0;
+        for (int i = 0; i < N; i++) s += r->S[i * NX + j] * v[i];
+        w[j] = s;
+    }
+}
+
+/* dy = (xd, xdd) at y = (x, xd) under inputs u */
+int @NAME@_rhs(const double *restrict y, const double *restrict u, const double *restrict p,
+               const double *restrict lim, double *restrict out, double *restrict info)
+{
+    reduced_t r;
+    int code = prepare(y, u, p, lim, &r, info);
+    if (code) return code;
+    /* f = Q - h - G - M c;  MS = M S */
+    double f[N], MS[N * NX];
+    for (int i = 0; i < N; i++) {
+        double s = r.Q[i] - r.h[i] - r.G[i];
+        for (int k = 0; k < N; k++) s -= r.M[i * N + k] * r.c[k];
+        f[i] = s;
+        for (int j = 0; j < NX; j++) {
+            double t = 0.0;
+            for (int k = 0; k < N; k++) t += r.M[i * N + k] * r.S[k * NX + j];
+            MS[i * NX + j] = t;
+        }
+    }
+    double A[NX * NX], bx[NX];
+    for (int a = 0; a < NX; a++) {
+        for (int b = a; b < NX; b++) {
+            double s = 0.0;
+            for (int i = 0; i < N; i++) s += r.S[i * NX + a] * MS[i * NX + b];
+            A[a * NX + b] = s; A[b * NX + a] = s;
+        }
+    }
+    st_times(&r, f, bx);
+    /* Cholesky A = L L^T in place (lower triangle) */
+    for (int j = 0; j < NX; j++) {
+        double d = A[j * NX + j];
+        for (int k = 0; k < j; k++) d -= A[j * NX + k] * A[j * NX + k];
+        if (!(d > 0.0)) { info[0] = j; info[1] = d; return NOT_SPD_CODE; }
+        d = sqrt(d);
+        A[j * NX + j] = d;
+        for (int i = j + 1; i < NX; i++) {
+            double s = A[i * NX + j];
+            for (int k = 0; k < j; k++) s -= A[i * NX + k] * A[j * NX + k];
+            A[i * NX + j] = s / d;
+        }
+    }
+    double z[NX];
+    for (int i = 0; i < NX; i++) {
+        double s = bx[i];
+        for (int k = 0; k < i; k++) s -= A[i * NX + k] * z[k];
+        z[i] = s / A[i * NX + i];
+    }
+    for (int i = NX - 1; i >= 0; i--) {
+        double s = z[i];
+        for (int k = i + 1; k < NX; k++) s -= A[k * NX + i] * out[NX + k];
+        out[NX + i] = s / A[i * NX + i];
+    }
+    for (int i = 0; i < NX; i++) out[i] = y[NX + i];
+    return 0;
+}
+
+/* inverse dynamics: Q_x = S^T (M (S xdd + c) + h + G) and, when the inputs map to coordinates through a
+   constant B (Q = B u), the inputs u solving (B^T S)^T u = Q_x. out = (Q_x, u). */
+int @NAME@_inverse(const double *restrict y, const double *restrict xdd, const double *restrict p,
+                   const double *restrict lim, double *restrict out, double *restrict info)
+{
+    reduced_t r;
+    double zero_u[NU > 0 ? NU : 1];
+    memset(zero_u, 0, sizeof zero_u);
+    int code = prepare(y, zero_u, p, lim, &r, info);
+    if (code) return code;
+    double qdd[N], tau[N];
+    for (int i = 0; i < N; i++) {
+        double s = r.c[i];
+        for (int j = 0; j < NX; j++) s += r.S[i * NX + j] * xdd[j];
+        qdd[i] = s;
+    }
+    for (int i = 0; i < N; i++) {
+        double s = r.h[i] + r.G[i];
+        for (int k = 0; k < N; k++) s += r.M[i * N + k] * qdd[k];
+        tau[i] = s;
+    }
+    st_times(&r, tau, out);
+#if HAS_B
+    /* A = (B^T S)^T = S^T B (NX x NU, square here); solve A u = Q_x by Gauss-Jordan */
+    double A[NX * NX], Ainv[NX * NX];
+    for (int a = 0; a < NX; a++)
+        for (int b = 0; b < NU; b++) {
+            double s = 0.0;
+            for (int i = 0; i < N; i++) s += r.S[i * NX + a] * Bmat[i * NU + b];
+            A[a * NX + b] = s;
+        }
+    double det = inv_small(NX, A, Ainv);
+    double cond = (det == 0.0) ? INFINITY : norm_inf(NX, A) * norm_inf(NX, Ainv);
+    if (!(cond <= COND_LIMIT)) { info[0] = -1; info[1] = cond; info[2] = det; return FORCE_CODE; }
+    for (int a = 0; a < NX; a++) {
+        double s = 0.0;
+        for (int b = 0; b < NX; b++) s += Ainv[a * NX + b] * out[b];
+        out[NX + a] = s;
+    }
+#endif
+    return 0;
+}
+"""
+
+
+class ReducedKernel:
+    """A loaded reduced right-hand side. ``rhs(y, u)`` returns (code, out, info) without raising, so the
+    caller (which knows the time and the model) can word the error; see the module's return codes."""
+
+    def __init__(self, entry: Path, meta: dict):
+        self.entry, self.meta = Path(entry), meta
+        self.nx, self.nu = meta["nx"], meta["nu"]
+        self.guards = meta["guards"]
+        self.has_b = meta["has_b"]
+        lib = ctypes.CDLL(str(self.entry / "reduced.so"))
+        self._lib = lib
+        self._rhs = getattr(lib, meta["func"] + "_rhs")
+        self._inv = getattr(lib, meta["func"] + "_inverse")
+        for fn in (self._rhs, self._inv):
+            fn.restype = ctypes.c_int
+            fn.argtypes = [ctypes.c_void_p] * 6
+        self.y = np.zeros(2 * self.nx)
+        self.u = np.zeros(max(self.nu, 1))
+        self.xdd = np.zeros(self.nx)
+        self.p = np.zeros(meta["np"])
+        self.lim = np.zeros(meta["nlim"])
+        self.out = np.zeros(2 * self.nx)
+        self.info = np.zeros(4)
+        self._a_rhs = [b.ctypes.data for b in (self.y, self.u, self.p, self.lim, self.out, self.info)]
+        self._a_inv = [b.ctypes.data for b in (self.y, self.xdd, self.p, self.lim, self.out, self.info)]
+        self._call_rhs, self._call_inv = self._rhs, self._inv
+
+    def set_parameters(self, p, lim):
+        self.p[:] = p
+        self.lim[:] = lim
+
+    def rhs(self, y, u=None):
+        self.y[:] = y
+        if u is not None:
+            self.u[:len(u)] = u
+        code = self._call_rhs(*self._a_rhs)
+        return code, self.out.copy()
+
+    def inverse(self, y, xdd):
+        self.y[:] = y
+        self.xdd[:] = xdd
+        code = self._call_inv(*self._a_inv)
+        return code, self.out.copy()
+
+
+def generate_reduced(name, key, mapping, guards, x_symbols, p_symbols, lim_symbols, *, n, indep, constraint_kernel,
+                     dynamics_kernel, block_rows, block_cols, input_matrix=None, cond_limit=1e12):
+    """Generate (or fetch from the cache) the reduced right-hand side of a model.
+
+    Parameters
+    ----------
+    mapping : list of (coordinate index in q, sympy expression in x_symbols and p_symbols): the closed-form
+        dependent coordinates
+    guards : list of (label, expression) that must be positive where the mapping is valid
+    n : number of coordinates; indep : indices of the independent coordinates (x) in q
+    constraint_kernel, dynamics_kernel : loaded :class:`~pmdyn.codegen.kernel.Kernel` objects of the model
+        (outputs eta/J and M/h/G/Q/J/gamma); their C sources are compiled into the same library
+    block_rows, block_cols : (nb, s) constraint rows and q indices of the blocks of J_y
+    input_matrix : constant (n, n_u) matrix B with Q = B u, or None
+    """
+    cc = compiler()
+    if cc is None or constraint_kernel.kind != "c" or dynamics_kernel.kind != "c":
+        return None
+    block_rows, block_cols = np.asarray(block_rows), np.asarray(block_cols)
+    nb, bs = block_rows.shape
+    nx = len(indep)
+    nu = dynamics_kernel.inputs[2][1]
+    layout = dict(n=n, indep=list(map(int, indep)), map_q=[int(i) for i, _ in mapping],
+                  blocks=[block_rows.tolist(), block_cols.tolist()], cond=cond_limit,
+                  B=None if input_matrix is None else np.asarray(input_matrix, float).tolist(),
+                  kernels=[constraint_kernel.entry.name, dynamics_kernel.entry.name], guards=[g for g, _ in guards])
+    full_key = hashlib.sha256("|".join([REDUCED_VERSION, GENERATOR_VERSION, key, name, json.dumps(layout),
+                                         " ".join(CFLAGS)]).encode()).hexdigest()
+    func = "pmdyn_" + "".join(ch if ch.isalnum() else "_" for ch in name)
+
+    def build(tmp: Path):
+        t0 = time.perf_counter()
+        outs = [("y", sp.Matrix([e for _, e in mapping]), False),
+                ("guard", sp.Matrix([e for _, e in guards]), False)]
+        # the map's outputs must all be stored (a zero guard would be dropped by the sparse layout)
+        low = lower(f"{name}-map", [("x", x_symbols), ("p", p_symbols), ("lim", lim_symbols)], outs,
+                    func + "_map")
+        sizes = [b.size for b in low["blocks"]]
+        if sizes != [len(mapping), len(guards)]:
+            raise ValueError(f"{name}: a closed-form value or guard is identically zero")
+        bc, bd = constraint_kernel.blocks, dynamics_kernel.blocks
+        Jc = bc["J"]
+        bM, bh, bG, bQ, bg = (bd[k] for k in ("M", "h", "G", "Q", "gamma"))
+        has_b = input_matrix is not None and nu == nx
+        B = np.asarray(input_matrix, float) if has_b else np.zeros((n, max(nu, 1)))
+        defs = [f"#define N {n}", f"#define K {len(block_rows.ravel())}", f"#define NX {nx}", f"#define NB {nb}",
+                f"#define BS {bs}", f"#define MAXS {max(bs, nx)}", f"#define NU {nu}", f"#define NMAP_OUT {len(mapping) + len(guards)}",
+                f"#define NDEPV {len(mapping)}", f"#define NGUARD {len(guards)}",
+                f"#define NCON_OUT {constraint_kernel.n_out}", f"#define NDYN_OUT {dynamics_kernel.n_out}",
+                f"#define NJ_CON {Jc.size}", f"#define NM {bM.size}", f"#define NH {bh.size}",
+                f"#define NG {bG.size}", f"#define NQ {bQ.size}", f"#define NGAM {bg.size}",
+                f"#define COND_LIMIT {cond_limit!r}", f"#define HAS_B {int(has_b)}",
+                f"#define GUARD_CODE {GUARD}", f"#define BLOCK_CODE {BLOCK_SINGULAR}",
+                f"#define NOT_SPD_CODE {NOT_SPD}", f"#define FORCE_CODE {FORCE_MAP_SINGULAR}",
+                _ints("indep", indep), _ints("map_q", [i for i, _ in mapping]),
+                _ints("jc_rows", Jc.rows), _ints("jc_cols", Jc.cols), f"static const int jc_off = {Jc.offset};",
+                _ints("blk_rows", block_rows), _ints("blk_cols", block_cols),
+                _ints("m_rows", bM.rows), _ints("m_cols", bM.cols), f"static const int m_off = {bM.offset};",
+                _ints("h_rows", bh.rows), f"static const int h_off = {bh.offset};",
+                _ints("g_rows", bG.rows), f"static const int g_off = {bG.offset};",
+                _ints("q_rows", bQ.rows), f"static const int q_off = {bQ.offset};",
+                _ints("gam_rows", bg.rows), f"static const int gam_off = {bg.offset};",
+                _doubles("Bmat", B)]
+        driver = (f"/* generated by {REDUCED_VERSION}; do not edit */\n" + "\n".join(defs) + "\n"
+                  + _DRIVER.replace("@MAP@", func + "_map").replace("@CON@", constraint_kernel.meta["func"])
+                  .replace("@DYN@", dynamics_kernel.meta["func"]).replace("@NAME@", func))
+        (tmp / "map.c").write_text(low["c_src"])
+        (tmp / "driver.c").write_text(driver)
+        t_gen = time.perf_counter() - t0
+        t1 = time.perf_counter()
+        sources = [tmp / "driver.c", tmp / "map.c", constraint_kernel.entry / "kernel.c",
+                   dynamics_kernel.entry / "kernel.c"]
+        with stage(f"compiling the reduced right-hand side {name!r}"):
+            cmd = [cc, *CFLAGS, "-o", str(tmp / "reduced.so"), *map(str, sources), "-lm"]
+            res = subprocess.run(cmd, capture_output=True, text=True)
+            if res.returncode != 0:
+                raise RuntimeError(f"compiling {name!r} failed:\n{res.stderr[-3000:]}")
+        return dict(generator=REDUCED_VERSION, name=name, func=func, nx=nx, nu=nu, np=len(p_symbols),
+                    nlim=len(lim_symbols), guards=[g for g, _ in guards], has_b=bool(has_b),
+                    map_raw_ops=low["raw_ops"], map_cse_ops=low["cse_ops"],
+                    c_bytes=len(driver.encode()) + low["c_bytes"],
+                    seconds=dict(generate=t_gen, compile=time.perf_counter() - t1))
+
+    entry = cache.store(full_key, build)
+    return ReducedKernel(entry, cache.read_meta(entry))
+
+
+__all__ = ["generate_reduced", "ReducedKernel", "OK", "GUARD", "BLOCK_SINGULAR", "NOT_SPD", "FORCE_MAP_SINGULAR",
+           "Kernel"]
