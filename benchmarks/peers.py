@@ -1,4 +1,4 @@
-"""Peer benchmark: Pinocchio's closed-loop constraint dynamics of the SRSPM against pmdyn (issue 8, item 2).
+"""Peer benchmark: Pinocchio's and MuJoCo's closed-loop dynamics of the SRSPM against pmdyn (issue 8, item 2).
 
     .venv/bin/python benchmarks/peers.py [--quick]
 
@@ -9,9 +9,16 @@ Prints and writes benchmarks/peers.json:
 * the 1 s free fall from x0 = (0, 0, 1.1, 0, 0, 0) at equal accuracy: pmdyn (RKF45, thesis settings
   rtol = atol = 1e-6, and the loosest RKF45 tolerance reaching 1e-7) against Pinocchio (fixed-step RK4 with
   the largest step reaching the same pose deviation), each with its pose deviation from pmdyn's DOP853
-  1e-12 reference and its loop-closure violation.
+  1e-12 reference and its loop-closure violation;
+* MuJoCo (pmdyn.peers.mujoco_srspm: soft equality loops, RK4, Newton solver): the time of one ``mj_step``
+  (four forward evaluations) and of one ``mj_forward``, the 1 s free fall at dt = 2e-4, 1e-4, 5e-5 (stepping
+  loop only, and the whole call with its outputs) with its pose deviation and loop-closure violation, and the
+  equal-accuracy ratio "pmdyn 1 s run time / MuJoCo 1 s run time", pmdyn at the loosest RKF45 tolerance
+  whose deviation is <= MuJoCo's (pmdyn's integration only against MuJoCo's stepping loop; also whole calls).
+  MuJoCo's error is the soft constraints' compliance, O(dt^2), so the step buys accuracy at 1/dt cost.
 
-Needs the peers extra (pip install -e '.[peers]'). Timings are reported, never asserted.
+Needs the peers extra (pip install -e '.[peers]'); without MuJoCo its rows are left out (with a note).
+Timings are reported, never asserted.
 """
 
 from __future__ import annotations
@@ -33,6 +40,7 @@ HERE = Path(__file__).resolve().parent
 X0 = np.array([0.0, 0.0, 1.1, 0.0, 0.0, 0.0])
 RK4_STEPS = (1e-2, 5e-3, 2.5e-3, 2e-3, 1.25e-3, 1e-3, 5e-4, 2.5e-4)  # each divides the 10 ms output interval
 RKF45_TOLS = (1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11)
+MUJOCO_STEPS = (2e-4, 1e-4, 5e-5)  # s; each divides the 10 ms output interval
 
 
 def main(argv=None):
@@ -46,6 +54,7 @@ def main(argv=None):
 
     import pmdyn
     from pmdyn.errors import SimulationError
+    from pmdyn.peers import mujoco_srspm as ms
     from pmdyn.peers import pinocchio_srspm as ps
     from pmdyn.simulation import make_formulation
 
@@ -70,21 +79,64 @@ def main(argv=None):
                          samples=100)
     R = ref.pose
 
+    # --- MuJoCo runs ------------------------------------------------------------------------------------
+    mj = None
+    mj_rows = []
+    if ms.available():
+        mjs = ms.build(dt=1e-4)
+        ms.set_state(mjs, x, xd)
+        mjm, mjd = mjs.model, mjs.data
+        step_state = (mjd.qpos.copy(), mjd.qvel.copy())
+
+        def one_step():
+            mjd.qpos[:], mjd.qvel[:] = step_state
+            ms.mujoco.mj_step(mjm, mjd)
+
+        t_mj_step = median_time(one_step, repeats, 2000)
+        ms.set_state(mjs, x, xd)
+        t_mj_fwd = median_time(lambda: ms.mujoco.mj_forward(mjm, mjd), repeats, 2000)
+        qacc = ms.forward(mjs, x, xd)[2]
+        mj_agree = float(np.max(np.abs(ms.task_acceleration(mjs, *step_state, qacc) - xdd)) / np.max(np.abs(xdd)))
+        mj = dict(mj_step_s=t_mj_step, mj_forward_s=t_mj_fwd, relative_acceleration_difference=mj_agree,
+                  settings={k: v for k, v in mjs.settings.items() if k != "dt"})
+        for dt in MUJOCO_STEPS:
+            sysm = ms.build(dt=dt)
+            try:
+                run = ms.simulate(sysm, X0, t_end=1.0, samples=100)
+                dev = float(np.max(np.abs(run.pose - R)))
+            except (FloatingPointError, ValueError) as exc:
+                mj_rows.append(dict(method="mujoco-rk4", dt=dt, failed=str(exc)))
+                continue
+            loops, calls = [], []
+            for _ in range(max(1, repeats // 2)):
+                t0 = time.perf_counter()
+                loops.append(ms.simulate(sysm, X0, t_end=1.0, samples=100).seconds)
+                calls.append(time.perf_counter() - t0)
+            mj_rows.append(dict(method="mujoco-rk4", dt=dt, steps=run.steps, seconds=statistics.median(loops),
+                                call_seconds=statistics.median(calls),
+                                step_us=1e6 * statistics.median(loops) / run.steps, pose_deviation=dev,
+                                loop_position=run.max_violation, loop_velocity=run.max_velocity_violation,
+                                solref=sysm.settings["solref"]))
+
     # --- pmdyn runs -------------------------------------------------------------------------------------
     def pmdyn_run(tol):
         return pmdyn.simulate(X0, formulation="ecs-task", method="rkf45", rtol=tol, atol=tol, t_end=1.0,
                               samples=100)
 
+    # as far as the Pinocchio pairing (1e-7) and the most accurate MuJoCo run need
+    target = min([1e-7] + [r["pose_deviation"] for r in mj_rows if "failed" not in r])
     pm_rows = []
     for tol in RKF45_TOLS:
         tr = pmdyn_run(tol)
         dev = float(np.max(np.abs(tr.pose - R)))
-        secs = median_time(lambda: pmdyn_run(tol), repeats)
+        integration = []
+        secs = median_time(lambda: integration.append(pmdyn_run(tol).seconds), repeats)
         chk = pmdyn.simulate(X0, formulation="ecs-task", method="rkf45", rtol=tol, atol=tol, t_end=1.0,
                              samples=100, checks=True).checks
-        pm_rows.append(dict(method="rkf45", tol=tol, seconds=secs, nfev=tr.nfev, pose_deviation=dev,
+        pm_rows.append(dict(method="rkf45", tol=tol, seconds=secs, integration_seconds=statistics.median(integration),
+                            nfev=tr.nfev, pose_deviation=dev,
                             loop_position=float(np.max(chk[:, 0])), loop_velocity=float(np.max(chk[:, 1]))))
-        if dev <= 1e-7:
+        if dev <= target:
             break
 
     # --- Pinocchio runs ---------------------------------------------------------------------------------
@@ -117,8 +169,22 @@ def main(argv=None):
         pairs[name] = dict(level=level, pmdyn=a, pinocchio=b,
                            ratio=(a["seconds"] / b["seconds"]) if a and b else None)
 
+    # MuJoCo at equal accuracy: pmdyn's loosest tolerance whose deviation is <= MuJoCo's
+    mj_pairs = []
+    for r in mj_rows:
+        if "failed" in r:
+            continue
+        a = next((p for p in pm_rows if p["pose_deviation"] <= r["pose_deviation"]), None)
+        mj_pairs.append(dict(dt=r["dt"], level=r["pose_deviation"], pmdyn_tol=a["tol"] if a else None,
+                             pmdyn_integration_seconds=a["integration_seconds"] if a else None,
+                             pmdyn_seconds=a["seconds"] if a else None, mujoco_seconds=r["seconds"],
+                             mujoco_call_seconds=r["call_seconds"],
+                             ratio=a["integration_seconds"] / r["seconds"] if a else None,
+                             ratio_calls=a["seconds"] / r["call_seconds"] if a else None))
+
     machine = dict(python=sys.version.split()[0], platform=platform.platform(), processor=platform.processor(),
-                   numpy=np.__version__, pinocchio=pin.__version__)
+                   numpy=np.__version__, pinocchio=pin.__version__,
+                   mujoco=ms.mujoco.__version__ if ms.available() else None)
     out = dict(machine=machine,
                per_call=dict(pinocchio_constraintDynamics_s=t_pin, pmdyn_ecs_task_rhs_s=t_rhs,
                              ratio=t_rhs / t_pin, relative_acceleration_difference=agree),
@@ -126,6 +192,10 @@ def main(argv=None):
                              seconds=ref.seconds),
                              pmdyn_runs=pm_rows, pinocchio_runs=pin_rows, equal_accuracy=pairs,
                              settings=peer.settings)
+    if mj is not None:
+        out["mujoco"] = dict(per_step=mj, runs=mj_rows, equal_accuracy=mj_pairs)
+    else:
+        out["mujoco"] = dict(skipped=f"MuJoCo not importable: {ms.IMPORT_ERROR}")
 
     print(f"machine: {machine}")
     print(f"per call: Pinocchio constraintDynamics {t_pin * 1e6:8.1f} us | pmdyn ECS->task rhs "
@@ -148,6 +218,27 @@ def main(argv=None):
                   f"Pinocchio {b['seconds'] * 1e3:.1f} ms, pmdyn/pin = {p['ratio']:.2f}")
         else:
             print(f"equal accuracy ({name}): not reached by {'pmdyn' if not a else 'Pinocchio'}")
+    if mj is None:
+        print(f"MuJoCo rows skipped (not importable: {ms.IMPORT_ERROR})")
+    else:
+        print(f"MuJoCo: mj_step (RK4, 4 forward evaluations) {mj['mj_step_s'] * 1e6:8.1f} us | mj_forward "
+              f"{mj['mj_forward_s'] * 1e6:8.1f} us | acceleration agreement {mj['relative_acceleration_difference']:.1e} "
+              f"(soft constraints, d = {mj['settings']['solimp'][0]})")
+        for r in mj_rows:
+            if "failed" in r:
+                print(f"  mujoco rk4 dt={r['dt']:.1e}: failed ({r['failed'][:60]})")
+            else:
+                print(f"  mujoco rk4 dt={r['dt']:.1e}: {r['seconds'] * 1e3:8.1f} ms stepping "
+                      f"({r['call_seconds'] * 1e3:.1f} ms call), {r['steps']:5d} steps, {r['step_us']:.1f} us/step, "
+                      f"dev {r['pose_deviation']:.1e}, loop {r['loop_position']:.1e} / {r['loop_velocity']:.1e}")
+        for p in mj_pairs:
+            if p["pmdyn_tol"] is None:
+                print(f"equal accuracy (MuJoCo dt={p['dt']:.1e}, dev <= {p['level']:.1e}): not reached by pmdyn")
+            else:
+                print(f"equal accuracy (MuJoCo dt={p['dt']:.1e}, dev <= {p['level']:.1e}): pmdyn rkf45 "
+                      f"tol={p['pmdyn_tol']:.0e} {p['pmdyn_integration_seconds'] * 1e3:.1f} ms vs MuJoCo "
+                      f"{p['mujoco_seconds'] * 1e3:.1f} ms, pmdyn/MuJoCo = {p['ratio']:.2f} "
+                      f"(whole calls {p['ratio_calls']:.2f})")
     Path(args.out).write_text(json.dumps(out, indent=2) + "\n")
     print(f"wrote {args.out}")
 
