@@ -198,6 +198,13 @@ def track(homotopy, starts, *, t_start=1.0, t_end=0.0, h_init=0.02, h_max=0.1, h
     if not growth > 1 or int(max_corrector) < 1 or int(max_steps) < 1:
         raise KinematicsError(f"need growth > 1, max_corrector >= 1, max_steps >= 1, got {growth}, "
                               f"{max_corrector}, {max_steps}")
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):   # non-finite steps are rejected below
+        return _track(homotopy, Z, t_start, t_end, span, h_init, h_max, h_min, growth, corrector_tol,
+                      int(max_corrector), int(max_steps), max_norm)
+
+
+def _track(homotopy, Z, t_start, t_end, span, h_init, h_max, h_min, growth, corrector_tol, max_corrector,
+           max_steps, max_norm):
     t0 = time.perf_counter()
     n, N = Z.shape
     # s in [0, 1] is the fraction of the way from t_start to t_end; t = t_start + s * span
@@ -230,7 +237,7 @@ def track(homotopy, starts, *, t_start=1.0, t_end=0.0, h_init=0.02, h_max=0.1, h
         prev = np.full(active.size, np.inf)
         done = np.zeros(active.size, dtype=bool)
         tnew = t_start + s_new * span
-        for it in range(int(max_corrector)):
+        for it in range(max_corrector):
             todo = ok & ~done
             if not todo.any():
                 break
