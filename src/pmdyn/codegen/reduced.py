@@ -37,7 +37,7 @@ from . import cache
 from .kernel import CFLAGS, GENERATOR_VERSION, Kernel, compiler, lower
 from .progress import stage
 
-REDUCED_VERSION = "pmdyn-reduced-2"
+REDUCED_VERSION = "pmdyn-reduced-4"
 
 # return codes of the generated functions
 OK, GUARD, BLOCK_SINGULAR, NOT_SPD, FORCE_MAP_SINGULAR = 0, 1, 2, 3, 4
@@ -99,6 +99,19 @@ static double inv_small(int s, const double *A, double *Ainv)
     return det;
 }
 
+/* the 3 x 3 case (one block per leg of a 6-UPS platform) by the adjugate: 6x cheaper than Gauss-Jordan */
+static double inv3(const double *A, double *Ai)
+{
+    double c00 = A[4] * A[8] - A[5] * A[7], c01 = A[5] * A[6] - A[3] * A[8], c02 = A[3] * A[7] - A[4] * A[6];
+    double det = A[0] * c00 + A[1] * c01 + A[2] * c02;
+    if (det == 0.0) return 0.0;
+    double r = 1.0 / det;
+    Ai[0] = c00 * r; Ai[1] = (A[2] * A[7] - A[1] * A[8]) * r; Ai[2] = (A[1] * A[5] - A[2] * A[4]) * r;
+    Ai[3] = c01 * r; Ai[4] = (A[0] * A[8] - A[2] * A[6]) * r; Ai[5] = (A[2] * A[3] - A[0] * A[5]) * r;
+    Ai[6] = c02 * r; Ai[7] = (A[1] * A[6] - A[0] * A[7]) * r; Ai[8] = (A[0] * A[4] - A[1] * A[3]) * r;
+    return det;
+}
+
 static double norm_inf(int s, const double *A)
 {
     double m = 0.0;
@@ -112,8 +125,18 @@ static double norm_inf(int s, const double *A)
 
 /* state shared by the right-hand side and the inverse dynamics */
 typedef struct {
-    double q[N], qd[N], S[N * NX], c[N], M[N * N], h[N], G[N], Q[N];
+    double q[N], qd[N], S[N * NX], c[N], Mv[NM], h[N], G[N], Q[N];   /* M kept sparse: its NM stored entries */
 } reduced_t;
+
+/* v += M w for the sparse symmetric M (upper entries m_rows <= m_cols) */
+static void m_times_add(const reduced_t *r, const double *w, double *v)
+{
+    for (int k = 0; k < NM; k++) {
+        int i = m_rows[k], j = m_cols[k];
+        v[i] += r->Mv[k] * w[j];
+        if (i != j) v[j] += r->Mv[k] * w[i];
+    }
+}
 
 /* steps 1-4 up to the bias c; returns a code, fills info on failure */
 static int prepare(const double *y, const double *u, const double *p, const double *lim, reduced_t *r,
@@ -138,7 +161,11 @@ static int prepare(const double *y, const double *u, const double *p, const doub
         double B[BS * BS];
         for (int i = 0; i < BS; i++)
             for (int j = 0; j < BS; j++) B[i * BS + j] = J[blk_rows[b * BS + i] * N + blk_cols[b * BS + j]];
+#if BS == 3
+        double det = inv3(B, Binv[b]);
+#else
         double det = inv_small(BS, B, Binv[b]);
+#endif
         double cond = (det == 0.0) ? INFINITY : norm_inf(BS, B) * norm_inf(BS, Binv[b]);
         if (!(cond <= worst) ) { worst = cond; worst_b = b; }
         if (!(cond <= COND_LIMIT)) { info[0] = b; info[1] = cond; info[2] = det; return BLOCK_CODE; }
@@ -164,12 +191,7 @@ static int prepare(const double *y, const double *u, const double *p, const doub
     }
 
     @DYN@(r->q, r->qd, u, p, dy);
-    memset(r->M, 0, sizeof r->M);
-    for (int k = 0; k < NM; k++) {
-        double v = dy[m_off + k];
-        r->M[m_rows[k] * N + m_cols[k]] = v;
-        r->M[m_cols[k] * N + m_rows[k]] = v;
-    }
+    for (int k = 0; k < NM; k++) r->Mv[k] = dy[m_off + k];
     double gam[K];
     memset(r->h, 0, sizeof r->h); memset(r->G, 0, sizeof r->G); memset(r->Q, 0, sizeof r->Q);
     memset(gam, 0, sizeof gam);
@@ -207,16 +229,17 @@ int @NAME@_rhs(const double *restrict y, const double *restrict u, const double 
     int code = prepare(y, u, p, lim, &r, info);
     if (code) return code;
     /* f = Q - h - G - M c;  MS = M S */
-    double f[N], MS[N * NX];
-    for (int i = 0; i < N; i++) {
-        double s = r.Q[i] - r.h[i] - r.G[i];
-        for (int k = 0; k < N; k++) s -= r.M[i * N + k] * r.c[k];
-        f[i] = s;
-        for (int j = 0; j < NX; j++) {
-            double t = 0.0;
-            for (int k = 0; k < N; k++) t += r.M[i * N + k] * r.S[k * NX + j];
-            MS[i * NX + j] = t;
-        }
+    double f[N], Mc[N], MS[N * NX];
+    memset(Mc, 0, sizeof Mc);
+    memset(MS, 0, sizeof MS);
+    m_times_add(&r, r.c, Mc);
+    for (int i = 0; i < N; i++) f[i] = r.Q[i] - r.h[i] - r.G[i] - Mc[i];
+    for (int k = 0; k < NM; k++) {
+        int i = m_rows[k], j = m_cols[k];
+        double v = r.Mv[k];
+        for (int a = 0; a < NX; a++) MS[i * NX + a] += v * r.S[j * NX + a];
+        if (i != j)
+            for (int a = 0; a < NX; a++) MS[j * NX + a] += v * r.S[i * NX + a];
     }
     double A[NX * NX], bx[NX];
     for (int a = 0; a < NX; a++) {
@@ -271,11 +294,8 @@ int @NAME@_inverse(const double *restrict y, const double *restrict xdd, const d
         for (int j = 0; j < NX; j++) s += r.S[i * NX + j] * xdd[j];
         qdd[i] = s;
     }
-    for (int i = 0; i < N; i++) {
-        double s = r.h[i] + r.G[i];
-        for (int k = 0; k < N; k++) s += r.M[i * N + k] * qdd[k];
-        tau[i] = s;
-    }
+    for (int i = 0; i < N; i++) tau[i] = r.h[i] + r.G[i];
+    m_times_add(&r, qdd, tau);
     st_times(&r, tau, out);
 #if HAS_B
     /* A = (B^T S)^T = S^T B (NX x NU, square here); solve A u = Q_x by Gauss-Jordan */

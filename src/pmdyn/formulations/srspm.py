@@ -17,8 +17,8 @@ import numpy as np
 import sympy as sp
 
 from ..codegen.model import Model
-from ..codegen.reduced import BLOCK_SINGULAR, FORCE_MAP_SINGULAR, GUARD, NOT_SPD, generate_reduced
-from ..errors import KinematicsError, SingularityError
+from ..codegen.reduced import BLOCK_SINGULAR, FORCE_MAP_SINGULAR, GUARD, NOT_SPD, ReducedKernel, generate_reduced
+from ..errors import KinematicsError, ParameterError, SingularityError
 from ..kinematics.srspm import ik
 from ..kinematics.tracking import newton
 from ..mechanisms.srspm import extended_mechanism, inverse_kinematics, parameter_values, stroke_symbols
@@ -68,7 +68,19 @@ class _Extended:
         bJ = self.model.constraint_kernel.block("J")
         self.projection = Projection(24, self.indep, bJ.rows, bJ.cols, 18)
         self.cond_limit = cond_limit
-        self.forces = np.zeros(6)
+        self._forces = np.zeros(6)
+
+    @property
+    def forces(self):
+        """The six actuator forces (N, positive extending) applied by :meth:`rhs`."""
+        return self._forces
+
+    @forces.setter
+    def forces(self, value):
+        value = np.asarray(value, dtype=float)
+        if value.shape != (6,) or not np.isfinite(value).all():
+            raise ParameterError(f"forces must be 6 finite actuator forces (N), got {value!r}")
+        self._forces[:] = value        # in place: the compiled path reads this buffer directly
 
     # full extended state from the independent state ------------------------------------------------
     def configuration(self, y, t=None):  # pragma: no cover - abstract
@@ -116,7 +128,7 @@ def reduced_task_kernel(model: Model, projection: Projection, cond_limit=COND_LI
     """The compiled ECS -> task-space right-hand side (:mod:`pmdyn.codegen.reduced`) of the model: the
     symbolic closed-form IK, the model's constraint and dynamics kernels and the per-leg block reduction in
     one C function. None without a C backend."""
-    key = (model.key, cond_limit)
+    key = (model.key, model.kernel.kind, cond_limit)
     if key not in _REDUCED:
         mech = model.mechanism
         values, guards = inverse_kinematics()
@@ -130,7 +142,9 @@ def reduced_task_kernel(model: Model, projection: Projection, cond_limit=COND_LI
             constraint_kernel=model.constraint_kernel, dynamics_kernel=model.kernel,
             block_rows=solver.block_rows, block_cols=projection.dep[solver.block_cols],
             input_matrix=np.array(B, dtype=float) if not B.free_symbols else None, cond_limit=cond_limit)
-    return _REDUCED[key]
+    kern = _REDUCED[key]
+    # each caller gets its own buffers (parameters, inputs) on the one loaded library
+    return None if kern is None else ReducedKernel(kern.entry, kern.meta)
 
 
 class ExtendedTask(_Extended):
@@ -150,6 +164,8 @@ class ExtendedTask(_Extended):
         if self.fast is not None:
             stroke = self.params.stroke if self.params.stroke is not None else (-np.inf, np.inf)
             self.fast.set_parameters(self.p, stroke)
+            self.fast.u[:] = self._forces
+            self._forces = self.fast.u
 
     def _fail(self, code, t, y):
         """Word the failure of the compiled path: the numpy path raises the precise error at the same state."""
@@ -163,7 +179,7 @@ class ExtendedTask(_Extended):
     def rhs(self, t, y):
         if self.fast is None:
             return super().rhs(t, y)
-        code, out = self.fast.rhs(y, self.forces)
+        code, out = self.fast.rhs(y)
         if code:
             self._fail(code, t, y)
         return out

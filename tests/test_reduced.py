@@ -1,0 +1,123 @@
+"""The compiled ECS -> task-space right-hand side (pmdyn.codegen.reduced) against the numpy path, the
+symbolic IK it is generated from against the numpy IK, gamma by forward-mode differentiation against
+d(J qd)/dq qd, and the error paths of the compiled call."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+import sympy as sp
+
+from pmdyn.codegen.kernel import compiler
+from pmdyn.errors import KinematicsError, ParameterError
+from pmdyn.formulations.srspm import ExtendedTask
+from pmdyn.kinematics.srspm import ik
+from pmdyn.mechanisms.chains import four_bar
+from pmdyn.mechanisms.srspm import extended_mechanism, inverse_kinematics, parameter_values
+from pmdyn.mechanisms.srspm_parameters import SRSPMParameters
+from pmdyn.symbolic.lagrange import acceleration_bias
+
+needs_cc = pytest.mark.skipif(compiler() is None, reason="no C compiler: the compiled path is not built")
+
+
+@pytest.fixture(scope="module")
+def params():
+    return SRSPMParameters.thesis()
+
+
+@pytest.fixture(scope="module")
+def task(params):
+    t = ExtendedTask(params)
+    if t.fast is None:
+        pytest.skip("no C compiler: the compiled path is not built")
+    return t
+
+
+def _states(n, seed):
+    rng = np.random.default_rng(seed)
+    for _ in range(n):
+        x = np.r_[rng.uniform(-0.2, 0.2, 2), rng.uniform(0.9, 1.3), rng.uniform(-0.15, 0.15, 3)]
+        yield np.r_[x, rng.normal(0, 0.5, 6)], rng.normal(0, 50, 6)
+
+
+@needs_cc
+def test_compiled_rhs_equals_numpy_path(task):
+    # both evaluate the same kernels; they differ only in the order of floating-point operations
+    worst = 0.0
+    for y, f in _states(20, 0):
+        task.forces = f
+        fast = task.rhs(0.0, y)
+        ref = task.accelerations(0.0, y)[0]
+        assert np.array_equal(fast[:6], y[6:])
+        worst = max(worst, np.max(np.abs(fast[6:] - ref)) / np.max(np.abs(ref)))
+    task.forces = np.zeros(6)
+    assert worst < 1e-12
+
+
+@needs_cc
+def test_compiled_inverse_dynamics_equals_reference_and_inverts_rhs(task):
+    rng = np.random.default_rng(1)
+    for y, _ in _states(10, 2):
+        xdd = rng.normal(0, 2, 6)
+        f, Qx = task.inverse_dynamics(y[:6], y[6:], xdd)
+        f_ref, Qx_ref = task.inverse_dynamics_reference(y[:6], y[6:], xdd)
+        assert np.allclose(f, f_ref, rtol=1e-11, atol=1e-9)
+        assert np.allclose(Qx, Qx_ref, rtol=1e-11, atol=1e-9)
+        task.forces = f
+        assert np.allclose(task.rhs(0.0, y)[6:], xdd, rtol=1e-10, atol=1e-10)
+    task.forces = np.zeros(6)
+
+
+def test_symbolic_ik_equals_numpy_ik_and_closes_the_loops(params):
+    values, guards = inverse_kinematics()
+    mech = extended_mechanism()
+    pose = mech.coordinates[:6]
+    vals = parameter_values(params)
+    psyms = {s: vals[s.name] for s in mech.parameters}
+    eta = sp.lambdify([mech.coordinates], list(sp.Matrix(mech.constraints).xreplace(psyms)), modules="numpy")
+    rng = np.random.default_rng(3)
+    for _ in range(30):
+        x = np.r_[rng.uniform(-0.2, 0.2, 2), rng.uniform(0.9, 1.3), rng.uniform(-0.3, 0.3, 3)]
+        sym = np.array([float(values[c].xreplace(psyms).xreplace(dict(zip(pose, x)))) for c in mech.coordinates[6:]])
+        theta, phi, psi = ik(params, x)
+        assert np.allclose(sym, np.r_[phi, psi, theta], rtol=0, atol=1e-13)
+        assert np.max(np.abs(eta(np.r_[x, sym]))) < 1e-13
+    assert len(guards) == 24 and {why for _, why, _ in guards} == {"length", "stroke_min", "stroke_max", "gimbal"}
+
+
+@pytest.mark.parametrize("build", [four_bar, lambda: (extended_mechanism(), None)], ids=["four-bar", "srspm"])
+def test_acceleration_bias_equals_dJdt_qd(build):
+    mech = build()[0]
+    q, qd = list(mech.coordinates), list(mech.speeds())
+    eta = sp.Matrix(mech.constraints)
+    fast = acceleration_bias(eta, q, qd)
+    ref = (eta.jacobian(q) * sp.Matrix(qd)).jacobian(q) * sp.Matrix(qd)
+    rng = np.random.default_rng(4)
+    syms = list(mech.parameters) + q + qd
+    for _ in range(5):
+        v = dict(zip(syms, rng.uniform(-1, 1, len(syms))))
+        a = np.array([float(e.xreplace(v)) for e in fast])
+        b = np.array([float(e.xreplace(v)) for e in ref])
+        assert np.allclose(a, b, rtol=1e-12, atol=1e-12)
+
+
+@needs_cc
+def test_compiled_path_raises_the_errors_of_the_numpy_path(params):
+    t = ExtendedTask(dataclasses.replace(params, stroke=(0.5, 1.0)))
+    y = np.r_[0, 0, 1.6, 0, 0, 0, np.zeros(6)]          # every leg longer than 1.0 m
+    with pytest.raises(KinematicsError, match="stroke"):
+        t.rhs(0.3, y)
+    with pytest.raises(KinematicsError, match="stroke"):
+        t.inverse_dynamics(y[:6], y[6:], np.zeros(6))
+    ok = ExtendedTask(params)
+    with pytest.raises(ParameterError, match="forces"):
+        ok.forces = [1.0, np.nan, 0, 0, 0, 0]
+
+
+@needs_cc
+def test_instances_keep_their_own_parameters(params):
+    heavy = SRSPMParameters.thesis(gravity=20.0)
+    a, b = ExtendedTask(params), ExtendedTask(heavy)
+    y = np.r_[0, 0, 1.1, 0, 0, 0, np.zeros(6)]
+    za, zb = a.rhs(0.0, y)[8], b.rhs(0.0, y)[8]
+    assert za < 0 and zb < 0 and abs(zb / za - 20.0 / params.gravity) < 1e-9
