@@ -28,8 +28,8 @@ The system and its root count
 Six leg quadrics, the Study quadric and a random complex linear chart ``c . z = 1`` are 8 equations in ``C^8``
 with Bezout number ``2^7 = 128``. Their solution set consists of the isolated *poses* and of the *excess
 component* ``e = 0, g.g = 0`` (every leg quadric reduces to ``4 g.g`` there), which is not a pose. A general
-Gough-Stewart platform has 40 complex poses: this is the degree of the univariate polynomial of
-:cite:`lee2001forward`, and the number found by Raghavan (1993), Wampler (1996) and Husty (1996).
+Gough-Stewart platform has 40 complex poses: the number found by Raghavan (1993) with a homotopy, by Husty (1996)
+and Wampler (1996), and the degree of the univariate polynomial of Lee and Shim (2001).
 
 Method
 ------
@@ -75,6 +75,7 @@ __all__ = ["forward_kinematics", "FKResult", "GenericStart", "generic_start", "l
 
 GENERIC_ROOT_COUNT = 40     # complex poses of a general Gough-Stewart platform
 BEZOUT = 2 ** 7             # 7 quadrics and a linear chart in C^8
+REAL_TOL = 1e-6             # an endpoint is real when its imaginary part is below this, relative to its size
 ACCEPT_TOL = 1e-10          # m: a real solution must close every loop to this (max |l(x) - l|)
 MERGE_TOL = 1e-8            # two real solutions closer than this (max-abs over p (m) and R) are one
 GENERIC_SEED = 20240606     # the fixed seed of the generic instance
@@ -82,6 +83,7 @@ SINGULAR_MERGE_TOL = 1e-5   # the merge distance of solutions at a singularity (
 HALF_TURN_MARGIN = 1e-8     # 1 + tr R below this: a (numerical) half turn, no Cayley parameters
 COND_SINGULAR = 1e8         # an endpoint whose Jacobian has a larger condition number is singular
 EXCESS_TOL = 1e-2           # |e| / |z| below this at a singular endpoint: it lies on the excess component e = 0
+REAL_E_BOUND = 1.0 / np.sqrt(1.0 + 9.0 / 4.0)   # every real pose has |e| / |z| >= this (lengths scaled to <= 1)
 NEAR_END = 1e-2             # a path that stalled at t below this ends at a singular point (polished, classified)
 
 
@@ -258,8 +260,9 @@ def _classify(z, cond, paths):
     once its Jacobian is too ill-conditioned for the corrector, typically at t ~ 1e-4); 'singular': singular
     with ``e != 0`` (a multiple pose); 'failed': the path stalled before ``t = NEAR_END``.
 
-    Why ``e`` small means "no real pose": the lengths are scaled to at most 1, so a real pose has ``|p| <= 3``
-    and, since ``|g| = |p| |e| / 2``, ``|e| / |z| >= 1 / sqrt(1 + 9/4) = 0.55``. A path ending at such a pose
+    Why ``e`` small means "no real pose": the lengths are scaled so that every ``|a_i|``, ``|b_i|``, ``l_i`` is at
+    most 1, so a real pose has ``|p| <= 3`` and, since ``|g| = |p| |e| / 2``, ``|e| / |z| >= 1 / sqrt(1 + 9/4) =
+    0.55`` (:data:`REAL_E_BOUND`). A path ending at such a pose
     cannot be at ``|e| / |z| < 0.01`` for some ``t < 0.01``, unless it moves by ~0.5 over that last stretch.
     """
     ok = (paths.status == CONVERGED) | (np.abs(paths.t) < NEAR_END)
@@ -549,7 +552,7 @@ def _ik_residual(params, poses, legs):
     return out
 
 
-def forward_kinematics(params, legs, *, seed=GENERIC_SEED, real_tol=1e-6, accept_tol=ACCEPT_TOL,
+def forward_kinematics(params, legs, *, seed=GENERIC_SEED, real_tol=REAL_TOL, accept_tol=ACCEPT_TOL,
                        merge_tol=MERGE_TOL):
     """All real poses of the SRSPM with leg lengths ``legs``, by a coefficient-parameter homotopy.
 
@@ -592,8 +595,9 @@ def forward_kinematics(params, legs, *, seed=GENERIC_SEED, real_tol=1e-6, accept
     t_generic = time.perf_counter() - t_all               # ~0 when cached
 
     t0 = time.perf_counter()
-    # lengths in units of the largest point radius or leg length: every real pose then has |p| <= 3
-    scale = float(max(np.abs(params.platform_points).max(), np.abs(params.base_points).max(), L.max()))
+    # lengths in units of the largest |a_i|, |b_i| or l_i: every real pose then has |p| = |b_i + d_i - R a_i| <= 3
+    scale = float(max(np.linalg.norm(params.platform_points, axis=1).max(),
+                      np.linalg.norm(params.base_points, axis=1).max(), L.max()))
     P_target = np.concatenate([params.platform_points / scale, params.base_points / scale,
                                (L / scale)[:, None] ** 2], axis=1).astype(complex)
     H = _parameter_homotopy(P_target, start.parameters, start.chart)
