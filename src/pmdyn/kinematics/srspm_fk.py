@@ -70,8 +70,9 @@ from .homotopy import CONVERGED, DIVERGED, HomotopyError, PathResult, newton_pol
 from .rotations import cayley, cayley_inverse
 
 __all__ = ["forward_kinematics", "FKResult", "GenericStart", "generic_start", "leg_quadric", "study_quadric",
-           "leg_quadric_matrix", "quadric_matrices", "study_to_pose", "pose_to_study", "leg_lengths",
-           "GENERIC_ROOT_COUNT", "BEZOUT", "ACCEPT_TOL", "MERGE_TOL", "GENERIC_SEED"]
+           "leg_quadric_matrix", "loop_closure_numerator", "symbols", "quadric_matrices", "study_to_pose",
+           "pose_to_study", "leg_lengths", "GENERIC_ROOT_COUNT", "BEZOUT", "ACCEPT_TOL", "MERGE_TOL", "REAL_TOL",
+           "GENERIC_SEED"]
 
 GENERIC_ROOT_COUNT = 40     # complex poses of a general Gough-Stewart platform
 BEZOUT = 2 ** 7             # 7 quadrics and a linear chart in C^8
