@@ -80,6 +80,48 @@ def kernel_rows(quick):
     return rows
 
 
+# The thesis's own C++ (ECS -> task space, GSL rkf45 at 1e-6, 100 outputs, 1 s free fall) measured on this
+# machine: 45 ms median wall time (../shared/notes/toolchain.md). Issue 8's target: at most 0.25 x that.
+THESIS_CPP_MEASURED_HERE_MS = 45.0
+TARGET_FREE_FALL_RATIO = 0.25
+
+
+def compiled_rows(quick):
+    """ECS -> task space: the compiled right-hand side and inverse dynamics against the numpy path."""
+    from pmdyn.formulations.srspm import ExtendedTask
+    from pmdyn.simulation.integrators import integrate
+
+    fast, slow = ExtendedTask(), ExtendedTask(fast=False)
+    if fast.fast is None:
+        return dict(skipped="no C compiler: the compiled path is not built")
+    y0 = fast.initial_state([0, 0, 1.1, 0, 0, 0])
+    y = np.r_[0.02, -0.03, 1.15, 0.03, -0.02, 0.05, 0.1, -0.2, 0.3, 0.2, 0.1, -0.3]
+    xdd = np.array([0.5, -0.2, 1.0, 0.3, 0.2, -0.1])
+    inner = 200 if quick else 2000
+    t_eval = np.linspace(0.0, 1.0, 101)
+    row = dict(rhs_compiled_us=median_time(lambda: fast.rhs(0.0, y), 7, inner) * 1e6,
+               rhs_numpy_us=median_time(lambda: slow.rhs(0.0, y), 7, inner // 10) * 1e6,
+               inverse_compiled_us=median_time(lambda: fast.inverse_dynamics(y[:6], y[6:], xdd), 7, inner) * 1e6,
+               inverse_numpy_us=median_time(lambda: fast.inverse_dynamics_reference(y[:6], y[6:], xdd), 7,
+                                            inner // 10) * 1e6)
+    for label, form in (("compiled", fast), ("numpy", slow)):
+        def run():
+            return integrate(form.rhs, (0.0, 1.0), y0, method="rkf45", t_eval=t_eval, rtol=1e-6, atol=1e-6,
+                             h0=1e-6)
+        sol = run()
+        row[f"free_fall_{label}_ms"] = median_time(run, 5 if quick else 21) * 1e3
+        row["free_fall_rhs_calls"] = sol.nfev
+    meta = fast.fast.meta
+    row.update(generate_s=meta["seconds"]["generate"], compile_s=meta["seconds"]["compile"],
+               map_cse_ops=meta["map_cse_ops"], constraint_kernel_cse_ops=fast.model.constraint_kernel.meta["cse_ops"],
+               dynamics_kernel_cse_ops=fast.model.kernel.meta["cse_ops"],
+               thesis_cpp_measured_here_ms=THESIS_CPP_MEASURED_HERE_MS,
+               ratio_to_thesis_cpp=row["free_fall_compiled_ms"] / THESIS_CPP_MEASURED_HERE_MS,
+               target_ratio=TARGET_FREE_FALL_RATIO)
+    row["target_met"] = row["ratio_to_thesis_cpp"] <= TARGET_FREE_FALL_RATIO
+    return row
+
+
 def free_fall_rows(quick):
     import pmdyn
     import pmdyn.errors
@@ -127,6 +169,7 @@ def main(argv=None):
     with tempfile.TemporaryDirectory() as tmp:           # fresh cache: generation and compile are measured
         os.environ["PMDYN_CACHE_DIR"] = tmp
         krows = kernel_rows(args.quick)
+        crow = compiled_rows(args.quick)
         frows = free_fall_rows(args.quick)
     import numpy
     import scipy
@@ -134,7 +177,7 @@ def main(argv=None):
 
     machine = dict(python=sys.version.split()[0], platform=platform.platform(), processor=platform.processor(),
                    cpus=os.cpu_count(), numpy=numpy.__version__, scipy=scipy.__version__, sympy=sympy.__version__)
-    out = dict(machine=machine, kernels=krows, free_fall=frows)
+    out = dict(machine=machine, kernels=krows, compiled_task_space=crow, free_fall=frows)
     Path(args.output).write_text(json.dumps(out, indent=2))
     print(f"machine: {machine}")
     print(f"\n{'model':24s} {'backend':7s} {'nnz':>5s} {'raw ops':>8s} {'CSE ops':>8s} {'C bytes':>8s} "
@@ -150,6 +193,15 @@ def main(argv=None):
         print(f"{r['formulation']:14s} {r['t_end']:7.2f} {r['steps']:6d} {r['rhs_calls']:6d} {r['rhs_us']:8.1f} "
               f"{r['simulate_ms']:8.1f} {base if base is not None else float('nan'):13.1f} "
               f"{r['ratio_to_thesis_cpp'] if r['ratio_to_thesis_cpp'] is not None else float('nan'):6.2f}")
+    if "skipped" not in crow:
+        c = crow
+        print(f"\nECS -> task space, compiled vs numpy path: rhs {c['rhs_compiled_us']:.1f} vs {c['rhs_numpy_us']:.1f} us, "
+              f"inverse dynamics {c['inverse_compiled_us']:.1f} vs {c['inverse_numpy_us']:.1f} us, "
+              f"1 s free fall {c['free_fall_compiled_ms']:.1f} vs {c['free_fall_numpy_ms']:.1f} ms "
+              f"({c['free_fall_rhs_calls']} rhs); generation {c['generate_s']:.2f} s + compile {c['compile_s']:.2f} s")
+        print(f"target: free fall <= {TARGET_FREE_FALL_RATIO} x the thesis C++ measured here "
+              f"({THESIS_CPP_MEASURED_HERE_MS:.0f} ms): {c['free_fall_compiled_ms']:.1f} ms = "
+              f"{c['ratio_to_thesis_cpp']:.3f} x -> {'met' if c['target_met'] else 'MISSED'}")
     print(f"\nwrote {args.output}")
 
 

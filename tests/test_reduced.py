@@ -121,3 +121,46 @@ def test_instances_keep_their_own_parameters(params):
     y = np.r_[0, 0, 1.1, 0, 0, 0, np.zeros(6)]
     za, zb = a.rhs(0.0, y)[8], b.rhs(0.0, y)[8]
     assert za < 0 and zb < 0 and abs(zb / za - 20.0 / params.gravity) < 1e-9
+
+
+def test_jets_equal_direct_time_derivatives():
+    from pmdyn.symbolic.inverse import jets
+    a, b, c = sp.symbols("a b c", real=True)
+    ad, bd, cd, add, bdd, cdd = sp.symbols("ad bd cd add bdd cdd", real=True)
+    t = sp.Symbol("t")
+    exprs = [sp.atan2(a * sp.sin(b), c + a ** 2), sp.sqrt(a ** 2 + b ** 2 + c ** 2) * sp.cos(a * b)]
+    defs, vals, firsts, seconds = jets(exprs, [a, b, c], [ad, bd, cd], [add, bdd, cdd])
+    point = {a: 0.3, b: -0.7, c: 1.1, ad: 0.5, bd: -0.2, cd: 0.9, add: 0.4, bdd: -1.3, cdd: 0.2}
+    env = dict(point)
+    for s, e in defs:
+        env[s] = float(e.xreplace(env))
+    f = {a: sp.Function("A")(t), b: sp.Function("B")(t), c: sp.Function("C")(t)}
+    for e, v, v1, v2 in zip(exprs, vals, firsts, seconds):
+        et = e.xreplace(f)
+        d1, d2 = sp.diff(et, t), sp.diff(et, t, 2)
+        rep = {}
+        for s, fn in f.items():
+            rep[sp.Derivative(fn, (t, 2))] = {a: add, b: bdd, c: cdd}[s]
+        for s, fn in f.items():
+            rep[sp.Derivative(fn, t)] = {a: ad, b: bd, c: cd}[s]
+        back = {fn: s for s, fn in f.items()}
+        ref1 = float(d1.subs(rep).xreplace(back).xreplace(point))
+        ref2 = float(d2.subs(rep).xreplace(back).xreplace(point))
+        assert abs(float(v.xreplace(env)) - float(e.xreplace(point))) < 1e-14
+        assert abs(float(v1.xreplace(env)) - ref1) < 1e-13
+        assert abs(float(v2.xreplace(env)) - ref2) < 1e-12
+
+
+def test_lower_with_prologue_orders_and_prunes_definitions():
+    from pmdyn.codegen.kernel import lower
+    x, y = sp.symbols("x y", real=True)
+    u, v, unused = sp.symbols("u v unused", real=True)
+    low = lower("t", [("x", [x, y])], [("out", sp.Matrix([u * v + sp.sin(u), v ** 2]), False)], "t",
+                prologue=[(u, x + y), (unused, sp.exp(x) * 3), (v, u * sp.cos(u))])
+    ns = {}
+    exec(low["py_src"], ns)
+    out = ns["t"]([0.2, 0.5], [0.0, 0.0])
+    uu = 0.7
+    vv = uu * np.cos(uu)
+    assert np.allclose(out, [uu * vv + np.sin(uu), vv ** 2], rtol=1e-15)
+    assert "exp" not in low["c_src"]          # the unused definition is pruned

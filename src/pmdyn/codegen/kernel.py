@@ -159,8 +159,36 @@ def _requested_backend(backend):
     return backend
 
 
-def lower(name, inputs, outputs, func="kernel"):
+def _topological(assignments, results):
+    """The (symbol, expression) assignments that the results use, each after those whose symbols it uses."""
+    defined = {s for s, _ in assignments}
+    deps = {s: (e.free_symbols & defined) - {s} for s, e in assignments}
+    expr = dict(assignments)
+    done, order = set(), []
+    roots = set().union(*[e.free_symbols & defined for e in results]) if results else set()
+    for s, _ in assignments:
+        if s not in roots:
+            continue
+        stack = [(s, False)]
+        while stack:
+            node, ready = stack.pop()
+            if node in done:
+                continue
+            if ready:
+                done.add(node)
+                order.append((node, expr[node]))
+                continue
+            stack.append((node, True))
+            stack.extend((d, False) for d in deps[node] if d not in done)
+    return order
+
+
+def lower(name, inputs, outputs, func="kernel", prologue=()):
     """Layout, joint CSE and printing of a set of outputs (no compilation).
+
+    ``prologue``: ordered (symbol, expression) definitions evaluated before the outputs, each in the inputs and
+    the earlier definitions (e.g. a closed-form map and its derivatives as a computational graph); the outputs
+    may use their symbols.
 
     Returns a dict with the blocks, the C and Python sources, the raw and CSE'd operation counts and the
     time of each step; :func:`generate` writes these sources, and the book uses it to measure the size of
@@ -169,11 +197,22 @@ def lower(name, inputs, outputs, func="kernel"):
     first = inputs[0][1] if inputs else ()
     blocks, exprs = _layout(outputs, first)
     mapping, decls = _rename(inputs)
+    pro = []
+    for k, (sym, e) in enumerate(prologue):
+        new = sp.Symbol(f"v_{k}", real=True)
+        pro.append((new, sp.sympify(e).xreplace(mapping)))
+        mapping[sym] = new
     exprs = [e.xreplace(mapping) for e in exprs]
-    raw_ops = int(sum(sp.count_ops(e) for e in exprs))
+    pro_ops = int(sum(sp.count_ops(e) for _, e in pro))
+    raw_ops = int(sum(sp.count_ops(e) for e in exprs)) + pro_ops
     t1 = time.perf_counter()
     with stage(f"common-subexpression elimination of {name!r} ({len(exprs)} nonzeros)"):
-        subexprs, results = sp.cse(exprs, symbols=sp.numbered_symbols("w"), order="none")
+        subexprs, results = sp.cse([e for _, e in pro] + exprs, symbols=sp.numbered_symbols("w"), order="none")
+        results_pro = results[:len(pro)]
+    if pro:
+        # one joint CSE over the definitions and the outputs; then emit every assignment after the ones it uses
+        results = results[len(pro):]
+        subexprs = _topological(list(subexprs) + [(s, e) for (s, _), e in zip(pro, results_pro)], results)
     t_cse = time.perf_counter() - t1
     cse_ops = int(sum(sp.count_ops(e) for _, e in subexprs) + sum(sp.count_ops(e) for e in results))
     t2 = time.perf_counter()
@@ -181,7 +220,7 @@ def lower(name, inputs, outputs, func="kernel"):
         py_src = _emit_py(func, inputs, decls, subexprs, results)
         c_src = _emit_c(func, inputs, decls, subexprs, results)
     t_print = time.perf_counter() - t2
-    return dict(blocks=blocks, exprs=exprs, subexprs=subexprs, raw_ops=raw_ops, cse_ops=cse_ops,
+    return dict(blocks=blocks, exprs=exprs, subexprs=subexprs, results=results, raw_ops=raw_ops, cse_ops=cse_ops,
                 c_src=c_src, py_src=py_src, c_bytes=len(c_src.encode()), py_bytes=len(py_src.encode()),
                 nonzeros=len(exprs), cse_s=t_cse, print_s=t_print)
 

@@ -37,7 +37,7 @@ from . import cache
 from .kernel import CFLAGS, GENERATOR_VERSION, Kernel, compiler, lower
 from .progress import stage
 
-REDUCED_VERSION = "pmdyn-reduced-4"
+REDUCED_VERSION = "pmdyn-reduced-5"
 
 # return codes of the generated functions
 OK, GUARD, BLOCK_SINGULAR, NOT_SPD, FORCE_MAP_SINGULAR = 0, 1, 2, 3, 4
@@ -278,46 +278,60 @@ int @NAME@_rhs(const double *restrict y, const double *restrict u, const double 
     return 0;
 }
 
-/* inverse dynamics: Q_x = S^T (M (S xdd + c) + h + G) and, when the inputs map to coordinates through a
-   constant B (Q = B u), the inputs u solving (B^T S)^T u = Q_x. out = (Q_x, u). */
+/* inverse dynamics from the generated system H u = r (pmdyn.symbolic.inverse): out = (Q_x, u), Q_x = -r the
+   task-space generalised force S^T (M qdd + h + G), u the inputs (e.g. actuator forces) */
+#if HAS_ID
+void @ID@(const double *restrict x, const double *restrict xd, const double *restrict xdd, const double *restrict p,
+          const double *restrict lim, double *restrict out);
+
 int @NAME@_inverse(const double *restrict y, const double *restrict xdd, const double *restrict p,
                    const double *restrict lim, double *restrict out, double *restrict info)
 {
-    reduced_t r;
-    double zero_u[NU > 0 ? NU : 1];
-    memset(zero_u, 0, sizeof zero_u);
-    int code = prepare(y, zero_u, p, lim, &r, info);
-    if (code) return code;
-    double qdd[N], tau[N];
-    for (int i = 0; i < N; i++) {
-        double s = r.c[i];
-        for (int j = 0; j < NX; j++) s += r.S[i * NX + j] * xdd[j];
-        qdd[i] = s;
+    double o[NID_OUT], H[NX * NX], Hinv[NX * NX];
+    @ID@(y, y + NX, xdd, p, lim, o);
+    for (int g = 0; g < NGUARD; g++)
+        if (!(o[id_guard_off + g] > 0.0)) { info[0] = g; return GUARD_CODE; }
+    for (int b = 0; b < NB; b++) {
+        double det = o[id_det_off + b];
+        if (!(fabs(det) > 0.0) || !isfinite(det)) { info[0] = b; info[1] = INFINITY; info[2] = det; return BLOCK_CODE; }
     }
-    for (int i = 0; i < N; i++) tau[i] = r.h[i] + r.G[i];
-    m_times_add(&r, qdd, tau);
-    st_times(&r, tau, out);
-#if HAS_B
-    /* A = (B^T S)^T = S^T B (NX x NU, square here); solve A u = Q_x by Gauss-Jordan */
-    double A[NX * NX], Ainv[NX * NX];
-    for (int a = 0; a < NX; a++)
-        for (int b = 0; b < NU; b++) {
-            double s = 0.0;
-            for (int i = 0; i < N; i++) s += r.S[i * NX + a] * Bmat[i * NU + b];
-            A[a * NX + b] = s;
-        }
-    double det = inv_small(NX, A, Ainv);
-    double cond = (det == 0.0) ? INFINITY : norm_inf(NX, A) * norm_inf(NX, Ainv);
+    memset(H, 0, sizeof H);
+    for (int k = 0; k < NID_H; k++) H[id_h_rows[k] * NX + id_h_cols[k]] = o[id_h_off + k];
+    double det = inv_small(NX, H, Hinv);
+    double cond = (det == 0.0) ? INFINITY : norm_inf(NX, H) * norm_inf(NX, Hinv);
     if (!(cond <= COND_LIMIT)) { info[0] = -1; info[1] = cond; info[2] = det; return FORCE_CODE; }
+    double r[NX];
+    memset(r, 0, sizeof r);
+    for (int k = 0; k < NID_R; k++) r[id_r_rows[k]] = o[id_r_off + k];
     for (int a = 0; a < NX; a++) {
         double s = 0.0;
-        for (int b = 0; b < NX; b++) s += Ainv[a * NX + b] * out[b];
+        for (int b = 0; b < NX; b++) s += Hinv[a * NX + b] * r[b];
+        out[a] = -r[a];
         out[NX + a] = s;
     }
-#endif
+    info[1] = cond; info[2] = det;
     return 0;
 }
+#endif
 """
+
+
+def _ops_by_type(low):
+    """Operation counts of a lowered kernel (after CSE) by kind: MUL, ADD, SUB, DIV, POW, NEG, functions."""
+    counts = {}
+    for e in [e for _, e in low["subexprs"]] + list(low.get("results", [])):
+        v = sp.count_ops(e, visual=True)
+        for term in sp.Add.make_args(v):
+            c, sym = term.as_coeff_Mul()
+            if sym.is_Symbol:
+                counts[sym.name] = counts.get(sym.name, 0) + int(c)
+    return counts
+
+
+def solve_flops(n):
+    """Multiplications/divisions and additions of a dense n x n solve by Gaussian elimination (LU and two
+    triangular solves): n^3/3 + n^2 - n/3 and n^3/3 + n^2/2 - 5n/6 (Golub & Van Loan)."""
+    return dict(mul=round(n ** 3 / 3 + n ** 2 - n / 3), add=round(n ** 3 / 3 + n ** 2 / 2 - 5 * n / 6))
 
 
 class ReducedKernel:
@@ -328,11 +342,11 @@ class ReducedKernel:
         self.entry, self.meta = Path(entry), meta
         self.nx, self.nu = meta["nx"], meta["nu"]
         self.guards = meta["guards"]
-        self.has_b = meta["has_b"]
+        self.has_inverse = meta["has_inverse"]
         lib = ctypes.CDLL(str(self.entry / "reduced.so"))
         self._lib = lib
         self._rhs = getattr(lib, meta["func"] + "_rhs")
-        self._inv = getattr(lib, meta["func"] + "_inverse")
+        self._inv = getattr(lib, meta["func"] + "_inverse") if self.has_inverse else self._rhs
         for fn in (self._rhs, self._inv):
             fn.restype = ctypes.c_int
             fn.argtypes = [ctypes.c_void_p] * 6
@@ -366,7 +380,7 @@ class ReducedKernel:
 
 
 def generate_reduced(name, key, mapping, guards, x_symbols, p_symbols, lim_symbols, *, n, indep, constraint_kernel,
-                     dynamics_kernel, block_rows, block_cols, input_matrix=None, cond_limit=1e12):
+                     dynamics_kernel, block_rows, block_cols, inverse=None, cond_limit=1e12):
     """Generate (or fetch from the cache) the reduced right-hand side of a model.
 
     Parameters
@@ -378,7 +392,9 @@ def generate_reduced(name, key, mapping, guards, x_symbols, p_symbols, lim_symbo
     constraint_kernel, dynamics_kernel : loaded :class:`~pmdyn.codegen.kernel.Kernel` objects of the model
         (outputs eta/J and M/h/G/Q/J/gamma); their C sources are compiled into the same library
     block_rows, block_cols : (nb, s) constraint rows and q indices of the blocks of J_y
-    input_matrix : constant (n, n_u) matrix B with Q = B u, or None
+    inverse : None or a callable returning (prologue, H, r, dets, xd_symbols, xdd_symbols): the symbolic
+        inverse-dynamics system H u = r of :func:`pmdyn.symbolic.inverse.inverse_dynamics_system` (called only
+        when the library is generated); the guards are evaluated with it
     """
     cc = compiler()
     if cc is None or constraint_kernel.kind != "c" or dynamics_kernel.kind != "c":
@@ -388,8 +404,7 @@ def generate_reduced(name, key, mapping, guards, x_symbols, p_symbols, lim_symbo
     nx = len(indep)
     nu = dynamics_kernel.inputs[2][1]
     layout = dict(n=n, indep=list(map(int, indep)), map_q=[int(i) for i, _ in mapping],
-                  blocks=[block_rows.tolist(), block_cols.tolist()], cond=cond_limit,
-                  B=None if input_matrix is None else np.asarray(input_matrix, float).tolist(),
+                  blocks=[block_rows.tolist(), block_cols.tolist()], cond=cond_limit, inverse=inverse is not None,
                   kernels=[constraint_kernel.entry.name, dynamics_kernel.entry.name], guards=[g for g, _ in guards])
     full_key = hashlib.sha256("|".join([REDUCED_VERSION, GENERATOR_VERSION, key, name, json.dumps(layout),
                                          " ".join(CFLAGS)]).encode()).hexdigest()
@@ -408,15 +423,32 @@ def generate_reduced(name, key, mapping, guards, x_symbols, p_symbols, lim_symbo
         bc, bd = constraint_kernel.blocks, dynamics_kernel.blocks
         Jc = bc["J"]
         bM, bh, bG, bQ, bg = (bd[k] for k in ("M", "h", "G", "Q", "gamma"))
-        has_b = input_matrix is not None and nu == nx
-        B = np.asarray(input_matrix, float) if has_b else np.zeros((n, max(nu, 1)))
+        id_defs, id_low = [f"#define HAS_ID {int(inverse is not None)}"], None
+        if inverse is not None:
+            prologue, H, r, dets, xd_syms, xdd_syms = inverse()
+            if H.shape != (nx, nx):
+                raise ValueError(f"{name}: the inverse dynamics needs as many inputs as independent coordinates")
+            id_low = lower(f"{name}-inverse", [("x", x_symbols), ("xd", xd_syms), ("xdd", xdd_syms),
+                                               ("p", p_symbols), ("lim", lim_symbols)],
+                           [("H", H, False), ("r", r, False), ("det", dets, False),
+                            ("guard", sp.Matrix([e for _, e in guards]), False)], func + "_id", prologue=prologue)
+            ib = {b.name: b for b in id_low["blocks"]}
+            if ib["det"].size != nb or ib["guard"].size != len(guards):
+                raise ValueError(f"{name}: a block determinant or guard of the inverse dynamics is identically zero")
+            id_defs += [f"#define NID_OUT {sum(b.size for b in id_low['blocks'])}", f"#define NID_H {ib['H'].size}",
+                        f"#define NID_R {ib['r'].size}",
+                        _ints("id_h_rows", ib["H"].rows), _ints("id_h_cols", ib["H"].cols),
+                        f"static const int id_h_off = {ib['H'].offset};",
+                        _ints("id_r_rows", ib["r"].rows), f"static const int id_r_off = {ib['r'].offset};",
+                        f"static const int id_det_off = {ib['det'].offset};",
+                        f"static const int id_guard_off = {ib['guard'].offset};"]
         defs = [f"#define N {n}", f"#define K {len(block_rows.ravel())}", f"#define NX {nx}", f"#define NB {nb}",
                 f"#define BS {bs}", f"#define MAXS {max(bs, nx)}", f"#define NU {nu}", f"#define NMAP_OUT {len(mapping) + len(guards)}",
                 f"#define NDEPV {len(mapping)}", f"#define NGUARD {len(guards)}",
                 f"#define NCON_OUT {constraint_kernel.n_out}", f"#define NDYN_OUT {dynamics_kernel.n_out}",
                 f"#define NJ_CON {Jc.size}", f"#define NM {bM.size}", f"#define NH {bh.size}",
                 f"#define NG {bG.size}", f"#define NQ {bQ.size}", f"#define NGAM {bg.size}",
-                f"#define COND_LIMIT {cond_limit!r}", f"#define HAS_B {int(has_b)}",
+                f"#define COND_LIMIT {cond_limit!r}",
                 f"#define GUARD_CODE {GUARD}", f"#define BLOCK_CODE {BLOCK_SINGULAR}",
                 f"#define NOT_SPD_CODE {NOT_SPD}", f"#define FORCE_CODE {FORCE_MAP_SINGULAR}",
                 _ints("indep", indep), _ints("map_q", [i for i, _ in mapping]),
@@ -426,26 +458,31 @@ def generate_reduced(name, key, mapping, guards, x_symbols, p_symbols, lim_symbo
                 _ints("h_rows", bh.rows), f"static const int h_off = {bh.offset};",
                 _ints("g_rows", bG.rows), f"static const int g_off = {bG.offset};",
                 _ints("q_rows", bQ.rows), f"static const int q_off = {bQ.offset};",
-                _ints("gam_rows", bg.rows), f"static const int gam_off = {bg.offset};",
-                _doubles("Bmat", B)]
+                _ints("gam_rows", bg.rows), f"static const int gam_off = {bg.offset};"] + id_defs
         driver = (f"/* generated by {REDUCED_VERSION}; do not edit */\n" + "\n".join(defs) + "\n"
                   + _DRIVER.replace("@MAP@", func + "_map").replace("@CON@", constraint_kernel.meta["func"])
-                  .replace("@DYN@", dynamics_kernel.meta["func"]).replace("@NAME@", func))
+                  .replace("@DYN@", dynamics_kernel.meta["func"]).replace("@NAME@", func)
+                  .replace("@ID@", func + "_id"))
         (tmp / "map.c").write_text(low["c_src"])
         (tmp / "driver.c").write_text(driver)
+        if id_low is not None:
+            (tmp / "inverse.c").write_text(id_low["c_src"])
         t_gen = time.perf_counter() - t0
         t1 = time.perf_counter()
         sources = [tmp / "driver.c", tmp / "map.c", constraint_kernel.entry / "kernel.c",
-                   dynamics_kernel.entry / "kernel.c"]
+                   dynamics_kernel.entry / "kernel.c"] + ([tmp / "inverse.c"] if id_low is not None else [])
         with stage(f"compiling the reduced right-hand side {name!r}"):
             cmd = [cc, *CFLAGS, "-o", str(tmp / "reduced.so"), *map(str, sources), "-lm"]
             res = subprocess.run(cmd, capture_output=True, text=True)
             if res.returncode != 0:
                 raise RuntimeError(f"compiling {name!r} failed:\n{res.stderr[-3000:]}")
         return dict(generator=REDUCED_VERSION, name=name, func=func, nx=nx, nu=nu, np=len(p_symbols),
-                    nlim=len(lim_symbols), guards=[g for g, _ in guards], has_b=bool(has_b),
+                    nlim=len(lim_symbols), guards=[g for g, _ in guards], has_inverse=id_low is not None,
                     map_raw_ops=low["raw_ops"], map_cse_ops=low["cse_ops"],
-                    c_bytes=len(driver.encode()) + low["c_bytes"],
+                    inverse_raw_ops=id_low["raw_ops"] if id_low else None,
+                    inverse_cse_ops=id_low["cse_ops"] if id_low else None,
+                    inverse_ops_by_type=_ops_by_type(id_low) if id_low else None,
+                    c_bytes=len(driver.encode()) + low["c_bytes"] + (id_low["c_bytes"] if id_low else 0),
                     seconds=dict(generate=t_gen, compile=time.perf_counter() - t1))
 
     entry = cache.store(full_key, build)

@@ -22,6 +22,7 @@ from ..errors import KinematicsError, ParameterError, SingularityError
 from ..kinematics.srspm import ik
 from ..kinematics.tracking import newton
 from ..mechanisms.srspm import extended_mechanism, inverse_kinematics, parameter_values, stroke_symbols
+from ..symbolic.inverse import inverse_dynamics_system
 from ..mechanisms.srspm_parameters import SRSPMParameters
 from .constrained import COND_LIMIT, Projection, solve_spd
 
@@ -134,14 +135,26 @@ def reduced_task_kernel(model: Model, projection: Projection, cond_limit=COND_LI
         values, guards = inverse_kinematics()
         index = {c: i for i, c in enumerate(mech.coordinates)}
         mapping = [(index[c], e) for c, e in values.items()]
-        B = sp.Matrix(mech.forces).jacobian(sp.Matrix(mech.inputs))
         solver = projection.solver
+        block_cols = projection.dep[solver.block_cols]
+        indep = list(map(int, projection.indep))
+
+        def inverse():
+            # the inverse-dynamics system H f = r (pmdyn.symbolic.inverse), from the same derivation and IK
+            B = sp.Matrix(mech.forces).jacobian(sp.Matrix(mech.inputs))
+            if B.free_symbols:
+                raise ValueError("the inverse dynamics needs forces linear in the inputs with constant coefficients")
+            qdd = [sp.Symbol(f"{c.name}_dd", real=True) for c in mech.coordinates]
+            blocks = [(list(map(int, r)), list(map(int, c))) for r, c in zip(solver.block_rows, block_cols)]
+            prologue, H, r, dets = inverse_dynamics_system(model.dynamics, values, indep, blocks, B, qdd)
+            speeds = mech.speeds()
+            return prologue, H, r, dets, [speeds[i] for i in indep], [qdd[i] for i in indep]
+
         _REDUCED[key] = generate_reduced(
             f"{mech.name}-task-rhs", model.key, mapping, [(f"leg {i} {why}", e) for i, why, e in guards],
-            mech.coordinates[:6], mech.parameters, stroke_symbols(), n=mech.n, indep=projection.indep,
+            mech.coordinates[:6], mech.parameters, stroke_symbols(), n=mech.n, indep=indep,
             constraint_kernel=model.constraint_kernel, dynamics_kernel=model.kernel,
-            block_rows=solver.block_rows, block_cols=projection.dep[solver.block_cols],
-            input_matrix=np.array(B, dtype=float) if not B.free_symbols else None, cond_limit=cond_limit)
+            block_rows=solver.block_rows, block_cols=block_cols, inverse=inverse, cond_limit=cond_limit)
     kern = _REDUCED[key]
     # each caller gets its own buffers (parameters, inputs) on the one loaded library
     return None if kern is None else ReducedKernel(kern.entry, kern.meta)
@@ -188,7 +201,7 @@ class ExtendedTask(_Extended):
         """Actuator forces (N) that give the pose accelerations xddot at (x, xdot): the computed-torque
         control law's model term. Returns (f, Q_x) with Q_x = S^T (M qdd + h + G) the task-space force."""
         y = np.concatenate([np.asarray(x, float), np.asarray(xdot, float)])
-        if self.fast is not None:
+        if self.fast is not None and self.fast.has_inverse:
             code, out = self.fast.inverse(y, xddot)
             if code == 0:
                 return out[6:].copy(), out[:6].copy()
@@ -202,11 +215,15 @@ class ExtendedTask(_Extended):
         T = self.model.evaluate(q, qd, self.p)
         Qx = self.projection.inverse(T.M, T.h, T.G, T.J, T.gamma, np.asarray(xddot, float), _Where(t, q),
                                      self.cond_limit, factored)
-        S = factored[0]
-        B = np.array(sp.Matrix(self.model.mechanism.forces).jacobian(sp.Matrix(self.model.mechanism.inputs)),
-                     dtype=float)
-        A = S.T @ B
+        A = factored[0].T @ self._input_matrix()
         return np.linalg.solve(A, Qx), Qx
+
+    def _input_matrix(self):
+        # B with Q = B u (the forces act on the leg lengths): constant for this model
+        if not hasattr(self, "_B"):
+            mech = self.model.mechanism
+            self._B = np.array(sp.Matrix(mech.forces).jacobian(sp.Matrix(mech.inputs)), dtype=float)
+        return self._B
 
     def configuration(self, x, t=None):
         theta, phi, psi = ik(self.params, x)

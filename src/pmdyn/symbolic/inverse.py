@@ -1,0 +1,114 @@
+"""Inverse dynamics in independent coordinates as one symbolic system, small by construction.
+
+For a mechanism whose dependent coordinates y have a closed form y(x) (e.g. the SRSPM's inverse
+kinematics) and whose constraint Jacobian has square blocks J_y,b on them (one per leg), the equations
+
+    tau = M qdd + h + G = J^T lambda + B u,        tau = (tau_x, tau_y)
+
+are solved for the inputs u without forming S or any n x n product: block by block,
+lambda_b = J_y,b^-T (tau_y,b - B_y,b u), and the rows of x leave the square system
+
+    H u = r,    H = sum_b J_x,b^T J_y,b^-T B_y,b - B_x,    r = sum_b J_x,b^T J_y,b^-T tau_y,b - tau_x.
+
+(H u = r is S^T B u = S^T tau of thesis Eq. 5.6 with S = [I; -J_y^-1 J_x].) The states of the dependent
+coordinates come from :func:`jets`: value, first and second time derivative of y(x) by forward-mode
+differentiation along the common-subexpression graph of the closed form, so no Jacobian of y is formed.
+"""
+
+from __future__ import annotations
+
+import sympy as sp
+
+from .lagrange import Dynamics
+
+
+def jets(exprs, variables, rates, accelerations, prefix="_jet"):
+    """Value, first and second time derivative of each expression f(variables).
+
+    The variables move with the given rates and accelerations (symbols or expressions). Every node
+    ``w = g(a, b, ...)`` of the expressions' CSE graph gets ``w' = sum g_a a'`` and
+    ``w'' = sum g_a a'' + sum g_ab a' b'``, so shared factors are differentiated once.
+
+    Returns ``(definitions, values, firsts, seconds)``: ordered (symbol, expression) definitions to evaluate
+    first, and per expression its value, first and second derivative in terms of those symbols.
+    """
+    subs, reduced = sp.cse(list(exprs), symbols=sp.numbered_symbols(prefix), order="none")
+    d1 = dict(zip(variables, rates))
+    d2 = dict(zip(variables, accelerations))
+    defs = []
+
+    def jet(f):
+        args = [a for a in f.free_symbols if a in d1]
+        grads = {a: sp.diff(f, a) for a in args}
+        first = sp.Add(*[grads[a] * d1[a] for a in args])
+        second = sp.Add(*[grads[a] * d2[a] for a in args])
+        for i, a in enumerate(args):
+            for b in args[i:]:
+                hab = sp.diff(grads[a], b)
+                if hab != 0:
+                    second += (1 if a == b else 2) * hab * d1[a] * d1[b]
+        return first, second
+
+    for w, f in subs:
+        first, second = jet(f)
+        w1, w2 = sp.Symbol(f"{w.name}_1"), sp.Symbol(f"{w.name}_2")
+        defs += [(w, f), (w1, first), (w2, second)]
+        d1[w], d2[w] = w1, w2
+    values, firsts, seconds = [], [], []
+    for r in reduced:
+        first, second = jet(r)
+        values.append(r)
+        firsts.append(first)
+        seconds.append(second)
+    return defs, values, firsts, seconds
+
+
+def inverse_dynamics_system(dyn: Dynamics, closed_form: dict, indep, blocks, input_matrix, accel_symbols):
+    """The symbolic inverse-dynamics system ``H u = r`` of a mechanism reduced to independent coordinates.
+
+    Parameters
+    ----------
+    dyn : the derivation (M, h, G, J in the coordinates q, speeds qd)
+    closed_form : {dependent coordinate symbol: expression in the independent coordinates and parameters}
+    indep : indices of the independent coordinates in q
+    blocks : list of (constraint rows, q indices) of the square blocks of J_y
+    input_matrix : constant sympy Matrix B (n x n_u) with Q = B u
+    accel_symbols : the symbols of qdd, one per coordinate
+
+    Returns ``(prologue, H, r, dets)``: the ordered definitions of the dependent coordinates, their rates
+    and accelerations (in x, xd, xdd), and the outputs in terms of them; ``dets`` are the determinants of
+    the blocks J_y,b (zero where a block is singular).
+    """
+    q, qd = list(dyn.q), list(dyn.qd)
+    n = len(q)
+    x = [q[i] for i in indep]
+    dep = list(closed_form)
+    defs, values, firsts, seconds = jets([closed_form[c] for c in dep], x, [qd[i] for i in indep],
+                                         [accel_symbols[i] for i in indep])
+    index = {c: i for i, c in enumerate(q)}
+    prologue = list(defs)
+    for c, v, v1, v2 in zip(dep, values, firsts, seconds):
+        k = index[c]
+        prologue += [(q[k], v), (qd[k], v1), (accel_symbols[k], v2)]
+    qdd = sp.Matrix(accel_symbols)
+    tau = dyn.M * qdd + dyn.h + dyn.G
+    B = sp.Matrix(input_matrix)
+    J = dyn.J
+    ix = list(indep)
+    H = -B.extract(ix, list(range(B.shape[1])))
+    r = -tau.extract(ix, [0])
+    dets = []
+    for rows, cols in blocks:
+        Jy = J.extract(list(rows), list(cols))
+        Jx = J.extract(list(rows), ix)
+        adjT = Jy.adjugate().T
+        det = Jy.det(method="berkowitz")
+        dets.append(det)
+        # J_y^-T v = adj(J_y)^T v / det: one division per block, shared by r and H
+        inv_det = 1 / det
+        r += Jx.T * (adjT * tau.extract(list(cols), [0])) * inv_det
+        H += Jx.T * (adjT * B.extract(list(cols), list(range(B.shape[1])))) * inv_det
+    return prologue, H, r, sp.Matrix(dets)
+
+
+__all__ = ["jets", "inverse_dynamics_system"]
