@@ -27,7 +27,7 @@ help:
 	@echo "make test     unit tests, nbval over every chapter, the strict book build, the browser check"
 	@echo "make chapter NB=book/01-introduction.ipynb   execute and build one chapter alone"
 	@echo "make lab      open the notebooks in JupyterLab"
-	@echo "make bench    run the benchmarks (benchmarks/run.py)"
+	@echo "make bench    run the benchmarks (benchmarks/run.py, peers.py with the peers installed, targets.py)"
 	@echo "make clean    remove the build outputs (keeps .venv)"
 
 # ---- environment ---------------------------------------------------------------------------
@@ -88,9 +88,12 @@ browser: venv
 	$(BIN)/python -m pytest tests/test_viz_browser.py -m browser
 
 # ---- working with the project ----------------------------------------------------------------
+# Kernels, formulations and the compiled path (run.py), the peer engines if `make peers` installed them
+# (peers.py), then the targets of issue 8 from both records (targets.py). Reports only; nothing asserts a time.
 bench: venv
-	@if [ -f benchmarks/run.py ]; then $(BIN)/python benchmarks/run.py; \
-	else echo "benchmarks/run.py does not exist yet: nothing to run"; fi
+	$(BIN)/python benchmarks/run.py
+	$(BIN)/python benchmarks/peers.py
+	$(BIN)/python benchmarks/targets.py
 
 lab: venv
 	$(BIN)/jupyter lab $(ROOT_FLAG) book/

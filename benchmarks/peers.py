@@ -50,7 +50,11 @@ def main(argv=None):
     args = ap.parse_args(argv)
     repeats = 3 if args.quick else 7
 
-    import pinocchio as pin
+    try:
+        import pinocchio as pin
+    except ImportError as exc:
+        print(f"peers skipped: Pinocchio is not installed ({exc}); run `make peers` first")
+        return None
 
     import pmdyn
     from pmdyn.errors import SimulationError

@@ -84,6 +84,9 @@ def kernel_rows(quick):
 # machine: 45 ms median wall time (../shared/notes/toolchain.md). Issue 8's target: at most 0.25 x that.
 THESIS_CPP_MEASURED_HERE_MS = 45.0
 TARGET_FREE_FALL_RATIO = 0.25
+# Khalil & Guegan (2004), as reproduced in the thesis's Table 1.1: kinematic model 659 '*' + 299 '+', inverse
+# dynamic model 631 '*' + 489 '+' for the Gough-Stewart platform: 2078 operations in all.
+KHALIL_GUEGAN_OPS = 659 + 299 + 631 + 489
 
 
 def compiled_rows(quick):
@@ -112,6 +115,13 @@ def compiled_rows(quick):
         row[f"free_fall_{label}_ms"] = median_time(run, 5 if quick else 21) * 1e3
         row["free_fall_rhs_calls"] = sol.nfev
     meta = fast.fast.meta
+    from pmdyn.codegen.reduced import solve_flops
+    solve = solve_flops(6)
+    by_type = meta["inverse_ops_by_type"] or {}
+    row.update(inverse_kernel_cse_ops=meta["inverse_cse_ops"], inverse_ops_by_type=by_type,
+               inverse_solve_flops=solve, inverse_total_ops=meta["inverse_cse_ops"] + solve["mul"] + solve["add"],
+               khalil_guegan_ops=KHALIL_GUEGAN_OPS)
+    row["inverse_target_met"] = row["inverse_total_ops"] < KHALIL_GUEGAN_OPS
     row.update(generate_s=meta["seconds"]["generate"], compile_s=meta["seconds"]["compile"],
                map_cse_ops=meta["map_cse_ops"], constraint_kernel_cse_ops=fast.model.constraint_kernel.meta["cse_ops"],
                dynamics_kernel_cse_ops=fast.model.kernel.meta["cse_ops"],
@@ -199,6 +209,10 @@ def main(argv=None):
               f"inverse dynamics {c['inverse_compiled_us']:.1f} vs {c['inverse_numpy_us']:.1f} us, "
               f"1 s free fall {c['free_fall_compiled_ms']:.1f} vs {c['free_fall_numpy_ms']:.1f} ms "
               f"({c['free_fall_rhs_calls']} rhs); generation {c['generate_s']:.2f} s + compile {c['compile_s']:.2f} s")
+        print(f"inverse dynamics (pose, rates, accelerations -> leg forces): generated system {c['inverse_kernel_cse_ops']} "
+              f"ops after CSE {c['inverse_ops_by_type']} + 6x6 solve {c['inverse_solve_flops']} = "
+              f"{c['inverse_total_ops']} ops vs Khalil & Guegan {KHALIL_GUEGAN_OPS} -> "
+              f"{'met' if c['inverse_target_met'] else 'MISSED'}")
         print(f"target: free fall <= {TARGET_FREE_FALL_RATIO} x the thesis C++ measured here "
               f"({THESIS_CPP_MEASURED_HERE_MS:.0f} ms): {c['free_fall_compiled_ms']:.1f} ms = "
               f"{c['ratio_to_thesis_cpp']:.3f} x -> {'met' if c['target_met'] else 'MISSED'}")

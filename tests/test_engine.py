@@ -172,7 +172,7 @@ def test_four_bar_matches_sympy_mechanics():
         lam_ref = sol[6:]
         assert np.allclose(np.abs(lam), np.abs(lam_ref), rtol=1e-9, atol=1e-9)
         # and the projected (independent-coordinate) dynamics give the same accelerations
-        bJ = model.kernel.block("J")
+        bJ = model.constraint_kernel.block("J")
         proj = Projection(3, [0], bJ.rows, bJ.cols, 2)
         Mx, bx, S, c = proj.reduce(T.M, T.h, T.G, T.J, T.gamma)
         assert np.allclose(S @ solve_spd(Mx, bx) + c, qdd, rtol=1e-10, atol=1e-10)
@@ -248,7 +248,7 @@ def test_energy_conserved_in_unforced_closed_loop_simulation():
     mech, vals = four_bar()
     model = Model(mech)
     p = model.parameters(vals)
-    bJ = model.kernel.block("J")
+    bJ = model.constraint_kernel.block("J")
     proj = Projection(3, [0], bJ.rows, bJ.cols, 2)
     q0, qd0 = _consistent_four_bar_state(model, p, 0.3, 2.0)
     state = {"q": q0.copy()}

@@ -29,7 +29,7 @@ from sympy.printing.pycode import PythonCodePrinter
 from . import cache
 from .progress import stage
 
-GENERATOR_VERSION = "pmdyn-codegen-4"   # 4: gamma by forward-mode differentiation
+GENERATOR_VERSION = "pmdyn-codegen-5"   # 4: gamma by forward-mode differentiation; 5: J only in the constraint kernel
 CFLAGS = ("-O2", "-fPIC", "-shared", "-fno-math-errno")
 BACKENDS = ("c", "python")
 

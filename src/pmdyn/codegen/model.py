@@ -56,7 +56,8 @@ class Model:
                                           lambda: [("eta", self.dynamics.eta, False),
                                                    ("J", self.dynamics.J, False)], backend)
         b = self.kernel.blocks
-        self._bM, self._bh, self._bG, self._bQ, self._bJ, self._bg = (b[k] for k in ("M", "h", "G", "Q", "J", "gamma"))
+        self._bM, self._bh, self._bG, self._bQ, self._bg = (b[k] for k in ("M", "h", "G", "Q", "gamma"))
+        self._bJ = self.constraint_kernel.blocks["J"]
         self.n, self.k = m.n, m.k
         self._zero_inputs = np.zeros(len(m.inputs))
 
@@ -67,9 +68,10 @@ class Model:
         return derive(self.mechanism, angular=self.angular)
 
     def _dynamics_outputs(self):
+        # J_eta lives in the constraint kernel only: the dynamics kernel is evaluated where J is already known
         d = self.dynamics
         return [("M", d.M, True), ("h", d.h, False), ("G", d.G, False), ("Q", d.Q, False),
-                ("J", d.J, False), ("gamma", d.gamma, False)]
+                ("gamma", d.gamma, False)]
 
     def parameters(self, values):
         """The run-time parameter vector from a mapping {symbol or name: value}."""
@@ -79,8 +81,9 @@ class Model:
     def evaluate(self, q, qd, p, u=None):
         """All coefficients at (q, qd) as dense arrays (:class:`Terms`); inputs u default to zero."""
         flat = self.kernel(q, qd, self._zero_inputs if u is None else u, p)
+        J = self._bJ.dense(self.constraint_kernel(q, p))
         return Terms(self._bM.dense(flat), self._bh.dense(flat)[:, 0], self._bG.dense(flat)[:, 0],
-                     self._bQ.dense(flat)[:, 0], self._bJ.dense(flat), self._bg.dense(flat)[:, 0])
+                     self._bQ.dense(flat)[:, 0], J, self._bg.dense(flat)[:, 0])
 
     def energy(self, q, qd, p):
         """(T, V): kinetic and potential energy (J)."""

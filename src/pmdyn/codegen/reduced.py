@@ -8,7 +8,7 @@ translation unit that does the whole right-hand side in a single foreign call:
 1. the dependent coordinates from a closed-form map ``y = y(x)`` (e.g. the SRSPM's inverse kinematics),
    generated from its symbolic expressions like any kernel, with *guards* (expressions that must be
    positive where the map is valid);
-2. the constraint Jacobian J at q and, per block of the dependent part J_y (found from the sparsity
+2. the constraint Jacobian J at q (generated with the map) and, per block of the dependent part J_y (found from the sparsity
    pattern, e.g. one 3x3 block per leg), its inverse with an infinity-norm condition check;
 3. S = [I; -J_y^-1 J_x], qdot = S xdot, then the dynamics kernel at (q, qdot);
 4. c = [0; -J_y^-1 gamma], M_x = S^T M S, b_x = S^T (Q - h - G - M c), a Cholesky factorisation of M_x
@@ -37,7 +37,7 @@ from . import cache
 from .kernel import CFLAGS, GENERATOR_VERSION, Kernel, compiler, lower
 from .progress import stage
 
-REDUCED_VERSION = "pmdyn-reduced-5"
+REDUCED_VERSION = "pmdyn-reduced-6"
 
 # return codes of the generated functions
 OK, GUARD, BLOCK_SINGULAR, NOT_SPD, FORCE_MAP_SINGULAR = 0, 1, 2, 3, 4
@@ -59,7 +59,6 @@ _DRIVER = r"""
 #include <string.h>
 
 void @MAP@(const double *restrict x, const double *restrict p, const double *restrict lim, double *restrict out);
-void @CON@(const double *restrict q, const double *restrict p, double *restrict out);
 void @DYN@(const double *restrict q, const double *restrict qd, const double *restrict u, const double *restrict p,
            double *restrict out);
 
@@ -142,18 +141,18 @@ static void m_times_add(const reduced_t *r, const double *w, double *v)
 static int prepare(const double *y, const double *u, const double *p, const double *lim, reduced_t *r,
                    double *info)
 {
-    double mo[NMAP_OUT], co[NCON_OUT], dy[NDYN_OUT];
+    double mo[NMAP_OUT], dy[NDYN_OUT];
     double J[K * N];
     double Binv[NB][BS * BS];
     @MAP@(y, p, lim, mo);
     for (int g = 0; g < NGUARD; g++)
-        if (!(mo[NDEPV + g] > 0.0)) { info[0] = g; return GUARD_CODE; }
+        if (!(mo[guard_off + g] > 0.0)) { info[0] = g; return GUARD_CODE; }
     for (int i = 0; i < NX; i++) r->q[indep[i]] = y[i];
-    for (int k = 0; k < NDEPV; k++) r->q[map_q[k]] = mo[k];
+    for (int k = 0; k < NDEPV; k++) r->q[map_q[k]] = mo[y_off + k];
 
-    @CON@(r->q, p, co);
+    /* J_eta at q comes with the map (same expression graph as the closed form) */
     memset(J, 0, sizeof J);
-    for (int k = 0; k < NJ_CON; k++) J[jc_rows[k] * N + jc_cols[k]] = co[jc_off + k];
+    for (int k = 0; k < NJ_MAP; k++) J[jm_rows[k] * N + jm_cols[k]] = mo[jm_off + k];
 
     /* per-block inverses of J_y with their condition numbers */
     double worst = 0.0; int worst_b = -1;
@@ -278,6 +277,13 @@ int @NAME@_rhs(const double *restrict y, const double *restrict u, const double 
     return 0;
 }
 
+/* the same functions with one context block per caller: p (NP), lim (NLIM), u (NUB), info (4); three or four
+   pointer arguments keep the foreign call cheap */
+int @NAME@_rhs_ctx(const double *restrict y, double *restrict out, double *restrict ctx)
+{
+    return @NAME@_rhs(y, ctx + NP + NLIM, ctx, ctx + NP, out, ctx + NP + NLIM + NUB);
+}
+
 /* inverse dynamics from the generated system H u = r (pmdyn.symbolic.inverse): out = (Q_x, u), Q_x = -r the
    task-space generalised force S^T (M qdd + h + G), u the inputs (e.g. actuator forces) */
 #if HAS_ID
@@ -312,6 +318,12 @@ int @NAME@_inverse(const double *restrict y, const double *restrict xdd, const d
     info[1] = cond; info[2] = det;
     return 0;
 }
+
+int @NAME@_inverse_ctx(const double *restrict y, const double *restrict xdd, double *restrict out,
+                       double *restrict ctx)
+{
+    return @NAME@_inverse(y, xdd, ctx, ctx + NP, out, ctx + NP + NLIM + NUB);
+}
 #endif
 """
 
@@ -345,20 +357,22 @@ class ReducedKernel:
         self.has_inverse = meta["has_inverse"]
         lib = ctypes.CDLL(str(self.entry / "reduced.so"))
         self._lib = lib
-        self._rhs = getattr(lib, meta["func"] + "_rhs")
-        self._inv = getattr(lib, meta["func"] + "_inverse") if self.has_inverse else self._rhs
-        for fn in (self._rhs, self._inv):
-            fn.restype = ctypes.c_int
-            fn.argtypes = [ctypes.c_void_p] * 6
+        self._rhs = getattr(lib, meta["func"] + "_rhs_ctx")
+        self._rhs.restype, self._rhs.argtypes = ctypes.c_int, [ctypes.c_void_p] * 3
+        self._inv = getattr(lib, meta["func"] + "_inverse_ctx") if self.has_inverse else None
+        if self._inv is not None:
+            self._inv.restype, self._inv.argtypes = ctypes.c_int, [ctypes.c_void_p] * 4
         self.y = np.zeros(2 * self.nx)
-        self.u = np.zeros(max(self.nu, 1))
         self.xdd = np.zeros(self.nx)
-        self.p = np.zeros(meta["np"])
-        self.lim = np.zeros(meta["nlim"])
         self.out = np.zeros(2 * self.nx)
-        self.info = np.zeros(4)
-        self._a_rhs = [b.ctypes.data for b in (self.y, self.u, self.p, self.lim, self.out, self.info)]
-        self._a_inv = [b.ctypes.data for b in (self.y, self.xdd, self.p, self.lim, self.out, self.info)]
+        n_p, n_lim, n_u = meta["np"], meta["nlim"], max(self.nu, 1)
+        self.ctx = np.zeros(n_p + n_lim + n_u + 4)       # views below: parameters, limits, inputs, info
+        self.p = self.ctx[:n_p]
+        self.lim = self.ctx[n_p:n_p + n_lim]
+        self.u = self.ctx[n_p + n_lim:n_p + n_lim + n_u]
+        self.info = self.ctx[n_p + n_lim + n_u:]
+        self._a_rhs = [b.ctypes.data for b in (self.y, self.out, self.ctx)]
+        self._a_inv = [b.ctypes.data for b in (self.y, self.xdd, self.out, self.ctx)]
         self._call_rhs, self._call_inv = self._rhs, self._inv
 
     def set_parameters(self, p, lim):
@@ -379,8 +393,8 @@ class ReducedKernel:
         return code, self.out.copy()
 
 
-def generate_reduced(name, key, mapping, guards, x_symbols, p_symbols, lim_symbols, *, n, indep, constraint_kernel,
-                     dynamics_kernel, block_rows, block_cols, inverse=None, cond_limit=1e12):
+def generate_reduced(name, key, mapping, guards, x_symbols, p_symbols, lim_symbols, *, q_symbols, jacobian, n,
+                     indep, dynamics_kernel, block_rows, block_cols, inverse=None, cond_limit=1e12):
     """Generate (or fetch from the cache) the reduced right-hand side of a model.
 
     Parameters
@@ -388,16 +402,18 @@ def generate_reduced(name, key, mapping, guards, x_symbols, p_symbols, lim_symbo
     mapping : list of (coordinate index in q, sympy expression in x_symbols and p_symbols): the closed-form
         dependent coordinates
     guards : list of (label, expression) that must be positive where the mapping is valid
+    q_symbols : the coordinates; jacobian : callable returning the constraint Jacobian J_eta(q) (sympy), generated
+        with the closed form (its dependent coordinates as definitions) so that one expression graph gives both
     n : number of coordinates; indep : indices of the independent coordinates (x) in q
-    constraint_kernel, dynamics_kernel : loaded :class:`~pmdyn.codegen.kernel.Kernel` objects of the model
-        (outputs eta/J and M/h/G/Q/J/gamma); their C sources are compiled into the same library
+    dynamics_kernel : the loaded :class:`~pmdyn.codegen.kernel.Kernel` of the model (outputs M/h/G/Q/J/gamma); its
+        C source is compiled into the same library
     block_rows, block_cols : (nb, s) constraint rows and q indices of the blocks of J_y
     inverse : None or a callable returning (prologue, H, r, dets, xd_symbols, xdd_symbols): the symbolic
         inverse-dynamics system H u = r of :func:`pmdyn.symbolic.inverse.inverse_dynamics_system` (called only
         when the library is generated); the guards are evaluated with it
     """
     cc = compiler()
-    if cc is None or constraint_kernel.kind != "c" or dynamics_kernel.kind != "c":
+    if cc is None or dynamics_kernel.kind != "c":
         return None
     block_rows, block_cols = np.asarray(block_rows), np.asarray(block_cols)
     nb, bs = block_rows.shape
@@ -405,23 +421,24 @@ def generate_reduced(name, key, mapping, guards, x_symbols, p_symbols, lim_symbo
     nu = dynamics_kernel.inputs[2][1]
     layout = dict(n=n, indep=list(map(int, indep)), map_q=[int(i) for i, _ in mapping],
                   blocks=[block_rows.tolist(), block_cols.tolist()], cond=cond_limit, inverse=inverse is not None,
-                  kernels=[constraint_kernel.entry.name, dynamics_kernel.entry.name], guards=[g for g, _ in guards])
+                  kernels=[dynamics_kernel.entry.name], guards=[g for g, _ in guards])
     full_key = hashlib.sha256("|".join([REDUCED_VERSION, GENERATOR_VERSION, key, name, json.dumps(layout),
                                          " ".join(CFLAGS)]).encode()).hexdigest()
     func = "pmdyn_" + "".join(ch if ch.isalnum() else "_" for ch in name)
 
     def build(tmp: Path):
         t0 = time.perf_counter()
-        outs = [("y", sp.Matrix([e for _, e in mapping]), False),
-                ("guard", sp.Matrix([e for _, e in guards]), False)]
-        # the map's outputs must all be stored (a zero guard would be dropped by the sparse layout)
+        dep_syms = [q_symbols[i] for i, _ in mapping]
+        outs = [("y", sp.Matrix(dep_syms), False), ("guard", sp.Matrix([e for _, e in guards]), False),
+                ("J", sp.Matrix(jacobian()), False)]
         low = lower(f"{name}-map", [("x", x_symbols), ("p", p_symbols), ("lim", lim_symbols)], outs,
-                    func + "_map")
-        sizes = [b.size for b in low["blocks"]]
-        if sizes != [len(mapping), len(guards)]:
+                    func + "_map", prologue=[(q_symbols[i], e) for i, e in mapping])
+        mb = {b.name: b for b in low["blocks"]}
+        # every value and guard must be stored (an identically zero one would be dropped by the sparse layout)
+        if mb["y"].size != len(mapping) or mb["guard"].size != len(guards):
             raise ValueError(f"{name}: a closed-form value or guard is identically zero")
-        bc, bd = constraint_kernel.blocks, dynamics_kernel.blocks
-        Jc = bc["J"]
+        bd = dynamics_kernel.blocks
+        Jc = mb["J"]
         bM, bh, bG, bQ, bg = (bd[k] for k in ("M", "h", "G", "Q", "gamma"))
         id_defs, id_low = [f"#define HAS_ID {int(inverse is not None)}"], None
         if inverse is not None:
@@ -443,16 +460,18 @@ def generate_reduced(name, key, mapping, guards, x_symbols, p_symbols, lim_symbo
                         f"static const int id_det_off = {ib['det'].offset};",
                         f"static const int id_guard_off = {ib['guard'].offset};"]
         defs = [f"#define N {n}", f"#define K {len(block_rows.ravel())}", f"#define NX {nx}", f"#define NB {nb}",
-                f"#define BS {bs}", f"#define MAXS {max(bs, nx)}", f"#define NU {nu}", f"#define NMAP_OUT {len(mapping) + len(guards)}",
+                f"#define BS {bs}", f"#define MAXS {max(bs, nx)}", f"#define NU {nu}",
+                f"#define NMAP_OUT {sum(b.size for b in low['blocks'])}",
+                f"#define NP {len(p_symbols)}", f"#define NLIM {len(lim_symbols)}", f"#define NUB {max(nu, 1)}",
                 f"#define NDEPV {len(mapping)}", f"#define NGUARD {len(guards)}",
-                f"#define NCON_OUT {constraint_kernel.n_out}", f"#define NDYN_OUT {dynamics_kernel.n_out}",
-                f"#define NJ_CON {Jc.size}", f"#define NM {bM.size}", f"#define NH {bh.size}",
+                f"#define NDYN_OUT {dynamics_kernel.n_out}", f"#define NJ_MAP {Jc.size}", f"#define NM {bM.size}", f"#define NH {bh.size}",
                 f"#define NG {bG.size}", f"#define NQ {bQ.size}", f"#define NGAM {bg.size}",
                 f"#define COND_LIMIT {cond_limit!r}",
                 f"#define GUARD_CODE {GUARD}", f"#define BLOCK_CODE {BLOCK_SINGULAR}",
                 f"#define NOT_SPD_CODE {NOT_SPD}", f"#define FORCE_CODE {FORCE_MAP_SINGULAR}",
                 _ints("indep", indep), _ints("map_q", [i for i, _ in mapping]),
-                _ints("jc_rows", Jc.rows), _ints("jc_cols", Jc.cols), f"static const int jc_off = {Jc.offset};",
+                _ints("jm_rows", Jc.rows), _ints("jm_cols", Jc.cols), f"static const int jm_off = {Jc.offset};",
+                f"static const int y_off = {mb['y'].offset};", f"static const int guard_off = {mb['guard'].offset};",
                 _ints("blk_rows", block_rows), _ints("blk_cols", block_cols),
                 _ints("m_rows", bM.rows), _ints("m_cols", bM.cols), f"static const int m_off = {bM.offset};",
                 _ints("h_rows", bh.rows), f"static const int h_off = {bh.offset};",
@@ -460,7 +479,7 @@ def generate_reduced(name, key, mapping, guards, x_symbols, p_symbols, lim_symbo
                 _ints("q_rows", bQ.rows), f"static const int q_off = {bQ.offset};",
                 _ints("gam_rows", bg.rows), f"static const int gam_off = {bg.offset};"] + id_defs
         driver = (f"/* generated by {REDUCED_VERSION}; do not edit */\n" + "\n".join(defs) + "\n"
-                  + _DRIVER.replace("@MAP@", func + "_map").replace("@CON@", constraint_kernel.meta["func"])
+                  + _DRIVER.replace("@MAP@", func + "_map")
                   .replace("@DYN@", dynamics_kernel.meta["func"]).replace("@NAME@", func)
                   .replace("@ID@", func + "_id"))
         (tmp / "map.c").write_text(low["c_src"])
@@ -469,8 +488,7 @@ def generate_reduced(name, key, mapping, guards, x_symbols, p_symbols, lim_symbo
             (tmp / "inverse.c").write_text(id_low["c_src"])
         t_gen = time.perf_counter() - t0
         t1 = time.perf_counter()
-        sources = [tmp / "driver.c", tmp / "map.c", constraint_kernel.entry / "kernel.c",
-                   dynamics_kernel.entry / "kernel.c"] + ([tmp / "inverse.c"] if id_low is not None else [])
+        sources = [tmp / "driver.c", tmp / "map.c", dynamics_kernel.entry / "kernel.c"] + ([tmp / "inverse.c"] if id_low is not None else [])
         with stage(f"compiling the reduced right-hand side {name!r}"):
             cmd = [cc, *CFLAGS, "-o", str(tmp / "reduced.so"), *map(str, sources), "-lm"]
             res = subprocess.run(cmd, capture_output=True, text=True)

@@ -152,8 +152,8 @@ def reduced_task_kernel(model: Model, projection: Projection, cond_limit=COND_LI
 
         _REDUCED[key] = generate_reduced(
             f"{mech.name}-task-rhs", model.key, mapping, [(f"leg {i} {why}", e) for i, why, e in guards],
-            mech.coordinates[:6], mech.parameters, stroke_symbols(), n=mech.n, indep=indep,
-            constraint_kernel=model.constraint_kernel, dynamics_kernel=model.kernel,
+            mech.coordinates[:6], mech.parameters, stroke_symbols(), q_symbols=mech.coordinates,
+            jacobian=lambda: model.dynamics.J, n=mech.n, indep=indep, dynamics_kernel=model.kernel,
             block_rows=solver.block_rows, block_cols=block_cols, inverse=inverse, cond_limit=cond_limit)
     kern = _REDUCED[key]
     # each caller gets its own buffers (parameters, inputs) on the one loaded library
@@ -190,12 +190,14 @@ class ExtendedTask(_Extended):
                   f"did not: info = {self.fast.info.tolist()}")
 
     def rhs(self, t, y):
-        if self.fast is None:
+        fast = self.fast
+        if fast is None:
             return super().rhs(t, y)
-        code, out = self.fast.rhs(y)
+        fast.y[:] = y                     # inlined ReducedKernel.rhs: this is the integrator's inner loop
+        code = fast._call_rhs(*fast._a_rhs)
         if code:
             self._fail(code, t, y)
-        return out
+        return fast.out.copy()
 
     def inverse_dynamics(self, x, xdot, xddot, t=None):
         """Actuator forces (N) that give the pose accelerations xddot at (x, xdot): the computed-torque

@@ -1,0 +1,72 @@
+"""Issue 8's performance targets, read from the records of benchmarks/run.py and benchmarks/peers.py.
+
+    .venv/bin/python benchmarks/targets.py        (the last step of `make bench`)
+
+Prints one line per target (value, target, met or missed) and writes benchmarks/targets.json. Only reports:
+no test asserts a timing.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+
+
+def targets(results: dict, peers: dict | None) -> list[dict]:
+    rows = []
+    c = results.get("compiled_task_space", {})
+    if "free_fall_compiled_ms" in c:
+        rows.append(dict(target="1 s free fall (ECS -> task, RKF45 1e-6) / thesis C++ measured here",
+                         value=c["ratio_to_thesis_cpp"], limit=c["target_ratio"], unit="x",
+                         detail=f"{c['free_fall_compiled_ms']:.2f} ms vs {c['thesis_cpp_measured_here_ms']:.0f} ms"))
+        rows.append(dict(target="inverse-dynamics operations / Khalil & Guegan's 2078",
+                         value=c["inverse_total_ops"] / c["khalil_guegan_ops"], limit=1.0, unit="x",
+                         detail=f"{c['inverse_total_ops']} ops (generated {c['inverse_kernel_cse_ops']} + "
+                                f"6x6 solve {sum(c['inverse_solve_flops'].values())})"))
+    if peers:
+        pc = peers.get("per_call", {})
+        if pc:
+            rows.append(dict(target="one right-hand side / one Pinocchio constraintDynamics call",
+                             value=pc["ratio"], limit=0.2, unit="x",
+                             detail=f"{pc['pmdyn_ecs_task_rhs_s'] * 1e6:.1f} us vs "
+                                    f"{pc['pinocchio_constraintDynamics_s'] * 1e6:.1f} us"))
+        mj = peers.get("mujoco", {})
+        pairs = [p for p in mj.get("equal_accuracy", []) if p.get("ratio") is not None]
+        if pairs:
+            p = min(pairs, key=lambda p: abs(p["dt"] - 1e-4))      # the issue's "small time step"
+            rows.append(dict(target=f"equal-accuracy 1 s simulation / MuJoCo (RK4, dt = {p['dt']:g} s)",
+                             value=p["ratio"], limit=0.05, unit="x",
+                             detail=f"pmdyn rkf45 tol {p['pmdyn_tol']:g}: {p['pmdyn_integration_seconds'] * 1e3:.1f} ms "
+                                    f"vs MuJoCo {p['mujoco_seconds'] * 1e3:.0f} ms at pose deviation <= "
+                                    f"{p['level']:.1e}"))
+        eq = peers.get("equal_accuracy", {}).get("thesis_rkf45_accuracy", {})
+        if eq.get("ratio") is not None:
+            rows.append(dict(target="equal-accuracy 1 s simulation / Pinocchio (RK4) [reported, no target]",
+                             value=eq["ratio"], limit=None, unit="x",
+                             detail=f"pose deviation <= {eq['level']:.1e}"))
+    for r in rows:
+        r["met"] = None if r["limit"] is None else bool(r["value"] <= r["limit"])
+    return rows
+
+
+def main(argv=None):
+    res_path, peers_path = HERE / "results.json", HERE / "peers.json"
+    if not res_path.is_file():
+        sys.exit("benchmarks/results.json is missing: run benchmarks/run.py first")
+    results = json.loads(res_path.read_text())
+    peers = json.loads(peers_path.read_text()) if peers_path.is_file() else None
+    rows = targets(results, peers)
+    print(f"\n{'target':78s} {'value':>8s} {'limit':>6s}  result")
+    for r in rows:
+        lim = "" if r["limit"] is None else f"{r['limit']:.2f}"
+        verdict = "-" if r["met"] is None else ("met" if r["met"] else "MISSED")
+        print(f"{r['target']:78s} {r['value']:8.3f} {lim:>6s}  {verdict}   ({r['detail']})")
+    (HERE / "targets.json").write_text(json.dumps(rows, indent=2) + "\n")
+    print("wrote benchmarks/targets.json")
+
+
+if __name__ == "__main__":
+    main()
