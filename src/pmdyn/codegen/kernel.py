@@ -29,7 +29,8 @@ from sympy.printing.pycode import PythonCodePrinter
 from . import cache
 from .progress import stage
 
-GENERATOR_VERSION = "pmdyn-codegen-5"   # 4: gamma by forward-mode differentiation; 5: J only in the constraint kernel
+GENERATOR_VERSION = "pmdyn-codegen-6"   # 4: gamma by forward-mode differentiation; 5: J only in the constraint
+# kernel; 6: half-integer powers through sqrt
 CFLAGS = ("-O2", "-fPIC", "-shared", "-fno-math-errno")
 BACKENDS = ("c", "python")
 
@@ -115,6 +116,15 @@ class _CPrinter(C99CodePrinter):
         if expr.exp.is_Integer and -4 <= expr.exp <= -1:
             b = self.parenthesize(expr.base, 100)
             return "(1.0/(" + "*".join([b] * int(-expr.exp)) + "))"
+        # half-integer powers through sqrt: pow() is several times slower
+        if expr.exp == sp.Rational(-1, 2):
+            return f"(1.0/sqrt({self._print(expr.base)}))"
+        if expr.exp == sp.Rational(3, 2):
+            b = self.parenthesize(expr.base, 100)
+            return f"({b}*sqrt({self._print(expr.base)}))"
+        if expr.exp == sp.Rational(-3, 2):
+            b = self.parenthesize(expr.base, 100)
+            return f"(1.0/({b}*sqrt({self._print(expr.base)})))"
         return super()._print_Pow(expr)
 
 

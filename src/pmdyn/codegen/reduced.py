@@ -7,10 +7,12 @@ translation unit that does the whole right-hand side in a single foreign call:
 
 1. the dependent coordinates from a closed-form map ``y = y(x)`` (e.g. the SRSPM's inverse kinematics),
    generated from its symbolic expressions like any kernel, with *guards* (expressions that must be
-   positive where the map is valid);
+   positive where the map is valid); the closed form is substituted into the model's expressions, so
+   that e.g. sin(atan2(a, b)) becomes a / sqrt(a^2 + b^2) and no trigonometric function is called;
 2. the constraint Jacobian J at q (generated with the map) and, per block of the dependent part J_y (found from the sparsity
    pattern, e.g. one 3x3 block per leg), its inverse with an infinity-norm condition check;
-3. S = [I; -J_y^-1 J_x], qdot = S xdot, then the dynamics kernel at (q, qdot);
+3. S = [I; -J_y^-1 J_x], qdot = S xdot, then M, h, G, Q and gamma at (x, qdot) (the model's expressions with
+   the closed form substituted, one joint CSE);
 4. c = [0; -J_y^-1 gamma], M_x = S^T M S, b_x = S^T (Q - h - G - M c), a Cholesky factorisation of M_x
    and the solve for xddot.
 
@@ -26,6 +28,7 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import json
+import os
 import subprocess
 import time
 from pathlib import Path
@@ -37,7 +40,10 @@ from . import cache
 from .kernel import CFLAGS, GENERATOR_VERSION, Kernel, compiler, lower
 from .progress import stage
 
-REDUCED_VERSION = "pmdyn-reduced-6"
+REDUCED_VERSION = "pmdyn-reduced-8"
+
+# the driver's loops have compile-time bounds (the sizes are #defines): unrolled they run ~1.3x faster (measured)
+DRIVER_FLAGS = ("-funroll-loops",)
 
 # return codes of the generated functions
 OK, GUARD, BLOCK_SINGULAR, NOT_SPD, FORCE_MAP_SINGULAR = 0, 1, 2, 3, 4
@@ -59,7 +65,7 @@ _DRIVER = r"""
 #include <string.h>
 
 void @MAP@(const double *restrict x, const double *restrict p, const double *restrict lim, double *restrict out);
-void @DYN@(const double *restrict q, const double *restrict qd, const double *restrict u, const double *restrict p,
+void @DYN@(const double *restrict x, const double *restrict qd, const double *restrict u, const double *restrict p,
            double *restrict out);
 
 /* inverse of the s x s matrix A (row-major) by Gauss-Jordan with partial pivoting; returns det (0 if singular) */
@@ -124,7 +130,7 @@ static double norm_inf(int s, const double *A)
 
 /* state shared by the right-hand side and the inverse dynamics */
 typedef struct {
-    double q[N], qd[N], S[N * NX], c[N], Mv[NM], h[N], G[N], Q[N];   /* M kept sparse: its NM stored entries */
+    double qd[N], S[N * NX], c[N], Mv[NM], h[N], G[N], Q[N];   /* M kept sparse: its NM stored entries */
 } reduced_t;
 
 /* v += M w for the sparse symmetric M (upper entries m_rows <= m_cols) */
@@ -147,8 +153,6 @@ static int prepare(const double *y, const double *u, const double *p, const doub
     @MAP@(y, p, lim, mo);
     for (int g = 0; g < NGUARD; g++)
         if (!(mo[guard_off + g] > 0.0)) { info[0] = g; return GUARD_CODE; }
-    for (int i = 0; i < NX; i++) r->q[indep[i]] = y[i];
-    for (int k = 0; k < NDEPV; k++) r->q[map_q[k]] = mo[y_off + k];
 
     /* J_eta at q comes with the map (same expression graph as the closed form) */
     memset(J, 0, sizeof J);
@@ -189,7 +193,7 @@ static int prepare(const double *y, const double *u, const double *p, const doub
         r->qd[i] = s;
     }
 
-    @DYN@(r->q, r->qd, u, p, dy);
+    @DYN@(y, r->qd, u, p, dy);
     for (int k = 0; k < NM; k++) r->Mv[k] = dy[m_off + k];
     double gam[K];
     memset(r->h, 0, sizeof r->h); memset(r->G, 0, sizeof r->G); memset(r->Q, 0, sizeof r->Q);
@@ -340,6 +344,10 @@ def _ops_by_type(low):
     return counts
 
 
+def _merge(a, b):
+    return {k: a.get(k, 0) + b.get(k, 0) for k in sorted(set(a) | set(b))}
+
+
 def solve_flops(n):
     """Multiplications/divisions and additions of a dense n x n solve by Gaussian elimination (LU and two
     triangular solves): n^3/3 + n^2 - n/3 and n^3/3 + n^2/2 - 5n/6 (Golub & Van Loan)."""
@@ -393,8 +401,18 @@ class ReducedKernel:
         return code, self.out.copy()
 
 
-def generate_reduced(name, key, mapping, guards, x_symbols, p_symbols, lim_symbols, *, q_symbols, jacobian, n,
-                     indep, dynamics_kernel, block_rows, block_cols, inverse=None, cond_limit=1e12):
+def closed_form_graph(mapping, q_symbols):
+    """The closed-form dependent coordinates as an expression graph: (definitions, substitution), the CSE nodes of
+    the values and {dependent coordinate: its value in those nodes}. Substituted (not defined as symbols),
+    functions of the coordinates simplify on construction, e.g. sin(atan2(a, b)) = a / sqrt(a^2 + b^2), so the
+    generated code calls no trigonometric function for them."""
+    subs, values = sp.cse([e for _, e in mapping], symbols=sp.numbered_symbols("_cf"), order="none")
+    return list(subs), {q_symbols[i]: v for (i, _), v in zip(mapping, values)}
+
+
+def generate_reduced(name, key, mapping, guards, x_symbols, p_symbols, lim_symbols, *, q_symbols, qd_symbols,
+                     u_symbols, jacobian, dynamics, n, indep, block_rows, block_cols, inverse=None, inverse_version="",
+                     cond_limit=1e12, backend=None):
     """Generate (or fetch from the cache) the reduced right-hand side of a model.
 
     Parameters
@@ -402,42 +420,50 @@ def generate_reduced(name, key, mapping, guards, x_symbols, p_symbols, lim_symbo
     mapping : list of (coordinate index in q, sympy expression in x_symbols and p_symbols): the closed-form
         dependent coordinates
     guards : list of (label, expression) that must be positive where the mapping is valid
-    q_symbols : the coordinates; jacobian : callable returning the constraint Jacobian J_eta(q) (sympy), generated
-        with the closed form (its dependent coordinates as definitions) so that one expression graph gives both
+    q_symbols, qd_symbols, u_symbols : the coordinates, their rates and the inputs of the model
+    jacobian : callable returning the constraint Jacobian J_eta(q); dynamics : callable returning the model's
+        outputs [("M", M, True), ("h", ...), ("G", ...), ("Q", ...), ("gamma", ...)] in q, qd, u. Both are
+        generated with the closed form substituted (:func:`closed_form_graph`), called only on generation
     n : number of coordinates; indep : indices of the independent coordinates (x) in q
-    dynamics_kernel : the loaded :class:`~pmdyn.codegen.kernel.Kernel` of the model (outputs M/h/G/Q/J/gamma); its
-        C source is compiled into the same library
     block_rows, block_cols : (nb, s) constraint rows and q indices of the blocks of J_y
     inverse : None or a callable returning (prologue, H, r, dets, xd_symbols, xdd_symbols): the symbolic
         inverse-dynamics system H u = r of :func:`pmdyn.symbolic.inverse.inverse_dynamics_system` (called only
-        when the library is generated); the guards are evaluated with it
+        when the library is generated); the guards are evaluated with it. ``inverse_version`` (part of the cache
+        key) names the derivation that produced it
     """
     cc = compiler()
-    if cc is None or dynamics_kernel.kind != "c":
+    if cc is None or (backend or os.environ.get("PMDYN_BACKEND") or "auto") == "python":
         return None
     block_rows, block_cols = np.asarray(block_rows), np.asarray(block_cols)
     nb, bs = block_rows.shape
     nx = len(indep)
-    nu = dynamics_kernel.inputs[2][1]
+    nu = len(u_symbols)
     layout = dict(n=n, indep=list(map(int, indep)), map_q=[int(i) for i, _ in mapping],
-                  blocks=[block_rows.tolist(), block_cols.tolist()], cond=cond_limit, inverse=inverse is not None,
-                  kernels=[dynamics_kernel.entry.name], guards=[g for g, _ in guards])
+                  blocks=[block_rows.tolist(), block_cols.tolist()], cond=cond_limit,
+                  inverse=inverse_version if inverse is not None else None,
+                  guards=[g for g, _ in guards])
     full_key = hashlib.sha256("|".join([REDUCED_VERSION, GENERATOR_VERSION, key, name, json.dumps(layout),
-                                         " ".join(CFLAGS)]).encode()).hexdigest()
+                                         " ".join(CFLAGS + DRIVER_FLAGS)]).encode()).hexdigest()
     func = "pmdyn_" + "".join(ch if ch.isalnum() else "_" for ch in name)
 
     def build(tmp: Path):
         t0 = time.perf_counter()
+        graph, closed = closed_form_graph(mapping, q_symbols)
         dep_syms = [q_symbols[i] for i, _ in mapping]
-        outs = [("y", sp.Matrix(dep_syms), False), ("guard", sp.Matrix([e for _, e in guards]), False),
-                ("J", sp.Matrix(jacobian()), False)]
+        # the dependent coordinates themselves are not needed: J and the dynamics use their closed form
+        outs = [("guard", sp.Matrix([e for _, e in guards]), False),
+                ("J", sp.Matrix(jacobian()).xreplace(closed), False)]
         low = lower(f"{name}-map", [("x", x_symbols), ("p", p_symbols), ("lim", lim_symbols)], outs,
-                    func + "_map", prologue=[(q_symbols[i], e) for i, e in mapping])
+                    func + "_map", prologue=graph)
+        dyn_outs = [(nm, sp.Matrix(m).xreplace(closed), sym) for nm, m, sym in dynamics()]
+        dyn_low = lower(f"{name}-dynamics", [("x", x_symbols), ("qd", qd_symbols), ("u", u_symbols),
+                                             ("p", p_symbols)], dyn_outs, func + "_dyn", prologue=graph)
         mb = {b.name: b for b in low["blocks"]}
         # every value and guard must be stored (an identically zero one would be dropped by the sparse layout)
-        if mb["y"].size != len(mapping) or mb["guard"].size != len(guards):
-            raise ValueError(f"{name}: a closed-form value or guard is identically zero")
-        bd = dynamics_kernel.blocks
+        if mb["guard"].size != len(guards):
+            raise ValueError(f"{name}: a guard is identically zero")
+        bd = {b.name: b for b in dyn_low["blocks"]}
+        n_dyn = sum(b.size for b in dyn_low["blocks"])
         Jc = mb["J"]
         bM, bh, bG, bQ, bg = (bd[k] for k in ("M", "h", "G", "Q", "gamma"))
         id_defs, id_low = [f"#define HAS_ID {int(inverse is not None)}"], None
@@ -464,14 +490,14 @@ def generate_reduced(name, key, mapping, guards, x_symbols, p_symbols, lim_symbo
                 f"#define NMAP_OUT {sum(b.size for b in low['blocks'])}",
                 f"#define NP {len(p_symbols)}", f"#define NLIM {len(lim_symbols)}", f"#define NUB {max(nu, 1)}",
                 f"#define NDEPV {len(mapping)}", f"#define NGUARD {len(guards)}",
-                f"#define NDYN_OUT {dynamics_kernel.n_out}", f"#define NJ_MAP {Jc.size}", f"#define NM {bM.size}", f"#define NH {bh.size}",
+                f"#define NDYN_OUT {n_dyn}", f"#define NJ_MAP {Jc.size}", f"#define NM {bM.size}", f"#define NH {bh.size}",
                 f"#define NG {bG.size}", f"#define NQ {bQ.size}", f"#define NGAM {bg.size}",
                 f"#define COND_LIMIT {cond_limit!r}",
                 f"#define GUARD_CODE {GUARD}", f"#define BLOCK_CODE {BLOCK_SINGULAR}",
                 f"#define NOT_SPD_CODE {NOT_SPD}", f"#define FORCE_CODE {FORCE_MAP_SINGULAR}",
                 _ints("indep", indep), _ints("map_q", [i for i, _ in mapping]),
                 _ints("jm_rows", Jc.rows), _ints("jm_cols", Jc.cols), f"static const int jm_off = {Jc.offset};",
-                f"static const int y_off = {mb['y'].offset};", f"static const int guard_off = {mb['guard'].offset};",
+                f"static const int guard_off = {mb['guard'].offset};",
                 _ints("blk_rows", block_rows), _ints("blk_cols", block_cols),
                 _ints("m_rows", bM.rows), _ints("m_cols", bM.cols), f"static const int m_off = {bM.offset};",
                 _ints("h_rows", bh.rows), f"static const int h_off = {bh.offset};",
@@ -480,23 +506,25 @@ def generate_reduced(name, key, mapping, guards, x_symbols, p_symbols, lim_symbo
                 _ints("gam_rows", bg.rows), f"static const int gam_off = {bg.offset};"] + id_defs
         driver = (f"/* generated by {REDUCED_VERSION}; do not edit */\n" + "\n".join(defs) + "\n"
                   + _DRIVER.replace("@MAP@", func + "_map")
-                  .replace("@DYN@", dynamics_kernel.meta["func"]).replace("@NAME@", func)
+                  .replace("@DYN@", func + "_dyn").replace("@NAME@", func)
                   .replace("@ID@", func + "_id"))
         (tmp / "map.c").write_text(low["c_src"])
+        (tmp / "dynamics.c").write_text(dyn_low["c_src"])
         (tmp / "driver.c").write_text(driver)
         if id_low is not None:
             (tmp / "inverse.c").write_text(id_low["c_src"])
         t_gen = time.perf_counter() - t0
         t1 = time.perf_counter()
-        sources = [tmp / "driver.c", tmp / "map.c", dynamics_kernel.entry / "kernel.c"] + ([tmp / "inverse.c"] if id_low is not None else [])
+        sources = [tmp / "driver.c", tmp / "map.c", tmp / "dynamics.c"] + ([tmp / "inverse.c"] if id_low is not None else [])
         with stage(f"compiling the reduced right-hand side {name!r}"):
-            cmd = [cc, *CFLAGS, "-o", str(tmp / "reduced.so"), *map(str, sources), "-lm"]
+            cmd = [cc, *CFLAGS, *DRIVER_FLAGS, "-o", str(tmp / "reduced.so"), *map(str, sources), "-lm"]
             res = subprocess.run(cmd, capture_output=True, text=True)
             if res.returncode != 0:
                 raise RuntimeError(f"compiling {name!r} failed:\n{res.stderr[-3000:]}")
         return dict(generator=REDUCED_VERSION, name=name, func=func, nx=nx, nu=nu, np=len(p_symbols),
                     nlim=len(lim_symbols), guards=[g for g, _ in guards], has_inverse=id_low is not None,
-                    map_raw_ops=low["raw_ops"], map_cse_ops=low["cse_ops"],
+                    map_raw_ops=low["raw_ops"], map_cse_ops=low["cse_ops"], dynamics_cse_ops=dyn_low["cse_ops"],
+                    rhs_ops_by_type=_merge(_ops_by_type(low), _ops_by_type(dyn_low)),
                     inverse_raw_ops=id_low["raw_ops"] if id_low else None,
                     inverse_cse_ops=id_low["cse_ops"] if id_low else None,
                     inverse_ops_by_type=_ops_by_type(id_low) if id_low else None,

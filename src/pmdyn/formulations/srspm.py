@@ -22,7 +22,7 @@ from ..errors import KinematicsError, ParameterError, SingularityError
 from ..kinematics.srspm import ik
 from ..kinematics.tracking import newton
 from ..mechanisms.srspm import extended_mechanism, inverse_kinematics, parameter_values, stroke_symbols
-from ..symbolic.inverse import inverse_dynamics_system
+from ..symbolic.inverse import INVERSE_VERSION, inverse_dynamics_system
 from ..mechanisms.srspm_parameters import SRSPMParameters
 from .constrained import COND_LIMIT, Projection, solve_spd
 
@@ -153,8 +153,10 @@ def reduced_task_kernel(model: Model, projection: Projection, cond_limit=COND_LI
         _REDUCED[key] = generate_reduced(
             f"{mech.name}-task-rhs", model.key, mapping, [(f"leg {i} {why}", e) for i, why, e in guards],
             mech.coordinates[:6], mech.parameters, stroke_symbols(), q_symbols=mech.coordinates,
-            jacobian=lambda: model.dynamics.J, n=mech.n, indep=indep, dynamics_kernel=model.kernel,
-            block_rows=solver.block_rows, block_cols=block_cols, inverse=inverse, cond_limit=cond_limit)
+            qd_symbols=mech.speeds(), u_symbols=mech.inputs, jacobian=lambda: model.dynamics.J,
+            dynamics=model._dynamics_outputs, n=mech.n, indep=indep, backend=model.kernel.kind,
+            block_rows=solver.block_rows, block_cols=block_cols, inverse=inverse, inverse_version=INVERSE_VERSION,
+            cond_limit=cond_limit)
     kern = _REDUCED[key]
     # each caller gets its own buffers (parameters, inputs) on the one loaded library
     return None if kern is None else ReducedKernel(kern.entry, kern.meta)

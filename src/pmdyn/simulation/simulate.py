@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import inspect
 import time
 from dataclasses import dataclass, field
 
@@ -66,11 +67,17 @@ def read_csv(path):
     return {name: data[:, i] for i, name in enumerate(CSV_HEADER)}
 
 
-def make_formulation(name="ecs-task", params=None, backend=None):
-    """The formulation object (its right-hand side, initial state, checks) of the given name."""
+def make_formulation(name="ecs-task", params=None, backend=None, compiled=True):
+    """The formulation object (its right-hand side, initial state, checks) of the given name.
+
+    ``compiled=False`` selects the numpy path of a formulation that also has a compiled right-hand side
+    (``ecs-task``); the others have only one path."""
     if name not in FORMULATIONS:
         raise ParameterError(f"unknown formulation {name!r}; choose one of {sorted(FORMULATIONS)}")
-    return FORMULATIONS[name](params, backend=backend)
+    cls = FORMULATIONS[name]
+    if "fast" in inspect.signature(cls.__init__).parameters:
+        return cls(params, backend=backend, fast=compiled)
+    return cls(params, backend=backend)
 
 
 def _sample(form, t, Y, x0, checks):
@@ -92,7 +99,7 @@ def _sample(form, t, Y, x0, checks):
 
 def simulate(x0, xdot0=None, *, formulation="ecs-task", t_end=1.0, samples=100, method="rkf45",
              rtol=1e-6, atol=1e-6, h0=None, params: SRSPMParameters | None = None, checks=False,
-             backend=None, dt=None) -> Trajectory:
+             backend=None, dt=None, compiled=True) -> Trajectory:
     """Simulate the unforced SRSPM from pose x0 (m, Cayley parameters) with rates xdot0.
 
     Parameters
@@ -103,6 +110,8 @@ def simulate(x0, xdot0=None, *, formulation="ecs-task", t_end=1.0, samples=100, 
     method : "rkf45" (GSL semantics, the thesis's C++ solver), "dop853" (high accuracy) or "rk4" (needs dt)
     rtol, atol : tolerances of the adaptive methods; h0 : initial step of rkf45 (s)
     checks : also compute e1, e2, e3 at every output
+    compiled : use the compiled right-hand side where the formulation has one (``ecs-task`` with a C
+        compiler); False selects its numpy path (same results to rounding, for comparisons)
 
     Raises
     ------
@@ -115,7 +124,7 @@ def simulate(x0, xdot0=None, *, formulation="ecs-task", t_end=1.0, samples=100, 
         raise ParameterError(f"t_end must be a positive number of seconds, got {t_end}")
     if int(samples) < 1:
         raise ParameterError(f"samples must be >= 1, got {samples}")
-    form = make_formulation(formulation, params, backend)
+    form = make_formulation(formulation, params, backend, compiled)
     x0 = np.asarray(x0, dtype=float)
     y0 = form.initial_state(x0, xdot0)
     t_eval = np.linspace(0.0, t_end, int(samples) + 1)

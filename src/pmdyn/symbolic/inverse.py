@@ -21,6 +21,9 @@ import sympy as sp
 
 from .lagrange import Dynamics
 
+# part of the cache key of code generated from inverse_dynamics_system: bump when its output changes
+INVERSE_VERSION = "pmdyn-inverse-2"   # 2: the closed form substituted, no trigonometric calls
+
 
 def jets(exprs, variables, rates, accelerations, prefix="_jet"):
     """Value, first and second time derivative of each expression f(variables).
@@ -75,8 +78,9 @@ def inverse_dynamics_system(dyn: Dynamics, closed_form: dict, indep, blocks, inp
     input_matrix : constant sympy Matrix B (n x n_u) with Q = B u
     accel_symbols : the symbols of qdd, one per coordinate
 
-    Returns ``(prologue, H, r, dets)``: the ordered definitions of the dependent coordinates, their rates
-    and accelerations (in x, xd, xdd), and the outputs in terms of them; ``dets`` are the determinants of
+    Returns ``(prologue, H, r, dets)``: the ordered definitions of the closed form's expression graph and of the
+    dependent coordinates' rates and accelerations (in x, xd, xdd), and the outputs in terms of them (the
+    dependent coordinates substituted by their closed form); ``dets`` are the determinants of
     the blocks J_y,b (zero where a block is singular).
     """
     q, qd = list(dyn.q), list(dyn.qd)
@@ -87,13 +91,15 @@ def inverse_dynamics_system(dyn: Dynamics, closed_form: dict, indep, blocks, inp
                                          [accel_symbols[i] for i in indep])
     index = {c: i for i, c in enumerate(q)}
     prologue = list(defs)
+    closed = {}
     for c, v, v1, v2 in zip(dep, values, firsts, seconds):
         k = index[c]
-        prologue += [(q[k], v), (qd[k], v1), (accel_symbols[k], v2)]
+        closed[q[k]] = v            # substituted, so that e.g. sin(atan2(a, b)) = a / sqrt(a^2 + b^2)
+        prologue += [(qd[k], v1), (accel_symbols[k], v2)]
     qdd = sp.Matrix(accel_symbols)
-    tau = dyn.M * qdd + dyn.h + dyn.G
+    tau = (dyn.M * qdd + dyn.h + dyn.G).xreplace(closed)
     B = sp.Matrix(input_matrix)
-    J = dyn.J
+    J = dyn.J.xreplace(closed)
     ix = list(indep)
     H = -B.extract(ix, list(range(B.shape[1])))
     r = -tau.extract(ix, [0])
@@ -111,4 +117,4 @@ def inverse_dynamics_system(dyn: Dynamics, closed_form: dict, indep, blocks, inp
     return prologue, H, r, sp.Matrix(dets)
 
 
-__all__ = ["jets", "inverse_dynamics_system"]
+__all__ = ["jets", "inverse_dynamics_system", "INVERSE_VERSION"]
