@@ -125,10 +125,28 @@ class _Extended:
         return q[LEGS]
 
 
+def task_inverse_system(model: Model, projection: Projection):
+    """The symbolic inverse dynamics H f = r of the ECS mapped to task space (:mod:`pmdyn.symbolic.inverse`):
+    (prologue, H, r, dets, tau, xd symbols, xdd symbols), from the model's derivation and the closed-form IK."""
+    mech = model.mechanism
+    B = sp.Matrix(mech.forces).jacobian(sp.Matrix(mech.inputs))
+    if B.free_symbols:
+        raise ValueError("the inverse dynamics needs forces linear in the inputs with constant coefficients")
+    values, _ = inverse_kinematics()
+    qdd = [sp.Symbol(f"{c.name}_dd", real=True) for c in mech.coordinates]
+    solver = projection.solver
+    block_cols = projection.dep[solver.block_cols]
+    blocks = [(list(map(int, r)), list(map(int, c))) for r, c in zip(solver.block_rows, block_cols)]
+    indep = list(map(int, projection.indep))
+    prologue, H, r, dets, tau = inverse_dynamics_system(model.dynamics, values, indep, blocks, B, qdd)
+    speeds = mech.speeds()
+    return prologue, H, r, dets, tau, [speeds[i] for i in indep], [qdd[i] for i in indep]
+
+
 def reduced_task_kernel(model: Model, projection: Projection, cond_limit=COND_LIMIT):
     """The compiled ECS -> task-space right-hand side (:mod:`pmdyn.codegen.reduced`) of the model: the
-    symbolic closed-form IK, the model's constraint and dynamics kernels and the per-leg block reduction in
-    one C function. None without a C backend."""
+    symbolic closed-form IK, the model's constraint Jacobian and dynamics and the per-leg block reduction in
+    one C function, with the inverse dynamics of :func:`task_inverse_system`. None without a C backend."""
     key = (model.key, model.kernel.kind, cond_limit)
     if key not in _REDUCED:
         mech = model.mechanism
@@ -136,26 +154,18 @@ def reduced_task_kernel(model: Model, projection: Projection, cond_limit=COND_LI
         index = {c: i for i, c in enumerate(mech.coordinates)}
         mapping = [(index[c], e) for c, e in values.items()]
         solver = projection.solver
-        block_cols = projection.dep[solver.block_cols]
-        indep = list(map(int, projection.indep))
 
         def inverse():
-            # the inverse-dynamics system H f = r (pmdyn.symbolic.inverse), from the same derivation and IK
-            B = sp.Matrix(mech.forces).jacobian(sp.Matrix(mech.inputs))
-            if B.free_symbols:
-                raise ValueError("the inverse dynamics needs forces linear in the inputs with constant coefficients")
-            qdd = [sp.Symbol(f"{c.name}_dd", real=True) for c in mech.coordinates]
-            blocks = [(list(map(int, r)), list(map(int, c))) for r, c in zip(solver.block_rows, block_cols)]
-            prologue, H, r, dets = inverse_dynamics_system(model.dynamics, values, indep, blocks, B, qdd)
-            speeds = mech.speeds()
-            return prologue, H, r, dets, [speeds[i] for i in indep], [qdd[i] for i in indep]
+            prologue, H, r, dets, _, xd, xdd = task_inverse_system(model, projection)
+            return prologue, H, r, dets, xd, xdd
 
         _REDUCED[key] = generate_reduced(
             f"{mech.name}-task-rhs", model.key, mapping, [(f"leg {i} {why}", e) for i, why, e in guards],
             mech.coordinates[:6], mech.parameters, stroke_symbols(), q_symbols=mech.coordinates,
             qd_symbols=mech.speeds(), u_symbols=mech.inputs, jacobian=lambda: model.dynamics.J,
-            dynamics=model._dynamics_outputs, n=mech.n, indep=indep, backend=model.kernel.kind,
-            block_rows=solver.block_rows, block_cols=block_cols, inverse=inverse, inverse_version=INVERSE_VERSION,
+            dynamics=model._dynamics_outputs, n=mech.n, indep=list(map(int, projection.indep)),
+            backend=model.kernel.kind, block_rows=solver.block_rows,
+            block_cols=projection.dep[solver.block_cols], inverse=inverse, inverse_version=INVERSE_VERSION,
             cond_limit=cond_limit)
     kern = _REDUCED[key]
     # each caller gets its own buffers (parameters, inputs) on the one loaded library

@@ -78,10 +78,10 @@ def inverse_dynamics_system(dyn: Dynamics, closed_form: dict, indep, blocks, inp
     input_matrix : constant sympy Matrix B (n x n_u) with Q = B u
     accel_symbols : the symbols of qdd, one per coordinate
 
-    Returns ``(prologue, H, r, dets)``: the ordered definitions of the closed form's expression graph and of the
+    Returns ``(prologue, H, r, dets, tau)``: the ordered definitions of the closed form's expression graph and of the
     dependent coordinates' rates and accelerations (in x, xd, xdd), and the outputs in terms of them (the
     dependent coordinates substituted by their closed form); ``dets`` are the determinants of
-    the blocks J_y,b (zero where a block is singular).
+    the blocks J_y,b (zero where a block is singular); ``tau`` = M qdd + h + G, for size comparisons.
     """
     q, qd = list(dyn.q), list(dyn.qd)
     n = len(q)
@@ -114,7 +114,7 @@ def inverse_dynamics_system(dyn: Dynamics, closed_form: dict, indep, blocks, inp
         inv_det = 1 / det
         r += Jx.T * (adjT * tau.extract(list(cols), [0])) * inv_det
         H += Jx.T * (adjT * B.extract(list(cols), list(range(B.shape[1])))) * inv_det
-    return prologue, H, r, sp.Matrix(dets)
+    return prologue, H, r, sp.Matrix(dets), tau
 
 
 __all__ = ["jets", "inverse_dynamics_system", "INVERSE_VERSION"]
