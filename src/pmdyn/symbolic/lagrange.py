@@ -18,6 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import sympy as sp
+from sympy.core import random as _sympy_random
 
 from ..description.mechanism import Body, Mechanism
 from ..description.rotations import vee
@@ -55,6 +56,10 @@ def simplify_entry(e):
         s = reduce_trig(s)
         s = sp.factor_terms(sp.collect(s, sorted(s.atoms(sp.cos, sp.sin), key=sp.default_sort_key)))
     if any(isinstance(a, sp.Pow) and a.exp.is_negative for a in sp.preorder_traversal(s)):
+        # factor() (Wang's algorithm) draws random evaluation points from sympy's generator, whose state is
+        # whatever earlier code left: its result is unique, but its time is not, and some draws take minutes.
+        # A fixed seed makes the time reproducible.
+        _sympy_random.seed(0)
         s = sp.factor(sp.cancel(sp.together(s)))
     return s if sp.count_ops(s) <= sp.count_ops(e) else e
 
