@@ -29,8 +29,11 @@ from sympy.printing.pycode import PythonCodePrinter
 from . import cache
 from .progress import stage
 
-GENERATOR_VERSION = "pmdyn-codegen-6"   # 4: gamma by forward-mode differentiation; 5: J only in the constraint
-# kernel; 6: half-integer powers through sqrt
+# sympy's cse(order="none") depends on hash order, so the generated code (and its operation count) would differ
+# a little from process to process; "canonical" makes it reproducible
+CSE_ORDER = "canonical"
+GENERATOR_VERSION = "pmdyn-codegen-7"   # 4: gamma by forward-mode differentiation; 5: J only in the constraint
+# kernel; 6: half-integer powers through sqrt; 7: canonical CSE order (reproducible code)
 CFLAGS = ("-O2", "-fPIC", "-shared", "-fno-math-errno")
 BACKENDS = ("c", "python")
 
@@ -217,7 +220,7 @@ def lower(name, inputs, outputs, func="kernel", prologue=()):
     raw_ops = int(sum(sp.count_ops(e) for e in exprs)) + pro_ops
     t1 = time.perf_counter()
     with stage(f"common-subexpression elimination of {name!r} ({len(exprs)} nonzeros)"):
-        subexprs, results = sp.cse([e for _, e in pro] + exprs, symbols=sp.numbered_symbols("w"), order="none")
+        subexprs, results = sp.cse([e for _, e in pro] + exprs, symbols=sp.numbered_symbols("w"), order=CSE_ORDER)
         results_pro = results[:len(pro)]
     if pro:
         # one joint CSE over the definitions and the outputs; then emit every assignment after the ones it uses

@@ -406,7 +406,7 @@ def closed_form_graph(mapping, q_symbols):
     the values and {dependent coordinate: its value in those nodes}. Substituted (not defined as symbols),
     functions of the coordinates simplify on construction, e.g. sin(atan2(a, b)) = a / sqrt(a^2 + b^2), so the
     generated code calls no trigonometric function for them."""
-    subs, values = sp.cse([e for _, e in mapping], symbols=sp.numbered_symbols("_cf"), order="none")
+    subs, values = sp.cse([e for _, e in mapping], symbols=sp.numbered_symbols("_cf"), order="canonical")
     return list(subs), {q_symbols[i]: v for (i, _), v in zip(mapping, values)}
 
 

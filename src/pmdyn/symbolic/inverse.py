@@ -22,7 +22,7 @@ import sympy as sp
 from .lagrange import Dynamics
 
 # part of the cache key of code generated from inverse_dynamics_system: bump when its output changes
-INVERSE_VERSION = "pmdyn-inverse-2"   # 2: the closed form substituted, no trigonometric calls
+INVERSE_VERSION = "pmdyn-inverse-3"   # 2: the closed form substituted, no trigonometric calls; 3: reproducible
 
 
 def jets(exprs, variables, rates, accelerations, prefix="_jet"):
@@ -35,13 +35,14 @@ def jets(exprs, variables, rates, accelerations, prefix="_jet"):
     Returns ``(definitions, values, firsts, seconds)``: ordered (symbol, expression) definitions to evaluate
     first, and per expression its value, first and second derivative in terms of those symbols.
     """
-    subs, reduced = sp.cse(list(exprs), symbols=sp.numbered_symbols(prefix), order="none")
+    subs, reduced = sp.cse(list(exprs), symbols=sp.numbered_symbols(prefix), order="canonical")
     d1 = dict(zip(variables, rates))
     d2 = dict(zip(variables, accelerations))
     defs = []
 
     def jet(f):
-        args = [a for a in f.free_symbols if a in d1]
+        # a fixed order: d/db(d/da f) and d/da(d/db f) are equal but may be written differently
+        args = sorted((a for a in f.free_symbols if a in d1), key=sp.default_sort_key)
         grads = {a: sp.diff(f, a) for a in args}
         first = sp.Add(*[grads[a] * d1[a] for a in args])
         second = sp.Add(*[grads[a] * d2[a] for a in args])

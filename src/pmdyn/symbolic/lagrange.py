@@ -122,7 +122,7 @@ def acceleration_bias(exprs, q, qd):
     after CSE for the SRSPM. Returns a Matrix of expressions in q and qd.
     """
     q, qd = list(q), list(qd)
-    subs, reduced = sp.cse(list(exprs), symbols=sp.numbered_symbols("_bias_w"), order="none")
+    subs, reduced = sp.cse(list(exprs), symbols=sp.numbered_symbols("_bias_w"), order="canonical")
     first, second = {}, {}          # intermediate symbol -> symbol of its first / second time derivative
     defs = []
 
