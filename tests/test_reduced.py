@@ -164,3 +164,16 @@ def test_lower_with_prologue_orders_and_prunes_definitions():
     vv = uu * np.cos(uu)
     assert np.allclose(out, [uu * vv + np.sin(uu), vv ** 2], rtol=1e-15)
     assert "exp" not in low["c_src"]          # the unused definition is pruned
+
+
+def test_python_backend_and_numpy_path_give_the_compiled_trajectory():
+    import pmdyn
+    x0 = [0, 0, 1.1, 0, 0, 0]
+    fast = pmdyn.simulate(x0, t_end=0.2, samples=20)
+    slow = pmdyn.simulate(x0, t_end=0.2, samples=20, compiled=False)
+    python = pmdyn.simulate(x0, t_end=0.2, samples=20, backend="python")
+    assert ExtendedTask(backend="python").fast is None
+    # same integrator steps; the right-hand sides differ only by rounding
+    assert fast.nfev == slow.nfev == python.nfev
+    assert np.abs(fast.pose - slow.pose).max() < 1e-12
+    assert np.abs(fast.pose - python.pose).max() < 1e-12
