@@ -1,0 +1,320 @@
+"""Computed-torque trajectory tracking of the SRSPM (thesis Chapter 7, conventions §7).
+
+The plant is the ECS model mapped to task space (:class:`pmdyn.formulations.srspm.ExtendedTask`). The control
+law is the companion code's, in **actuator space**: with the leg lengths ``theta = l(x)``,
+
+    e = theta_d - theta,   tau' = thetadd_d + Kp e + Kv edot,   u = M_theta tau' + C_theta thetadot + G_theta.
+
+Here ``u`` is computed without forming ``M_theta``: since ``thetadd = J xdd + Jdot xdot`` (``J = dl/dx``), the
+task acceleration that gives ``thetadd = tau'`` is ``xdd* = J^-1 (tau' - Jdot xdot)``, and the forces are the
+model's inverse dynamics at ``(x, xdot, xdd*)`` (:meth:`ExtendedTask.inverse_dynamics`). With a perfect model
+the closed loop is then exactly ``e'' + Kv e' + Kp e = 0`` (:func:`error_ode_solution`).
+
+Reference trajectories keep the platform parallel to the base (Cayley parameters zero) and return
+``(x_d, xd_d, xdd_d)``, 6-vectors in m, m/s, m/s^2.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import ParameterError, SingularityError
+from ..formulations.constrained import COND_LIMIT
+from ..formulations.srspm import ExtendedTask
+from ..kinematics.rotations import cayley, cayley_rate_world
+from ..kinematics.srspm import MIN_LEG_LENGTH, ik, leg_jacobian
+from ..simulation.integrators import integrate
+
+__all__ = ["ReferenceTrajectory", "circle", "lissajous", "rectangle", "ComputedTorque", "TrackingResult",
+           "simulate_tracking", "error_ode_solution", "leg_kinematics", "KP", "KV"]
+
+KP = 2000.0                       # 1/s^2, the thesis's gain (conventions §7)
+KV = 2.0 * math.sqrt(2000.0)      # 1/s, critical damping: omega_n = sqrt(Kp) = 44.72 rad/s
+
+
+# ---- reference trajectories -----------------------------------------------------------------------------
+@dataclass(frozen=True)
+class ReferenceTrajectory:
+    """A desired platform motion: ``traj(t) -> (x_d, xd_d, xdd_d)``, each shape (6,), orientation zero.
+
+    ``duration`` is the thesis's run time (s); ``breakpoints`` the times (s) in ``(0, duration)`` where the
+    reference is not smooth (velocity jumps): the closed-loop run restarts the integrator there.
+    """
+
+    name: str
+    duration: float
+    position: object = field(repr=False)          # t -> (p, pd, pdd), each shape (3,)
+    breakpoints: tuple = ()
+
+    def __call__(self, t):
+        t = float(t)
+        if not math.isfinite(t):
+            raise ParameterError(f"{self.name}: time must be finite, got {t!r}")
+        p, pd, pdd = self.position(t)
+        z = np.zeros(3)
+        return np.concatenate([p, z]), np.concatenate([pd, z]), np.concatenate([pdd, z])
+
+    def path(self, times):
+        """Desired poses at many times, shape (K, 6)."""
+        return np.array([self(t)[0] for t in np.asarray(times, float)])
+
+
+def _sines(amp, omega, phase, offset):
+    amp, omega, phase, offset = (np.asarray(v, float) for v in (amp, omega, phase, offset))
+
+    def position(t):
+        s, c = np.sin(omega * t - phase), np.cos(omega * t - phase)
+        return offset + amp * s, amp * omega * c, -amp * omega ** 2 * s
+    return position
+
+
+def circle(radius=0.3, height=1.0, period=math.pi):
+    """The companion code's circle: ``x = r sin(w t - pi/2)``, ``y = r sin(w t)``, ``z = height``, ``w = 2 pi / period``.
+
+    Defaults: radius 0.3 m at z = 1 m, one revolution in pi s, starting at (-r, 0, z), clockwise seen from +z.
+    (The thesis text says radius 0.4 m in 1.57 s.)
+    """
+    w = 2.0 * math.pi / period
+    return ReferenceTrajectory("circle", period,
+                               _sines([radius, radius, 0.0], [w, w, 0.0], [math.pi / 2, 0.0, 0.0], [0, 0, height]))
+
+
+def lissajous(duration=math.pi):
+    """The thesis's 3-D Lissajous curve (§7.2.2, Table A.2): ``x = 0.4 sin(2t - pi/2)``, ``y = 0.2 sin(8t)``,
+    ``z = 1 + (0.4/3) sin(4t - pi/2)``; run for pi s by default (one period)."""
+    return ReferenceTrajectory("lissajous", duration,
+                               _sines([0.4, 0.2, 0.4 / 3], [2.0, 8.0, 4.0], [math.pi / 2, 0.0, math.pi / 2], [0, 0, 1.0]))
+
+
+RECTANGLE_CORNERS = np.array([[0.5, 0.5], [-0.5, 0.5], [-0.5, -0.5], [0.5, -0.5]])
+
+
+def rectangle(side_time=1.0, corners=RECTANGLE_CORNERS, height=1.0):
+    """Straight sides at constant speed through ``corners`` (m, in the plane z = ``height``) and back to the
+    first, ``side_time`` s per side; ``xdd_d = 0``, the velocity jumps at the corners (right-continuous).
+    Periodic beyond one lap. Default: the companion code's (0.5, 0.5) -> (-0.5, 0.5) -> (-0.5, -0.5) ->
+    (0.5, -0.5) -> (0.5, 0.5)."""
+    side_time = float(side_time)
+    if not side_time > 0 or not math.isfinite(side_time):
+        raise ParameterError(f"side_time must be a positive number of seconds, got {side_time!r}")
+    C = np.asarray(corners, float)
+    if C.ndim != 2 or C.shape[1] != 2 or len(C) < 2 or not np.isfinite(C).all():
+        raise ParameterError(f"corners must be a finite (n >= 2, 2) array of (x, y) in m, got {corners!r}")
+    n = len(C)
+    lap = n * side_time
+
+    def position(t):
+        s = t % lap
+        k = min(int(s // side_time), n - 1)
+        a, b = C[k], C[(k + 1) % n]
+        v = (b - a) / side_time
+        p = a + v * (s - k * side_time)
+        return np.array([p[0], p[1], height]), np.array([v[0], v[1], 0.0]), np.zeros(3)
+    return ReferenceTrajectory(f"rectangle-{side_time:g}s", lap, position,
+                               tuple(k * side_time for k in range(1, n)))
+
+
+def error_ode_solution(t, e0, ed0, kp=KP):
+    """The critically damped error ``e(t) = (e0 + (ed0 + w e0) t) exp(-w t)``, ``w = sqrt(kp)``
+    (solution of ``e'' + 2 w e' + w^2 e = 0``); ``t`` shape (K,), ``e0, ed0`` shape (6,); returns (K, 6)."""
+    w = math.sqrt(kp)
+    t = np.asarray(t, float)[:, None]
+    return (np.asarray(e0) + (np.asarray(ed0) + w * np.asarray(e0)) * t) * np.exp(-w * t)
+
+
+def _cross(a, b):
+    """Row-wise cross products of (6, 3) arrays (or a (3,) with a (6, 3)); np.cross costs ~20 us here."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
+# ---- leg kinematics of one pose (the controller's inner loop) -------------------------------------------
+def leg_kinematics(params, x, xdot, xddot=None):
+    """Leg lengths and their rates at one pose: ``(l, ldot, lddot, J)`` with ``J = dl/dx`` (6, 6).
+
+    The leg-length rows of :func:`~pmdyn.kinematics.srspm.ik`, :func:`~pmdyn.kinematics.srspm.ik_velocity`,
+    :func:`~pmdyn.kinematics.srspm.ik_acceleration` and :func:`~pmdyn.kinematics.srspm.leg_jacobian` in one
+    pass (the tests compare them). ``xddot=None`` gives ``lddot = Jdot xdot``. A leg that is too short or
+    outside the stroke raises the kinematics module's :class:`~pmdyn.errors.KinematicsError`.
+    """
+    x, xdot = np.asarray(x, float), np.asarray(xdot, float)
+    c, cd = x[3:], xdot[3:]
+    r = params.platform_points @ cayley(c).T                 # (6, 3) R a_l
+    d = r + (x[:3] - params.base_points)
+    l = np.sqrt(np.einsum("ij,ij->i", d, d))
+    if not (np.isfinite(l).all() and (l >= MIN_LEG_LENGTH).all()) or (
+            params.stroke is not None and ((l < params.stroke[0]) | (l > params.stroke[1])).any()):
+        leg_jacobian(params, x)                              # raises the worded error
+    u = d / l[:, None]
+    G = cayley_rate_world(c)
+    w = G @ cd
+    wr = _cross(w, r)
+    dd = xdot[:3] + wr
+    ld = np.einsum("ij,ij->i", u, dd)
+    J = np.concatenate([u, _cross(r, u) @ G], axis=1)
+    # alpha_w = G cddot - (2 c.cdot / (1 + c.c)) omega_w (rotations.alpha_world)
+    a = -(2.0 * (c @ cd) / (1.0 + c @ c)) * w
+    ddd = _cross(w, wr)
+    if xddot is not None:
+        xddot = np.asarray(xddot, float)
+        a = a + G @ xddot[3:]
+        ddd = ddd + xddot[:3]
+    ddd = ddd + _cross(a, r)
+    ldd = (np.einsum("ij,ij->i", dd, dd) + np.einsum("ij,ij->i", d, ddd) - ld * ld) / l
+    return l, ld, ldd, J
+
+
+# ---- controller ----------------------------------------------------------------------------------------
+class ComputedTorque:
+    """Feedback linearisation plus PD in actuator space on the ECS->task model.
+
+    Parameters
+    ----------
+    task : ExtendedTask
+        The model used by the controller (here also the plant of :func:`simulate_tracking`).
+    trajectory : ReferenceTrajectory
+    kp, kv : float
+        Scalar gains (1/s^2, 1/s): ``Kp = kp I6``, ``Kv = kv I6``.
+    cond_limit : float
+        Condition number of ``J = dl/dx`` above which it is treated as singular.
+    """
+
+    def __init__(self, task, trajectory, kp=KP, kv=KV, cond_limit=COND_LIMIT):
+        if not isinstance(task, ExtendedTask):
+            raise ParameterError(f"task must be an ExtendedTask, got {type(task).__name__}")
+        kp, kv = float(kp), float(kv)
+        if not (kp > 0 and kv > 0 and math.isfinite(kp) and math.isfinite(kv)):
+            raise ParameterError(f"gains must be positive and finite, got kp = {kp!r}, kv = {kv!r}")
+        self.task, self.trajectory, self.kp, self.kv, self.cond_limit = task, trajectory, kp, kv, cond_limit
+        self.params = task.params
+
+    def desired(self, t):
+        """(theta_d, thetad_d, thetadd_d) and x_d at time t, from the IK of the desired pose."""
+        xd, xdd, xddd = self.trajectory(t)
+        l, ld, ldd, _ = leg_kinematics(self.params, xd, xdd, xddd)
+        return l, ld, ldd, xd
+
+    def actuator_state(self, x, xdot):
+        """(theta, thetadot, J) at the pose x and its rate."""
+        l, ld, _, J = leg_kinematics(self.params, x, xdot)
+        return l, ld, J
+
+    def forces(self, t, x, xdot):
+        """The six leg forces (N) of the control law at time t and state (x, xdot)."""
+        x, xdot = np.asarray(x, float), np.asarray(xdot, float)
+        th_d, thd_d, thdd_d, _ = self.desired(t)
+        th, thd, Jd_xd, J = leg_kinematics(self.params, x, xdot)
+        tau = thdd_d + self.kp * (th_d - th) + self.kv * (thd_d - thd)
+        try:
+            Jinv = np.linalg.inv(J)
+            cond = np.abs(J).sum(axis=0).max() * np.abs(Jinv).sum(axis=0).max()
+        except np.linalg.LinAlgError:
+            cond = np.inf
+        if not cond < self.cond_limit:
+            raise SingularityError(
+                f"computed torque at t = {t:.6g} s: the leg Jacobian dl/dx is singular (1-norm condition number "
+                f"{cond:.3g} >= {self.cond_limit:.3g}) at pose x = {np.array2string(x, precision=5)}",
+                matrix="dl/dx", cond=cond, time=t, state=np.concatenate([x, xdot]))
+        xdd = Jinv @ (tau - Jd_xd)
+        return self.task.inverse_dynamics(x, xdot, xdd, t)[0]
+
+
+# ---- closed loop ---------------------------------------------------------------------------------------
+@dataclass
+class TrackingResult:
+    """A closed-loop run; arrays sampled at ``t`` (K,)."""
+
+    t: np.ndarray              # s
+    pose: np.ndarray           # (K, 6) actual pose
+    velocity: np.ndarray       # (K, 6) pose rate
+    legs: np.ndarray           # (K, 6) leg lengths, m
+    desired: np.ndarray        # (K, 6) desired pose
+    error: np.ndarray          # (K,) |p_d - p|, m
+    actuator_error: np.ndarray  # (K, 6) theta_d - theta, m
+    forces: np.ndarray         # (K, 6) applied leg forces, N (the held value with a zero-order hold)
+    wall_time: float           # s, the integration alone
+    nfev: int
+    hold: float | None
+    trajectory: str
+
+    def after(self, t0):
+        """Boolean mask of the samples at t >= t0."""
+        return self.t >= t0 - 1e-12
+
+
+def _pieces(t_end, breakpoints):
+    edges = [0.0] + [b for b in breakpoints if 0.0 < b < t_end] + [t_end]
+    return list(zip(edges[:-1], edges[1:]))
+
+
+def simulate_tracking(controller, x0, xdot0=None, t_end=None, samples=315, method="dop853", rtol=1e-10,
+                      atol=1e-10, hold=None):
+    """Integrate the closed loop (plant = ``controller.task``) from the pose x0 and rate xdot0.
+
+    ``hold=None``: the forces are recomputed at every right-hand-side call (continuous control). ``hold=dt``:
+    zero-order hold with sampling time dt (s): the forces are computed at t = k dt from the state there and
+    kept constant until the next sample (the integration restarts at every sample). Without hold the
+    integration restarts at the reference's breakpoints (corners of the rectangle).
+    Outputs at ``samples`` equally spaced times in [0, t_end] (default ``t_end``: the trajectory's duration).
+    """
+    task, ref = controller.task, controller.trajectory
+    t_end = ref.duration if t_end is None else float(t_end)
+    y = task.initial_state(x0, xdot0)
+    t_out = np.linspace(0.0, t_end, int(samples))
+    Y = np.empty((len(t_out), 12))
+    U = np.empty((len(t_out), 6))
+    Y[0] = y
+    nfev = 0
+    opts = {"rtol": rtol, "atol": atol} if method != "rk4" else {}
+
+    def closed(t, yy):
+        task.forces = controller.forces(t, yy[:6], yy[6:])
+        return task.rhs(t, yy)
+
+    def held(t, yy):
+        return task.rhs(t, yy)
+
+    start = time.perf_counter()
+    if hold is None:
+        U[0] = controller.forces(0.0, y[:6], y[6:])
+        for a, b in _pieces(t_end, ref.breakpoints):
+            mask = (t_out > a) & (t_out <= b)
+            te = np.concatenate([t_out[mask], [b]]) if not mask.any() or t_out[mask][-1] < b else t_out[mask]
+            sol = integrate(closed, (a, b), y, method=method, t_eval=te, **opts)
+            nfev += sol.nfev
+            Y[mask] = sol.y[1:1 + mask.sum()]
+            y = sol.y[-1]
+    else:
+        dt = float(hold)
+        if not dt > 0:
+            raise ParameterError(f"hold must be a positive sampling time (s) or None, got {hold!r}")
+        n = int(math.ceil(t_end / dt - 1e-9))
+        U[0] = controller.forces(0.0, y[:6], y[6:])
+        for k in range(n):
+            a, b = k * dt, min((k + 1) * dt, t_end)
+            u = controller.forces(a, y[:6], y[6:])
+            task.forces = u
+            mask = (t_out > a + 1e-12) & (t_out <= b + 1e-12)
+            te = np.concatenate([np.minimum(t_out[mask], b), [b]])
+            sol = integrate(held, (a, b), y, method=method, t_eval=te, **opts)
+            nfev += sol.nfev
+            Y[mask] = sol.y[1:1 + mask.sum()]
+            U[mask] = u
+            y = sol.y[-1]
+    wall = time.perf_counter() - start
+
+    if hold is None:
+        for i in range(1, len(t_out)):
+            U[i] = controller.forces(t_out[i], Y[i, :6], Y[i, 6:])
+    pose = Y[:, :6]
+    legs = ik(controller.params, pose)[0]
+    desired = ref.path(t_out)
+    th_d = ik(controller.params, desired)[0]
+    return TrackingResult(t=t_out, pose=pose, velocity=Y[:, 6:], legs=legs, desired=desired,
+                          error=np.linalg.norm(desired[:, :3] - pose[:, :3], axis=1), actuator_error=th_d - legs,
+                          forces=U, wall_time=wall, nfev=nfev, hold=hold, trajectory=ref.name)
