@@ -1,0 +1,166 @@
+"""The 6-RSS manipulator's extended-configuration-space (ECS) dynamics mapped to task space (thesis §6.3).
+
+:class:`SixRSSTask` is the SRSPM's :class:`~pmdyn.formulations.srspm.ExtendedTask` on the 6-RSS model
+(:mod:`pmdyn.mechanisms.six_rss`): state (x, xdot), x the platform pose; the crank and coupler angles come
+from the closed-form IK at every call, the velocities from qdot = S xdot (thesis Eq. 5.6), J_eta,q block
+diagonal with one 3x3 block (phi_i, psi_i, theta_i) per leg. The inputs are the six motor torques, so
+:meth:`inverse_dynamics` returns the actuator torques (N m) that give a pose acceleration.
+
+With a C compiler, :meth:`rhs` and :meth:`inverse_dynamics` are one compiled call each
+(:func:`pmdyn.codegen.reduced.generate_reduced` with the symbolic IK); :meth:`accelerations` and
+:meth:`inverse_dynamics_reference` are the numpy path.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import sympy as sp
+
+from ..codegen.model import Model
+from ..codegen.reduced import ReducedKernel, generate_reduced
+from ..errors import ParameterError
+from ..mechanisms import six_rss
+from ..mechanisms.six_rss import SixRSSParameters, extended_mechanism, parameter_values
+from ..symbolic.inverse import INVERSE_VERSION, inverse_dynamics_system
+from .constrained import COND_LIMIT, Projection
+from .srspm import ExtendedTask
+
+POSE = slice(0, 6)
+PHI = slice(6, 12)
+PSI = slice(12, 18)
+THETA = slice(18, 24)
+
+_MODELS = {}
+_REDUCED = {}
+
+
+def extended_model(backend=None, coupler="consistent") -> Model:
+    """The generated 6-RSS ECS model (kernels loaded once per process, backend and coupler model)."""
+    key = (backend or "default", coupler)
+    if key not in _MODELS:
+        _MODELS[key] = Model(extended_mechanism(coupler=coupler), backend=backend)
+    return _MODELS[key]
+
+
+def task_inverse_system(model: Model, projection: Projection, inverse_kinematics=six_rss.inverse_kinematics):
+    """The symbolic task-space inverse dynamics H tau = r (as :func:`pmdyn.formulations.srspm.task_inverse_system`,
+    with the IK of the given mechanism)."""
+    mech = model.mechanism
+    B = sp.Matrix(mech.forces).jacobian(sp.Matrix(mech.inputs))
+    if B.free_symbols:
+        raise ValueError("the inverse dynamics needs forces linear in the inputs with constant coefficients")
+    values, _ = inverse_kinematics()
+    qdd = [sp.Symbol(f"{c.name}_dd", real=True) for c in mech.coordinates]
+    solver = projection.solver
+    block_cols = projection.dep[solver.block_cols]
+    blocks = [(list(map(int, r)), list(map(int, c))) for r, c in zip(solver.block_rows, block_cols)]
+    indep = list(map(int, projection.indep))
+    prologue, H, r, dets, tau = inverse_dynamics_system(model.dynamics, values, indep, blocks, B, qdd)
+    speeds = mech.speeds()
+    return prologue, H, r, dets, tau, [speeds[i] for i in indep], [qdd[i] for i in indep]
+
+
+def reduced_task_kernel(model: Model, projection: Projection, cond_limit=COND_LIMIT,
+                        inverse_kinematics=six_rss.inverse_kinematics, limits=()):
+    """The compiled ECS -> task-space right-hand side of the model (as
+    :func:`pmdyn.formulations.srspm.reduced_task_kernel`, with the given IK and run-time limit symbols).
+    None without a C backend."""
+    key = (model.key, model.kernel.kind, cond_limit)
+    if key not in _REDUCED:
+        mech = model.mechanism
+        values, guards = inverse_kinematics()
+        index = {c: i for i, c in enumerate(mech.coordinates)}
+        mapping = [(index[c], e) for c, e in values.items()]
+        solver = projection.solver
+
+        def inverse():
+            prologue, H, r, dets, _, xd, xdd = task_inverse_system(model, projection, inverse_kinematics)
+            return prologue, H, r, dets, xd, xdd
+
+        _REDUCED[key] = generate_reduced(
+            f"{mech.name}-task-rhs", model.key, mapping, [(f"leg {i} {why}", e) for i, why, e in guards],
+            mech.coordinates[:6], mech.parameters, tuple(limits), q_symbols=mech.coordinates,
+            qd_symbols=mech.speeds(), u_symbols=mech.inputs, jacobian=lambda: model.dynamics.J,
+            dynamics=model._dynamics_outputs, n=mech.n, indep=list(map(int, projection.indep)),
+            backend=model.kernel.kind, block_rows=solver.block_rows,
+            block_cols=projection.dep[solver.block_cols], inverse=inverse, inverse_version=INVERSE_VERSION,
+            cond_limit=cond_limit)
+    kern = _REDUCED[key]
+    return None if kern is None else ReducedKernel(kern.entry, kern.meta)
+
+
+class SixRSSTask(ExtendedTask):
+    """6-RSS ECS mapped to task space: the state is (x, xdot), x = (x, y, z, c1, c2, c3).
+
+    The inputs (:attr:`torques`, alias :attr:`forces`) are the six motor torques (N m) about the crank axes.
+    :meth:`inverse_dynamics` returns (tau, Q_x); :meth:`legs` gives the crank angles theta.
+    ``coupler="companion"`` selects the companion's inconsistent coupler angular velocity (for comparison only,
+    :func:`pmdyn.mechanisms.six_rss.extended_mechanism`)."""
+
+    name = "six-rss-task"
+    indep = list(range(6))
+
+    def __init__(self, params: SixRSSParameters | None = None, backend=None, cond_limit=COND_LIMIT, fast=True,
+                 coupler="consistent"):
+        # the generic body of ExtendedTask.__init__ on the 6-RSS model (the SRSPM one builds the SRSPM)
+        self.params = params if params is not None else SixRSSParameters.thesis()
+        self.model = extended_model(backend, coupler)
+        self.p = self.model.parameters(parameter_values(self.params))
+        bJ = self.model.constraint_kernel.block("J")
+        self.projection = Projection(24, self.indep, bJ.rows, bJ.cols, 18)
+        self.cond_limit = cond_limit
+        self._forces = np.zeros(6)
+        self.fast = reduced_task_kernel(self.model, self.projection, cond_limit) if fast else None
+        if self.fast is not None:
+            self.fast.set_parameters(self.p, np.zeros(0))
+            self.fast.u[:] = self._forces
+            self._forces = self.fast.u
+
+    @property
+    def torques(self):
+        """The six motor torques (N m) applied by :meth:`rhs`."""
+        return self._forces
+
+    @torques.setter
+    def torques(self, value):
+        value = np.asarray(value, dtype=float)
+        if value.shape != (6,) or not np.isfinite(value).all():
+            raise ParameterError(f"torques must be 6 finite motor torques (N m), got {value!r}")
+        self._forces[:] = value
+
+    def configuration(self, x, t=None):
+        theta, phi, psi = six_rss.ik(self.params, x)
+        return np.concatenate([x, phi, psi, theta])
+
+    def legs(self, q):
+        """The crank angles theta_1..6 (rad)."""
+        return q[THETA]
+
+    def crank_rates(self, x, xdot):
+        """(theta, thetadot) at the task state (x, xdot)."""
+        q, qd, _ = self.expand(np.concatenate([np.asarray(x, float), np.asarray(xdot, float)]))
+        return q[THETA], qd[THETA]
+
+
+def heave_profile(t, z_i=0.3, z_f=0.4, t_f=None, a_max=0.8 * 9.8):
+    """Rest-to-rest cubic heave z = z_i + (z_f - z_i)(3 s^2 - 2 s^3), s = t / t_f (conventions §6).
+
+    Its peak acceleration 6 (z_f - z_i) / t_f^2 (at t = 0 and t_f) is set to ``a_max`` unless ``t_f`` is given.
+    Returns (x, xdot, xddot), each (len(t), 6), with x = y = 0, c = 0."""
+    dz = z_f - z_i
+    if t_f is None:
+        t_f = np.sqrt(6 * abs(dz) / a_max)
+    s = np.clip(np.asarray(t, float) / t_f, 0.0, 1.0)
+    inside = (np.asarray(t, float) >= 0) & (np.asarray(t, float) <= t_f)
+    X, Xd, Xdd = (np.zeros((s.size, 6)) for _ in range(3))
+    X[:, 2] = z_i + dz * (3 * s ** 2 - 2 * s ** 3)
+    Xd[:, 2] = np.where(inside, dz * (6 * s - 6 * s ** 2) / t_f, 0.0)
+    Xdd[:, 2] = np.where(inside, dz * (6 - 12 * s) / t_f ** 2, 0.0)
+    return X, Xd, Xdd
+
+
+def heave_torques(form: SixRSSTask, t, **profile):
+    """Motor torques (N m), shape (len(t), 6), along :func:`heave_profile` (exact velocities and
+    accelerations; the companion's J xdd + Jdot xdd slip, conventions §8 item 16, is not reproduced)."""
+    X, Xd, Xdd = heave_profile(t, **profile)
+    return np.array([form.inverse_dynamics(x, xd, xdd)[0] for x, xd, xdd in zip(X, Xd, Xdd)])

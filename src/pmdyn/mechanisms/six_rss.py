@@ -1,0 +1,291 @@
+"""The 6-RSS manipulator of thesis §6.3 (Table 6.3) written in the description language.
+
+Six rotary-spherical-spherical legs carry the platform: a crank of length ``L`` turns about a rotary (R)
+joint at each base vertex ``b_i``, whose axis is tangent to the base circle, and a coupler of length ``r``
+joins the crank tip ``s_i`` to the platform vertex ``p + R(c) a_i`` through two spherical joints
+(conventions §6).
+
+Extended configuration space (thesis Ch. 5, mapped to task space as for the SRSPM): 24 coordinates
+q_e = (x, y, z, c1, c2, c3, phi_1..6, psi_1..6, theta_1..6) -- the platform pose, the coupler direction
+angles and the crank angles (the actuated joints) -- and 18 constraints, three per leg,
+``s_i + r v_i - (p + R(c) a_i) = 0`` with
+
+* crank frame ``R_c,i = R_z(rho_i) R_x(theta_i)``, ``rho_i = alpha_i + pi/2`` (``alpha_i`` the polar angle of
+  ``b_i``): the local x axis is the joint axis and the local z axis runs along the crank;
+  ``s_i = b_i + L R_c,i e_z = b_i + L (sin rho sin theta, -cos rho sin theta, cos theta)``;
+* coupler direction ``v_i = R_y(phi_i) R_x(psi_i) e_z`` in **world** axes.
+
+The coupler is one rigid body whose orientation is ``R_y(phi_i) R_x(psi_i)``, the same world-axes rotation
+that places it. This is the physically consistent choice. The companion notebook places the coupler with
+these world-axes angles but builds its angular-velocity Jacobian from ``R_z(rho) R_x(theta) R_y(phi) R_x(psi)``,
+as if the angles were relative to the crank (conventions §8 item 13). The two descriptions disagree, and
+we use the consistent one. (The coupler is a thin rod, so its spin about its own axis carries almost no
+energy: ``I_zz`` is 3e-4 of ``I_xx``.)
+
+Every mechanical parameter is a symbol. :func:`parameter_values` maps a :class:`SixRSSParameters` onto them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import sympy as sp
+
+from ..description import Body, Mechanism, cayley, rot_x, rot_y, rot_z
+from ..errors import ParameterError
+from .srspm_parameters import _CAD_PLATFORM_INERTIA, _CAD_PLATFORM_MASS, _solid_cylinder, semi_regular_vertices
+
+LEGS = range(1, 7)
+POSE = ("x", "y", "z", "c1", "c2", "c3")
+
+# companion-code data of the 6-RSS (conventions §6), SI
+_STEEL_RHO = 7858.0          # kg/m^3
+_ROD_RADIUS = 0.005          # m, solid rods (r_o = 0.005, r_i = 0)
+_PAYLOAD = 200.0             # kg added to the CAD platform mass; the platform inertia is left unchanged
+_THESIS_GEOMETRY = dict(r_b=1.0, r_t=0.6, gamma_t=0.4040437218)
+
+
+@dataclass(frozen=True, eq=False)
+class SixRSSParameters:
+    """Mechanical parameters of the 6-RSS manipulator (SI units), immutable.
+
+    ``base_points`` (6, 3) world coordinates of the R-joint centres ``b_i`` (m); ``platform_points`` (6, 3)
+    platform-frame coordinates of the platform spherical joints (m); ``crank_length`` ``L`` and
+    ``coupler_length`` ``r`` (m); masses (kg) and inertias about the COM in the body frame, ``z`` along the
+    link (kg m^2); ``crank_com`` / ``coupler_com`` the COM distance from the lower end of the link (m);
+    the platform mass and inertia about its centre; ``gravity`` (m/s^2, along ``-z``).
+    Geometry inputs ``r_b, r_t, gamma_b, gamma_t`` are kept for the tables.
+    """
+
+    base_points: np.ndarray
+    platform_points: np.ndarray
+    crank_length: float
+    coupler_length: float
+    crank_mass: float
+    crank_inertia: np.ndarray
+    crank_com: float
+    coupler_mass: float
+    coupler_inertia: np.ndarray
+    coupler_com: float
+    platform_mass: float
+    platform_inertia: np.ndarray
+    gravity: float
+    geometry: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        set_ = object.__setattr__
+        for name, shape in (("base_points", (6, 3)), ("platform_points", (6, 3)), ("crank_inertia", (3, 3)),
+                            ("coupler_inertia", (3, 3)), ("platform_inertia", (3, 3))):
+            a = np.array(getattr(self, name), dtype=float)
+            if a.shape != shape or not np.isfinite(a).all():
+                raise ParameterError(f"{name} must be a finite {shape} array, got {a!r}")
+            a.setflags(write=False)
+            set_(self, name, a)
+        for name in ("crank_length", "coupler_length", "crank_mass", "coupler_mass", "platform_mass", "gravity"):
+            v = float(getattr(self, name))
+            if not np.isfinite(v) or v <= 0:
+                raise ParameterError(f"{name} must be a positive finite number, got {v!r}")
+            set_(self, name, v)
+        for name in ("crank_com", "coupler_com"):
+            set_(self, name, float(getattr(self, name)))
+
+    @property
+    def crank_axis_angles(self):
+        """``rho_i = alpha_i + pi/2`` (rad): the R-joint axis is tangent to the base circle at ``b_i``."""
+        b = self.base_points
+        return np.arctan2(b[:, 1], b[:, 0]) + np.pi / 2
+
+    @classmethod
+    def thesis(cls, payload=_PAYLOAD, gravity=9.8):
+        """The companion notebook's 6-RSS (thesis Table 6.3): r_b = 1, r_t = 0.6, gamma_t = 0.4040437218,
+        gamma_b = 2 gamma_t; solid steel rods of radius 5 mm, L = 0.82, r = 0.7; a 200 kg payload on the
+        CAD platform (whose inertia is left unchanged, conventions §6)."""
+        g = dict(_THESIS_GEOMETRY)
+        g["gamma_b"] = 2 * g["gamma_t"]
+        L, r = 0.82, 0.7
+        m_l, I_l = _solid_cylinder(_STEEL_RHO, _ROD_RADIUS, L)
+        m_r, I_r = _solid_cylinder(_STEEL_RHO, _ROD_RADIUS, r)
+        return cls(base_points=semi_regular_vertices(g["r_b"], g["gamma_b"]),
+                   platform_points=semi_regular_vertices(g["r_t"], g["gamma_t"]),
+                   crank_length=L, coupler_length=r, crank_mass=m_l, crank_inertia=I_l, crank_com=L / 2,
+                   coupler_mass=m_r, coupler_inertia=I_r, coupler_com=r / 2,
+                   platform_mass=_CAD_PLATFORM_MASS + payload, platform_inertia=np.diag(_CAD_PLATFORM_INERTIA),
+                   gravity=gravity, geometry=g)
+
+
+def _inertia(prefix):
+    xx, yy, zz, xy, xz, yz = sp.symbols(f"{prefix}_xx {prefix}_yy {prefix}_zz {prefix}_xy {prefix}_xz {prefix}_yz",
+                                        real=True)
+    return sp.Matrix([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+
+
+def coordinates():
+    """The 24 extended coordinates in the companion order (pose, phi, psi, theta)."""
+    pose = sp.symbols(" ".join(POSE), real=True)
+    phi = sp.symbols(" ".join(f"phi_{i}" for i in LEGS), real=True)
+    psi = sp.symbols(" ".join(f"psi_{i}" for i in LEGS), real=True)
+    theta = sp.symbols(" ".join(f"theta_{i}" for i in LEGS), real=True)
+    return tuple(pose), tuple(phi), tuple(psi), tuple(theta)
+
+
+def _leg_symbols(i):
+    b = sp.Matrix(sp.symbols(f"b{i}_x b{i}_y b{i}_z", real=True))
+    a = sp.Matrix(sp.symbols(f"a{i}_x a{i}_y a{i}_z", real=True))
+    return b, a, sp.Symbol(f"rho{i}", real=True)
+
+
+def crank_rotation(rho, theta):
+    """Crank frame: R_z(rho) R_x(theta); x is the R-joint axis, z runs along the crank."""
+    return rot_z(rho) * rot_x(theta)
+
+
+def coupler_rotation(phi, psi):
+    """Coupler frame in world axes: R_y(phi) R_x(psi); z runs along the coupler."""
+    return rot_y(phi) * rot_x(psi)
+
+
+def extended_mechanism(name="six-rss-ecs", coupler="consistent"):
+    """The 6-RSS in its extended configuration space (24 coordinates, 18 constraints).
+
+    Bodies: the platform (pose from x and c), and per leg the crank (COM ``d_l`` from ``b_i`` along it,
+    rotating with R_z(rho_i) R_x(theta_i)) and the coupler (COM ``d_r`` from the crank tip along it, rotating
+    with the world-axes R_y(phi_i) R_x(psi_i); see the module docstring for why, conventions §8 item 13).
+    Inputs: the six motor torques tau_1..tau_6 (N m), the generalised forces of theta_1..theta_6.
+
+    ``coupler="companion"`` reproduces the companion's inconsistent coupler (conventions §8 item 13): placed
+    with R_y(phi) R_x(psi), but turning (angular velocity, inertia frame) with R_z(rho) R_x(theta) R_y(phi) R_x(psi).
+    It exists only to measure what that slip changes (the tests compare the C++ free fall with both).
+    """
+    if coupler not in ("consistent", "companion"):
+        raise ParameterError(f"coupler must be 'consistent' or 'companion', got {coupler!r}")
+    if coupler == "companion" and name == "six-rss-ecs":
+        name = "six-rss-ecs-companion"
+    pose, phi, psi, theta = coordinates()
+    x, y, z, c1, c2, c3 = pose
+    m_p, m_l, m_r, d_l, d_r, L, r, g = sp.symbols("m_p m_l m_r d_l d_r L r g", real=True)
+    I_p, I_l, I_r = _inertia("I_p"), _inertia("I_l"), _inertia("I_r")
+    p = sp.Matrix([x, y, z])
+    R = cayley([c1, c2, c3])
+    bodies = [Body("platform", m_p, I_p, p, R)]
+    eta = []
+    ez = sp.Matrix([0, 0, 1])
+    tau = sp.symbols(" ".join(f"tau_{i}" for i in LEGS), real=True)
+    for i in LEGS:
+        b, a, rho = _leg_symbols(i)
+        Rc = crank_rotation(rho, theta[i - 1])
+        Rr = coupler_rotation(phi[i - 1], psi[i - 1])
+        w, v = Rc * ez, Rr * ez
+        s = b + L * w
+        bodies.append(Body(f"crank{i}", m_l, I_l, b + d_l * w, Rc))
+        turn = Rr if coupler == "consistent" else Rc * Rr
+        bodies.append(Body(f"coupler{i}", m_r, I_r, s + d_r * v, turn))
+        eta.extend(list(s + r * v - (p + R * a)))
+    coords = pose + phi + psi + theta
+    forces = [0] * 18 + list(tau)
+    return Mechanism(name, coords, bodies, gravity=(0, 0, -g), constraints=eta, inputs=tau, forces=forces)
+
+
+def parameter_values(params: SixRSSParameters) -> dict:
+    """The numeric value of every parameter symbol of :func:`extended_mechanism`, by symbol name."""
+    v = {"m_p": params.platform_mass, "m_l": params.crank_mass, "m_r": params.coupler_mass,
+         "d_l": params.crank_com, "d_r": params.coupler_com, "L": params.crank_length,
+         "r": params.coupler_length, "g": params.gravity}
+    for prefix, I in (("I_p", params.platform_inertia), ("I_l", params.crank_inertia),
+                      ("I_r", params.coupler_inertia)):
+        for k, (row, col) in {"xx": (0, 0), "yy": (1, 1), "zz": (2, 2), "xy": (0, 1), "xz": (0, 2),
+                              "yz": (1, 2)}.items():
+            v[f"{prefix}_{k}"] = float(I[row, col])
+    rho = params.crank_axis_angles
+    for i in LEGS:
+        v[f"rho{i}"] = float(rho[i - 1])
+        for j, ax in enumerate("xyz"):
+            v[f"b{i}_{ax}"] = float(params.base_points[i - 1, j])
+            v[f"a{i}_{ax}"] = float(params.platform_points[i - 1, j])
+    return {k: float(val) for k, val in v.items()}
+
+
+# guards of the closed-form inverse kinematics: every value must be > 0 where the map is valid
+MIN_REACH_MARGIN = 1e-12   # sqrt(A^2 + B^2) - |C| (m^2): at 0 the crank and coupler are aligned (the loop
+                           # is at the edge of its workspace, the two crank branches meet)
+MIN_COS_PSI = 1e-9         # below this phi = atan2(v_x, v_z) is undefined (coupler gimbal)
+
+
+def stroke_symbols():
+    """The 6-RSS has no stroke limits: no run-time limit symbols."""
+    return ()
+
+
+def ik_coefficients(d, rho, L, r):
+    """(A, B, C) of ``A cos theta + B sin theta + C = 0``, the loop closure ``|d - L w(theta)| = r`` of one leg,
+    ``d = p + R a_i - b_i`` (works on sympy and numpy alike)."""
+    dx, dy, dz = d[0], d[1], d[2]
+    sin, cos = (sp.sin, sp.cos) if isinstance(rho, sp.Basic) else (np.sin, np.cos)
+    A = -2 * L * dz
+    B = -2 * L * (dx * sin(rho) - dy * cos(rho))
+    C = dx ** 2 + dy ** 2 + dz ** 2 + L ** 2 - r ** 2
+    return A, B, C
+
+
+def inverse_kinematics():
+    """The closed-form inverse kinematics of the extended coordinates (conventions §6), symbolically.
+
+    For every leg, with ``d_i = p + R(c) a_i - b_i``: ``theta_i = atan2(B, A) - acos(-C / sqrt(A^2 + B^2))``
+    (the companion's branch), the crank tip ``s_i = b_i + L w(theta_i)``, the coupler direction
+    ``v_i = (p + R a_i - s_i) / r``, ``psi_i = atan2(-v_y, sqrt(v_x^2 + v_z^2))``, ``phi_i = atan2(v_x, v_z)``.
+
+    Returns ``(values, guards)``: ``values`` maps each of phi_1..6, psi_1..6, theta_1..6 to its expression in
+    the pose and the parameters; ``guards`` is a list of ``(leg, reason, expression)`` whose expression is
+    positive exactly where the map is valid: ``reach`` (|C| < sqrt(A^2 + B^2)) and ``gimbal`` (cos psi > 0).
+    """
+    pose, phi, psi, theta = coordinates()
+    x, y, z, c1, c2, c3 = pose
+    L, r = sp.symbols("L r", real=True)
+    R = cayley([c1, c2, c3])
+    p = sp.Matrix([x, y, z])
+    values, guards = {}, []
+    for i in LEGS:
+        b, a, rho = _leg_symbols(i)
+        d = p + R * a - b
+        A, B, C = ik_coefficients(d, rho, L, r)
+        n = sp.sqrt(A ** 2 + B ** 2)
+        th = sp.atan2(B, A) - sp.acos(-C / n)
+        w = sp.Matrix([sp.sin(rho) * sp.sin(th), -sp.cos(rho) * sp.sin(th), sp.cos(th)])
+        vx, vy, vz = (d - L * w) / r
+        h = sp.sqrt(vx ** 2 + vz ** 2)
+        values[phi[i - 1]] = sp.atan2(vx, vz)
+        values[psi[i - 1]] = sp.atan2(-vy, h)
+        values[theta[i - 1]] = th
+        guards += [(i, "reach", n - sp.Abs(C) - MIN_REACH_MARGIN), (i, "gimbal", h - MIN_COS_PSI)]
+    return values, guards
+
+
+def ik(params: SixRSSParameters, x):
+    """Numeric closed-form IK of one pose x = (x, y, z, c1, c2, c3): (theta, phi, psi), each shape (6,).
+
+    The same branch and formulas as :func:`inverse_kinematics`, in numpy (the reference the symbolic map is
+    tested against). Raises :class:`~pmdyn.errors.KinematicsError` outside the workspace or at the gimbal."""
+    from ..errors import KinematicsError
+    from ..kinematics.rotations import cayley as cayley_np
+
+    x = np.asarray(x, dtype=float)
+    if x.shape != (6,) or not np.isfinite(x).all():
+        raise KinematicsError(f"x must be 6 finite numbers, got {x!r}")
+    R = cayley_np(x[3:])
+    d = x[:3] + params.platform_points @ R.T - params.base_points
+    rho = params.crank_axis_angles
+    L, r = params.crank_length, params.coupler_length
+    A, B, C = ik_coefficients(d.T, rho, L, r)
+    n = np.hypot(A, B)
+    bad = ~(np.abs(C) < n - MIN_REACH_MARGIN)
+    if bad.any():
+        i = int(np.argmax(bad)) + 1
+        raise KinematicsError(f"leg {i} cannot reach the pose {x.tolist()}: |C| >= sqrt(A^2 + B^2)")
+    theta = np.arctan2(B, A) - np.arccos(-C / n)
+    w = np.column_stack([np.sin(rho) * np.sin(theta), -np.cos(rho) * np.sin(theta), np.cos(theta)])
+    v = (d - L * w) / r
+    h = np.hypot(v[:, 0], v[:, 2])
+    if (h <= MIN_COS_PSI).any():
+        i = int(np.argmax(h <= MIN_COS_PSI)) + 1
+        raise KinematicsError(f"coupler {i} at its gimbal singularity (cos psi = 0) at the pose {x.tolist()}")
+    return theta, np.arctan2(v[:, 0], v[:, 2]), np.arctan2(-v[:, 1], h)
