@@ -12,6 +12,7 @@ parts:
       - file: book/04-configuration-actuator-task-space
       - file: book/05-extended-configuration-space
       - file: book/06-comparison-of-formulations
+      - file: book/06b-six-rss
       - file: book/07-trajectory-tracking-control
   - caption: Appendices
     chapters:
