@@ -92,10 +92,10 @@ def test_free_fall_against_the_cpp_numbers(task):
     companion = SixRSSTask(task.params, fast=False, coupler="companion")
     sol, zdd = _free_fall(companion)
     for k, z in CPP_Z.items():
-        digits = 1e-5 if k == 100 else 1e-6 if k == 50 else 1e-5
-        # half a unit of the last printed digit; at 0.7 s the GSL run's own global error (atol 1e-6 over
-        # ~100 steps, ~4e-6 measured between the two paths' orderings) is added
-        assert abs(sol.y[k, 2] - z) < digits / 2 + (5e-6 if k == 100 else 0), (k, sol.y[k, 2], z)
+        unit = 1e-6 if k == 50 else 1e-5                   # the last printed digit of each C++ number
+        # half a unit of it; at 0.7 s (measured 4.3e-6 against the 5e-6 half unit) another 5e-6 allows for
+        # the rounding-order differences between the generated C and the companion's C++, amplified by the fall
+        assert abs(sol.y[k, 2] - z) < unit / 2 + (5e-6 if k == 100 else 0), (k, sol.y[k, 2], z)
     assert abs(zdd - CPP_ZDD_1) < 5e-6                 # printed to 1e-5
     sol, zdd = _free_fall(task)
     dev = {k: sol.y[k, 2] - z for k, z in CPP_Z.items()}
