@@ -12,8 +12,10 @@ parts:
       - file: book/04-configuration-actuator-task-space
       - file: book/05-extended-configuration-space
       - file: book/06-comparison-of-formulations
-      - file: book/06b-six-rss
+        sections:
+          - file: book/06b-six-rss          # the thesis's Sec. 6.3, a section of Chapter 6
       - file: book/07-trajectory-tracking-control
+      - file: book/08-conclusion
   - caption: Appendices
     chapters:
       - file: book/b-compilers-and-engines
