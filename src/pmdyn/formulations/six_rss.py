@@ -14,14 +14,12 @@ With a C compiler, :meth:`rhs` and :meth:`inverse_dynamics` are one compiled cal
 from __future__ import annotations
 
 import numpy as np
-import sympy as sp
 
 from ..codegen.model import Model
-from ..codegen.reduced import ReducedKernel, generate_reduced
 from ..errors import ParameterError
 from ..mechanisms import six_rss
 from ..mechanisms.six_rss import SixRSSParameters, extended_mechanism, parameter_values
-from ..symbolic.inverse import INVERSE_VERSION, inverse_dynamics_system
+from . import srspm as _srspm
 from .constrained import COND_LIMIT, Projection
 from .srspm import ExtendedTask
 
@@ -31,7 +29,6 @@ PSI = slice(12, 18)
 THETA = slice(18, 24)
 
 _MODELS = {}
-_REDUCED = {}
 
 
 def extended_model(backend=None, coupler="consistent") -> Model:
@@ -42,51 +39,16 @@ def extended_model(backend=None, coupler="consistent") -> Model:
     return _MODELS[key]
 
 
-def task_inverse_system(model: Model, projection: Projection, inverse_kinematics=six_rss.inverse_kinematics):
-    """The symbolic task-space inverse dynamics H tau = r (as :func:`pmdyn.formulations.srspm.task_inverse_system`,
-    with the IK of the given mechanism)."""
-    mech = model.mechanism
-    B = sp.Matrix(mech.forces).jacobian(sp.Matrix(mech.inputs))
-    if B.free_symbols:
-        raise ValueError("the inverse dynamics needs forces linear in the inputs with constant coefficients")
-    values, _ = inverse_kinematics()
-    qdd = [sp.Symbol(f"{c.name}_dd", real=True) for c in mech.coordinates]
-    solver = projection.solver
-    block_cols = projection.dep[solver.block_cols]
-    blocks = [(list(map(int, r)), list(map(int, c))) for r, c in zip(solver.block_rows, block_cols)]
-    indep = list(map(int, projection.indep))
-    prologue, H, r, dets, tau = inverse_dynamics_system(model.dynamics, values, indep, blocks, B, qdd)
-    speeds = mech.speeds()
-    return prologue, H, r, dets, tau, [speeds[i] for i in indep], [qdd[i] for i in indep]
+def task_inverse_system(model: Model, projection: Projection):
+    """The symbolic task-space inverse dynamics H tau = r of the 6-RSS
+    (:func:`pmdyn.formulations.srspm.task_inverse_system` with the 6-RSS IK)."""
+    return _srspm.task_inverse_system(model, projection, six_rss.inverse_kinematics)
 
 
-def reduced_task_kernel(model: Model, projection: Projection, cond_limit=COND_LIMIT,
-                        inverse_kinematics=six_rss.inverse_kinematics, limits=()):
-    """The compiled ECS -> task-space right-hand side of the model (as
-    :func:`pmdyn.formulations.srspm.reduced_task_kernel`, with the given IK and run-time limit symbols).
-    None without a C backend."""
-    key = (model.key, model.kernel.kind, cond_limit)
-    if key not in _REDUCED:
-        mech = model.mechanism
-        values, guards = inverse_kinematics()
-        index = {c: i for i, c in enumerate(mech.coordinates)}
-        mapping = [(index[c], e) for c, e in values.items()]
-        solver = projection.solver
-
-        def inverse():
-            prologue, H, r, dets, _, xd, xdd = task_inverse_system(model, projection, inverse_kinematics)
-            return prologue, H, r, dets, xd, xdd
-
-        _REDUCED[key] = generate_reduced(
-            f"{mech.name}-task-rhs", model.key, mapping, [(f"leg {i} {why}", e) for i, why, e in guards],
-            mech.coordinates[:6], mech.parameters, tuple(limits), q_symbols=mech.coordinates,
-            qd_symbols=mech.speeds(), u_symbols=mech.inputs, jacobian=lambda: model.dynamics.J,
-            dynamics=model._dynamics_outputs, n=mech.n, indep=list(map(int, projection.indep)),
-            backend=model.kernel.kind, block_rows=solver.block_rows,
-            block_cols=projection.dep[solver.block_cols], inverse=inverse, inverse_version=INVERSE_VERSION,
-            cond_limit=cond_limit)
-    kern = _REDUCED[key]
-    return None if kern is None else ReducedKernel(kern.entry, kern.meta)
+def reduced_task_kernel(model: Model, projection: Projection, cond_limit=COND_LIMIT):
+    """The compiled ECS -> task-space right-hand side of the 6-RSS (:func:`pmdyn.formulations.srspm.reduced_task_kernel`
+    with the 6-RSS IK, whose guards need no run-time limits). None without a C backend."""
+    return _srspm.reduced_task_kernel(model, projection, cond_limit, six_rss.inverse_kinematics, limits=())
 
 
 class SixRSSTask(ExtendedTask):

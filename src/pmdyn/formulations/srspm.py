@@ -125,9 +125,10 @@ class _Extended:
         return q[LEGS]
 
 
-def task_inverse_system(model: Model, projection: Projection):
+def task_inverse_system(model: Model, projection: Projection, inverse_kinematics=inverse_kinematics):
     """The symbolic inverse dynamics H f = r of the ECS mapped to task space (:mod:`pmdyn.symbolic.inverse`):
-    (prologue, H, r, dets, tau, xd symbols, xdd symbols), from the model's derivation and the closed-form IK."""
+    (prologue, H, r, dets, tau, xd symbols, xdd symbols), from the model's derivation and the closed-form IK
+    (``inverse_kinematics()`` returns (values, guards); the SRSPM's by default)."""
     mech = model.mechanism
     B = sp.Matrix(mech.forces).jacobian(sp.Matrix(mech.inputs))
     if B.free_symbols:
@@ -143,10 +144,15 @@ def task_inverse_system(model: Model, projection: Projection):
     return prologue, H, r, dets, tau, [speeds[i] for i in indep], [qdd[i] for i in indep]
 
 
-def reduced_task_kernel(model: Model, projection: Projection, cond_limit=COND_LIMIT):
+def reduced_task_kernel(model: Model, projection: Projection, cond_limit=COND_LIMIT,
+                        inverse_kinematics=inverse_kinematics, limits=None):
     """The compiled ECS -> task-space right-hand side (:mod:`pmdyn.codegen.reduced`) of the model: the
     symbolic closed-form IK, the model's constraint Jacobian and dynamics and the per-leg block reduction in
-    one C function, with the inverse dynamics of :func:`task_inverse_system`. None without a C backend."""
+    one C function, with the inverse dynamics of :func:`task_inverse_system`. None without a C backend.
+
+    ``inverse_kinematics`` and ``limits`` (the run-time symbols of its guards; the SRSPM's stroke by default)
+    let other mechanisms with a closed-form IK use the same path (e.g. :mod:`pmdyn.formulations.six_rss`)."""
+    limits = stroke_symbols() if limits is None else tuple(limits)
     key = (model.key, model.kernel.kind, cond_limit)
     if key not in _REDUCED:
         mech = model.mechanism
@@ -156,12 +162,12 @@ def reduced_task_kernel(model: Model, projection: Projection, cond_limit=COND_LI
         solver = projection.solver
 
         def inverse():
-            prologue, H, r, dets, _, xd, xdd = task_inverse_system(model, projection)
+            prologue, H, r, dets, _, xd, xdd = task_inverse_system(model, projection, inverse_kinematics)
             return prologue, H, r, dets, xd, xdd
 
         _REDUCED[key] = generate_reduced(
             f"{mech.name}-task-rhs", model.key, mapping, [(f"leg {i} {why}", e) for i, why, e in guards],
-            mech.coordinates[:6], mech.parameters, stroke_symbols(), q_symbols=mech.coordinates,
+            mech.coordinates[:6], mech.parameters, limits, q_symbols=mech.coordinates,
             qd_symbols=mech.speeds(), u_symbols=mech.inputs, jacobian=lambda: model.dynamics.J,
             dynamics=model._dynamics_outputs, n=mech.n, indep=list(map(int, projection.indep)),
             backend=model.kernel.kind, block_rows=solver.block_rows,
