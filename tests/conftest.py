@@ -8,12 +8,14 @@ from __future__ import annotations
 import contextlib
 import functools
 import http.server
+import importlib
 import os
 import shutil
 import tempfile
 import threading
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 TOP = Path(__file__).resolve().parents[1]
@@ -125,3 +127,38 @@ def browser():
             yield context
         finally:
             context.close()
+
+
+# --- the optional peer engines (test_peers.py, test_peers_mujoco.py) ---------------------------------------
+#: the home pose of the SRSPM and the constant leg forces (N) of the peers' forced run: asymmetric, so the
+#: platform translates and rotates
+PEER_X0 = np.array([0.0, 0.0, 1.1, 0.0, 0.0, 0.0])
+PEER_FORCES = np.array([80.0, 120.0, 60.0, 100.0, 90.0, 70.0])
+
+
+def require_peer(module, label, pypi):
+    """Import an optional peer engine, or skip the calling test module saying why; with PMDYN_REQUIRE_PEERS=1
+    (CI) a missing peer is a failure instead."""
+    try:
+        return importlib.import_module(module)
+    except ImportError as exc:
+        if os.environ.get("PMDYN_REQUIRE_PEERS") == "1":
+            raise ImportError(f"PMDYN_REQUIRE_PEERS=1 but {label} is not importable ({exc}); "
+                              "install the extras: pip install -e '.[peers]'") from exc
+        pytest.skip(f"{label} not importable ({exc}); install the peers extra: pip install -e '.[peers]' "
+                    f"(PyPI '{pypi}'), or set PMDYN_REQUIRE_PEERS=1 to make this a failure", allow_module_level=True)
+
+
+def random_peer_states(n, seed):
+    """Random consistent (pose, rate) pairs around the home pose (pose via pmdyn's IK must exist)."""
+    from pmdyn.kinematics.srspm import ik
+    from pmdyn.mechanisms.srspm_parameters import SRSPMParameters
+
+    rng = np.random.default_rng(seed)
+    P = SRSPMParameters.thesis()
+    out = []
+    while len(out) < n:
+        x = PEER_X0 + np.concatenate([rng.uniform(-0.15, 0.15, 3), rng.uniform(-0.15, 0.15, 3)])
+        ik(P, x)
+        out.append((x, rng.normal(scale=0.5, size=6)))
+    return out

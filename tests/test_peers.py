@@ -6,32 +6,24 @@ skipped with the reason; with ``PMDYN_REQUIRE_PEERS=1`` (CI) a missing peer is a
 
 from __future__ import annotations
 
-import os
 import time
 
 import numpy as np
 import pytest
+from conftest import PEER_FORCES, PEER_X0, random_peer_states, require_peer
 
 import pmdyn
-from pmdyn.kinematics.srspm import ik
 from pmdyn.mechanisms.srspm_parameters import SRSPMParameters
 from pmdyn.simulation import make_formulation
 from pmdyn.simulation.integrators import integrate
 
-try:
-    import pinocchio  # noqa: F401
-except ImportError as exc:
-    if os.environ.get("PMDYN_REQUIRE_PEERS") == "1":
-        raise ImportError(f"PMDYN_REQUIRE_PEERS=1 but Pinocchio is not importable ({exc}); "
-                          "install the extras: pip install -e '.[peers]'") from exc
-    pytest.skip(f"Pinocchio not importable ({exc}); install the peers extra: pip install -e '.[peers]' "
-                "(PyPI 'pin'), or set PMDYN_REQUIRE_PEERS=1 to make this a failure", allow_module_level=True)
+pinocchio = require_peer("pinocchio", "Pinocchio", "pin")
 
 from pmdyn.peers import pinocchio_srspm as ps  # noqa: E402
 
-X0 = np.array([0.0, 0.0, 1.1, 0.0, 0.0, 0.0])
+X0 = PEER_X0
 #: constant leg forces (N) of the forced run: asymmetric, so the platform translates and rotates
-FORCES = np.array([80.0, 120.0, 60.0, 100.0, 90.0, 70.0])
+FORCES = PEER_FORCES
 RK4_DT = 1e-3          # s; the RK4 step of the Pinocchio runs (global pose error ~1e-9 at this step)
 POSE_TOL = 1e-7        # the issue's requirement
 
@@ -46,16 +38,7 @@ def task():
     return make_formulation("ecs-task")
 
 
-def _random_states(n, seed):
-    """Random consistent (pose, rate) pairs around the home pose (pose via pmdyn's IK must exist)."""
-    rng = np.random.default_rng(seed)
-    P = SRSPMParameters.thesis()
-    out = []
-    while len(out) < n:
-        x = X0 + np.concatenate([rng.uniform(-0.15, 0.15, 3), rng.uniform(-0.15, 0.15, 3)])
-        ik(P, x)
-        out.append((x, rng.normal(scale=0.5, size=6)))
-    return out
+_random_states = random_peer_states
 
 
 def test_model_built_from_parameters(peer):

@@ -9,11 +9,11 @@ by the integrator: see :mod:`pmdyn.peers.mujoco_srspm` and the tolerances below.
 
 from __future__ import annotations
 
-import os
 import time
 
 import numpy as np
 import pytest
+from conftest import PEER_FORCES, PEER_X0, random_peer_states, require_peer
 
 import pmdyn
 from pmdyn.kinematics.rotations import cayley, omega_world
@@ -22,20 +22,13 @@ from pmdyn.mechanisms.srspm_parameters import SRSPMParameters
 from pmdyn.simulation import make_formulation
 from pmdyn.simulation.integrators import integrate
 
-try:
-    import mujoco
-except ImportError as exc:
-    if os.environ.get("PMDYN_REQUIRE_PEERS") == "1":
-        raise ImportError(f"PMDYN_REQUIRE_PEERS=1 but MuJoCo is not importable ({exc}); "
-                          "install the extras: pip install -e '.[peers]'") from exc
-    pytest.skip(f"MuJoCo not importable ({exc}); install the peers extra: pip install -e '.[peers]' "
-                "(PyPI 'mujoco'), or set PMDYN_REQUIRE_PEERS=1 to make this a failure", allow_module_level=True)
+mujoco = require_peer("mujoco", "MuJoCo", "mujoco")
 
 from pmdyn.peers import mujoco_srspm as ms  # noqa: E402
 
-X0 = np.array([0.0, 0.0, 1.1, 0.0, 0.0, 0.0])
+X0 = PEER_X0
 #: constant leg forces (N) of the forced run (as in test_peers.py): the platform translates and rotates
-FORCES = np.array([80.0, 120.0, 60.0, 100.0, 90.0, 70.0])
+FORCES = PEER_FORCES
 DT = 1e-4
 #: 1 s pose deviation from the DOP853 1e-12 reference at dt = 1e-4 (RK4, solref = (2 dt, 1), d = 0.9999).
 #: Measured (MuJoCo 4.0.1): free fall 4.8e-8 (legs 5.2e-8), constant leg forces 5.0e-9 (legs 8.8e-9); the
@@ -57,16 +50,7 @@ def task():
     return make_formulation("ecs-task")
 
 
-def _random_states(n, seed):
-    """Random consistent (pose, rate) pairs around the home pose (pose via pmdyn's IK must exist)."""
-    rng = np.random.default_rng(seed)
-    P = SRSPMParameters.thesis()
-    out = []
-    while len(out) < n:
-        x = X0 + np.concatenate([rng.uniform(-0.15, 0.15, 3), rng.uniform(-0.15, 0.15, 3)])
-        ik(P, x)
-        out.append((x, rng.normal(scale=0.5, size=6)))
-    return out
+_random_states = random_peer_states
 
 
 def _inertia(model, body):

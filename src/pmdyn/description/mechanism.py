@@ -178,3 +178,17 @@ class Mechanism:
                 raise ParameterError(f"mechanism {self.name!r}: parameter {nm} = {v} is not finite")
             out[i] = v
         return out
+
+
+_INERTIA_ENTRIES = {"xx": (0, 0), "yy": (1, 1), "zz": (2, 2), "xy": (0, 1), "xz": (0, 2), "yz": (1, 2)}
+
+
+def inertia_symbols(prefix):
+    """A symmetric body-frame inertia tensor of six symbols ``<prefix>_xx`` ... ``<prefix>_yz``."""
+    s = {k: sp.Symbol(f"{prefix}_{k}", real=True) for k in _INERTIA_ENTRIES}
+    return sp.Matrix([[s["xx"], s["xy"], s["xz"]], [s["xy"], s["yy"], s["yz"]], [s["xz"], s["yz"], s["zz"]]])
+
+
+def inertia_values(prefix, inertia):
+    """The values of the symbols of :func:`inertia_symbols` for a numeric 3x3 inertia, by symbol name."""
+    return {f"{prefix}_{k}": float(inertia[r][c]) for k, (r, c) in _INERTIA_ENTRIES.items()}

@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import sympy as sp
 
-from ..description import Body, Mechanism, cayley, rot_x, rot_y, rot_z
+from ..description import Body, Mechanism, cayley, inertia_symbols, inertia_values, rot_x, rot_y, rot_z
 from ..errors import ParameterError
 from .srspm_parameters import _CAD_PLATFORM_INERTIA, _CAD_PLATFORM_MASS, _solid_cylinder, semi_regular_vertices
 
@@ -114,12 +114,6 @@ class SixRSSParameters:
                    gravity=gravity, geometry=g)
 
 
-def _inertia(prefix):
-    xx, yy, zz, xy, xz, yz = sp.symbols(f"{prefix}_xx {prefix}_yy {prefix}_zz {prefix}_xy {prefix}_xz {prefix}_yz",
-                                        real=True)
-    return sp.Matrix([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
-
-
 def coordinates():
     """The 24 extended coordinates in the companion order (pose, phi, psi, theta)."""
     pose = sp.symbols(" ".join(POSE), real=True)
@@ -164,7 +158,7 @@ def extended_mechanism(name="six-rss-ecs", coupler="consistent"):
     pose, phi, psi, theta = coordinates()
     x, y, z, c1, c2, c3 = pose
     m_p, m_l, m_r, d_l, d_r, L, r, g = sp.symbols("m_p m_l m_r d_l d_r L r g", real=True)
-    I_p, I_l, I_r = _inertia("I_p"), _inertia("I_l"), _inertia("I_r")
+    I_p, I_l, I_r = inertia_symbols("I_p"), inertia_symbols("I_l"), inertia_symbols("I_r")
     p = sp.Matrix([x, y, z])
     R = cayley([c1, c2, c3])
     bodies = [Body("platform", m_p, I_p, p, R)]
@@ -193,9 +187,7 @@ def parameter_values(params: SixRSSParameters) -> dict:
          "r": params.coupler_length, "g": params.gravity}
     for prefix, I in (("I_p", params.platform_inertia), ("I_l", params.crank_inertia),
                       ("I_r", params.coupler_inertia)):
-        for k, (row, col) in {"xx": (0, 0), "yy": (1, 1), "zz": (2, 2), "xy": (0, 1), "xz": (0, 2),
-                              "yz": (1, 2)}.items():
-            v[f"{prefix}_{k}"] = float(I[row, col])
+        v.update(inertia_values(prefix, I))
     rho = params.crank_axis_angles
     for i in LEGS:
         v[f"rho{i}"] = float(rho[i - 1])

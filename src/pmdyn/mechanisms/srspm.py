@@ -15,17 +15,11 @@ from __future__ import annotations
 
 import sympy as sp
 
-from ..description import Body, Mechanism, cayley, rot_x, rot_y
+from ..description import Body, Mechanism, cayley, inertia_symbols, inertia_values, rot_x, rot_y
 from .srspm_parameters import SRSPMParameters
 
 LEGS = range(1, 7)
 POSE = ("x", "y", "z", "c1", "c2", "c3")
-
-
-def _inertia(prefix):
-    xx, yy, zz, xy, xz, yz = sp.symbols(f"{prefix}_xx {prefix}_yy {prefix}_zz {prefix}_xy {prefix}_xz {prefix}_yz",
-                                        real=True)
-    return sp.Matrix([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
 
 
 def coordinates():
@@ -52,7 +46,7 @@ def extended_mechanism(name="srspm-ecs"):
     pose, phi, psi, l = coordinates()
     x, y, z, c1, c2, c3 = pose
     m_p, m_rod, m_cyl, d_rod, d_cyl, g = sp.symbols("m_p m_rod m_cyl d_rod d_cyl g", real=True)
-    I_p, I_rod, I_cyl = _inertia("I_p"), _inertia("I_rod"), _inertia("I_cyl")
+    I_p, I_rod, I_cyl = inertia_symbols("I_p"), inertia_symbols("I_rod"), inertia_symbols("I_cyl")
     p = sp.Matrix([x, y, z])
     R = cayley([c1, c2, c3])
     bodies = [Body("platform", m_p, I_p, p, R)]
@@ -78,8 +72,7 @@ def parameter_values(params: SRSPMParameters) -> dict:
          "d_rod": params.rod_com, "d_cyl": params.cylinder_com, "g": params.gravity}
     for prefix, I in (("I_p", params.platform_inertia), ("I_rod", params.rod_inertia),
                       ("I_cyl", params.cylinder_inertia)):
-        for k, (r, c) in {"xx": (0, 0), "yy": (1, 1), "zz": (2, 2), "xy": (0, 1), "xz": (0, 2), "yz": (1, 2)}.items():
-            v[f"{prefix}_{k}"] = float(I[r, c])
+        v.update(inertia_values(prefix, I))
     for i in LEGS:
         for j, ax in enumerate("xyz"):
             v[f"b{i}_{ax}"] = float(params.base_points[i - 1, j])

@@ -51,7 +51,8 @@ import numpy as np
 import sympy as sp
 
 from ..description import Body, Mechanism
-from .srspm import LEGS, _inertia, coordinates, leg_rotation, parameter_values  # noqa: F401 (re-exported)
+from ..description import inertia_symbols
+from .srspm import LEGS, coordinates, leg_rotation, parameter_values  # noqa: F401 (re-exported)
 
 #: Pairs of the edge constraints eta_1..eta_6 and the diagonals eta_7..eta_9 (1-based vertex numbers).
 EDGES = ((1, 2), (2, 3), (3, 4), (4, 5), (5, 6), (6, 1))
@@ -184,7 +185,7 @@ def configuration_mechanism(name="srspm-configuration"):
     """
     _, phi, psi, l = coordinates()
     m_p, m_rod, m_cyl, d_rod, d_cyl, g = sp.symbols("m_p m_rod m_cyl d_rod d_cyl g", real=True)
-    I_p, I_rod, I_cyl = _inertia("I_p"), _inertia("I_rod"), _inertia("I_cyl")
+    I_p, I_rod, I_cyl = inertia_symbols("I_p"), inertia_symbols("I_rod"), inertia_symbols("I_cyl")
     ez = sp.Matrix([0, 0, 1])
     f = sp.symbols(" ".join(f"f_{i}" for i in LEGS), real=True)
     legs = []
