@@ -40,7 +40,7 @@ from . import cache
 from .kernel import CFLAGS, GENERATOR_VERSION, Kernel, compiler, lower
 from .progress import stage
 
-REDUCED_VERSION = "pmdyn-reduced-8"
+REDUCED_VERSION = "pmdyn-reduced-9"
 
 # the driver's loops have compile-time bounds (the sizes are #defines): unrolled they run ~1.3x faster (measured)
 DRIVER_FLAGS = ("-funroll-loops",)
@@ -52,11 +52,6 @@ OK, GUARD, BLOCK_SINGULAR, NOT_SPD, FORCE_MAP_SINGULAR = 0, 1, 2, 3, 4
 def _ints(name, values):
     values = [int(v) for v in np.ravel(values)]
     return f"static const int {name}[{max(len(values), 1)}] = {{{', '.join(map(str, values)) or '0'}}};"
-
-
-def _doubles(name, values):
-    values = [float(v) for v in np.ravel(values)]
-    return f"static const double {name}[{max(len(values), 1)}] = {{{', '.join(repr(v) for v in values) or '0.0'}}};"
 
 
 _DRIVER = r"""
@@ -449,7 +444,6 @@ def generate_reduced(name, key, mapping, guards, x_symbols, p_symbols, lim_symbo
     def build(tmp: Path):
         t0 = time.perf_counter()
         graph, closed = closed_form_graph(mapping, q_symbols)
-        dep_syms = [q_symbols[i] for i, _ in mapping]
         # the dependent coordinates themselves are not needed: J and the dynamics use their closed form
         outs = [("guard", sp.Matrix([e for _, e in guards]), False),
                 ("J", sp.Matrix(jacobian()).xreplace(closed), False)]
@@ -489,13 +483,13 @@ def generate_reduced(name, key, mapping, guards, x_symbols, p_symbols, lim_symbo
                 f"#define BS {bs}", f"#define MAXS {max(bs, nx)}", f"#define NU {nu}",
                 f"#define NMAP_OUT {sum(b.size for b in low['blocks'])}",
                 f"#define NP {len(p_symbols)}", f"#define NLIM {len(lim_symbols)}", f"#define NUB {max(nu, 1)}",
-                f"#define NDEPV {len(mapping)}", f"#define NGUARD {len(guards)}",
+                f"#define NGUARD {len(guards)}",
                 f"#define NDYN_OUT {n_dyn}", f"#define NJ_MAP {Jc.size}", f"#define NM {bM.size}", f"#define NH {bh.size}",
                 f"#define NG {bG.size}", f"#define NQ {bQ.size}", f"#define NGAM {bg.size}",
                 f"#define COND_LIMIT {cond_limit!r}",
                 f"#define GUARD_CODE {GUARD}", f"#define BLOCK_CODE {BLOCK_SINGULAR}",
                 f"#define NOT_SPD_CODE {NOT_SPD}", f"#define FORCE_CODE {FORCE_MAP_SINGULAR}",
-                _ints("indep", indep), _ints("map_q", [i for i, _ in mapping]),
+                _ints("indep", indep),
                 _ints("jm_rows", Jc.rows), _ints("jm_cols", Jc.cols), f"static const int jm_off = {Jc.offset};",
                 f"static const int guard_off = {mb['guard'].offset};",
                 _ints("blk_rows", block_rows), _ints("blk_cols", block_cols),

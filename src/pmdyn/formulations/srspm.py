@@ -6,8 +6,10 @@
 * :class:`ExtendedActuator` (thesis Sec. 5.3): state (l, ldot), the leg lengths. The pose and the U-joint
   angles come from Newton-Raphson root tracking on the 18 constraints, warm-started from the last call.
 
-Both evaluate one generated kernel per call for M, h, G, J_eta and gamma (and a small one for J_eta alone)
-and map to the independent coordinates numerically.
+On their numpy path both evaluate the generated kernels (M, h, G, Q, gamma; eta and J_eta) and map to the
+independent coordinates with numpy. With a C compiler, ExtendedTask's right-hand side and inverse dynamics run
+instead as one generated C function each (:func:`reduced_task_kernel`, :mod:`pmdyn.codegen.reduced`), which the
+tests compare with the numpy path.
 """
 
 from __future__ import annotations

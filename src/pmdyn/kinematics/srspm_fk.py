@@ -200,16 +200,20 @@ def _system(A, chart):
     """F(z) = (z^T A_k z for the 7 quadrics, chart . z - 1) and its Jacobian, batched; A (7, 8, 8)."""
 
     def F(z):
-        Az = np.einsum("kij,nj->nki", A, z)
-        vals = np.empty((len(z), 8), dtype=complex)
-        vals[:, :7] = np.einsum("nki,ni->nk", Az, z)
-        vals[:, 7] = z @ chart - 1.0
-        J = np.empty((len(z), 8, 8), dtype=complex)
-        J[:, :7] = 2.0 * Az
-        J[:, 7] = chart
-        return vals, J
+        return _quadrics_and_chart(np.einsum("kij,nj->nki", A, z), z, chart)
 
     return F
+
+
+def _quadrics_and_chart(Az, z, chart):
+    """Values z^T A_k z and chart . z - 1 and their Jacobian from the products A_k z, shape (n, 7, 8)."""
+    vals = np.empty((len(z), 8), dtype=complex)
+    vals[:, :7] = np.einsum("nki,ni->nk", Az, z)
+    vals[:, 7] = z @ chart - 1.0
+    J = np.empty((len(z), 8, 8), dtype=complex)
+    J[:, :7] = 2.0 * Az
+    J[:, 7] = chart
+    return vals, J
 
 
 def _total_degree_start(z):
@@ -238,13 +242,7 @@ def _parameter_homotopy(P_target, P_start, chart):
         tt = t[:, None, None, None]
         A = C0 + tt * C1 + tt * tt * C2                       # (n, 7, 8, 8)
         dA = C1 + 2.0 * tt * C2
-        Az = np.einsum("nkij,nj->nki", A, z)
-        vals = np.empty((len(z), 8), dtype=complex)
-        vals[:, :7] = np.einsum("nki,ni->nk", Az, z)
-        vals[:, 7] = z @ chart - 1.0
-        J = np.empty((len(z), 8, 8), dtype=complex)
-        J[:, :7] = 2.0 * Az
-        J[:, 7] = chart
+        vals, J = _quadrics_and_chart(np.einsum("nkij,nj->nki", A, z), z, chart)
         Ht = np.zeros((len(z), 8), dtype=complex)
         Ht[:, :7] = np.einsum("nkij,ni,nj->nk", dA, z, z)
         return vals, J, Ht
