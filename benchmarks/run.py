@@ -23,8 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
+from pmdyn.data import companion_timings
+
 HERE = Path(__file__).resolve().parent
-SHARED = HERE.parent.parent / "shared" / "reference" / "thesis-cpp"
 
 
 def median_time(fn, repeats, inner=1):
@@ -80,10 +81,9 @@ def kernel_rows(quick):
     return rows
 
 
-# The thesis's own C++ (ECS -> task space, GSL rkf45 at 1e-6, 100 outputs, 1 s free fall) measured on this
-# machine: 45 ms median wall time (../shared/notes/toolchain.md). Issue 8's target: at most 0.25 x that.
-THESIS_CPP_MEASURED_HERE_MS = 45.0
-TARGET_FREE_FALL_RATIO = 0.25
+# A ratio to the thesis's C++ needs both sides measured in the same run on the same machine (the companion's
+# programs built and timed here); the companion's published 1000-run means were measured on its author's machine
+# and are recorded beside our times as context only, never divided by.
 # Khalil & Guegan (2004), as reproduced in the thesis's Table 1.1: kinematic model 659 '*' + 299 '+', inverse
 # dynamic model 631 '*' + 489 '+' for the Gough-Stewart platform: 2078 operations in all.
 KHALIL_GUEGAN_OPS = 659 + 299 + 631 + 489
@@ -125,10 +125,7 @@ def compiled_rows(quick):
     row.update(generate_s=meta["seconds"]["generate"], compile_s=meta["seconds"]["compile"],
                map_cse_ops=meta["map_cse_ops"], constraint_kernel_cse_ops=fast.model.constraint_kernel.meta["cse_ops"],
                dynamics_kernel_cse_ops=fast.model.kernel.meta["cse_ops"],
-               thesis_cpp_measured_here_ms=THESIS_CPP_MEASURED_HERE_MS,
-               ratio_to_thesis_cpp=row["free_fall_compiled_ms"] / THESIS_CPP_MEASURED_HERE_MS,
-               target_ratio=TARGET_FREE_FALL_RATIO)
-    row["target_met"] = row["ratio_to_thesis_cpp"] <= TARGET_FREE_FALL_RATIO
+               companion_published_mean_ms=float(companion_timings("extended-task").mean()) * 1e3)
     return row
 
 
@@ -139,13 +136,9 @@ def free_fall_rows(quick):
     from pmdyn.simulation import make_formulation
 
     rows = []
-    baselines = {}
-    for name, f in (("ecs-task", "extended_task_exectime.csv"), ("ecs-actuator", "extended_act_exectime.csv"),
-                    ("configuration", "config_exectime.csv"), ("actuator", "act_exectime.csv"),
-                    ("task", "task_exectime.csv")):
-        path = SHARED / f
-        if path.is_file():
-            baselines[name] = float(np.mean(np.loadtxt(path)))
+    published = {name: float(companion_timings(key).mean())
+                 for name, key in (("ecs-task", "extended-task"), ("ecs-actuator", "extended-actuator"),
+                                   ("configuration", "configuration"), ("actuator", "actuator"), ("task", "task"))}
     for name in FORMULATIONS:
         t_end = 0.48 if "actuator" in name else 1.0      # the actuator maps stop at the singular pose
         kw = dict(formulation=name, t_end=t_end, samples=100, method="rkf45", rtol=1e-6, atol=1e-6)
@@ -161,12 +154,10 @@ def free_fall_rows(quick):
 
         traj = run()
         sims = [run().seconds for _ in range(3 if quick else 10)]
-        base = baselines.get(name)
         med = statistics.median(sims)
         rows.append(dict(formulation=name, t_end=t_end, steps=traj.nsteps, rhs_calls=traj.nfev,
                          rhs_us=rhs_s * 1e6, simulate_ms=med * 1e3,
-                         thesis_cpp_1000run_mean_ms=None if base is None else base * 1e3,
-                         ratio_to_thesis_cpp=None if base is None else med / base))
+                         companion_published_mean_ms=published[name] * 1e3))
     return rows
 
 
@@ -197,12 +188,10 @@ def main(argv=None):
               f"{r['c_bytes']:8d} {r['derive_s']:8.2f} {r['cse_s']:6.2f} {r['compile_s']:6.2f} "
               f"{r['kernel_us']:9.2f} {r['forward_dynamics_us']:10.1f}")
     print(f"\n{'formulation':14s} {'t_end s':>7s} {'steps':>6s} {'rhs':>6s} {'rhs us':>8s} {'sim ms':>8s} "
-          f"{'thesis C++ ms':>13s} {'ratio':>6s}")
+          f"{'companion published ms (its machine, context)':>46s}")
     for r in frows:
-        base = r["thesis_cpp_1000run_mean_ms"]
         print(f"{r['formulation']:14s} {r['t_end']:7.2f} {r['steps']:6d} {r['rhs_calls']:6d} {r['rhs_us']:8.1f} "
-              f"{r['simulate_ms']:8.1f} {base if base is not None else float('nan'):13.1f} "
-              f"{r['ratio_to_thesis_cpp'] if r['ratio_to_thesis_cpp'] is not None else float('nan'):6.2f}")
+              f"{r['simulate_ms']:8.1f} {r['companion_published_mean_ms']:46.1f}")
     if "skipped" not in crow:
         c = crow
         print(f"\nECS -> task space, compiled vs numpy path: rhs {c['rhs_compiled_us']:.1f} vs {c['rhs_numpy_us']:.1f} us, "
@@ -213,9 +202,8 @@ def main(argv=None):
               f"ops after CSE {c['inverse_ops_by_type']} + 6x6 solve {c['inverse_solve_flops']} = "
               f"{c['inverse_total_ops']} ops vs Khalil & Guegan {KHALIL_GUEGAN_OPS} -> "
               f"{'met' if c['inverse_target_met'] else 'MISSED'}")
-        print(f"target: free fall <= {TARGET_FREE_FALL_RATIO} x the thesis C++ measured here "
-              f"({THESIS_CPP_MEASURED_HERE_MS:.0f} ms): {c['free_fall_compiled_ms']:.1f} ms = "
-              f"{c['ratio_to_thesis_cpp']:.3f} x -> {'met' if c['target_met'] else 'MISSED'}")
+        print(f"1 s free fall {c['free_fall_compiled_ms']:.1f} ms; the companion's published mean "
+              f"{c['companion_published_mean_ms']:.1f} ms was measured on its author's machine (context, no ratio)")
     print(f"\nwrote {args.output}")
 
 

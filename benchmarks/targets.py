@@ -19,9 +19,12 @@ def targets(results: dict, peers: dict | None) -> list[dict]:
     rows = []
     c = results.get("compiled_task_space", {})
     if "free_fall_compiled_ms" in c:
-        rows.append(dict(target="1 s free fall (ECS -> task, RKF45 1e-6) / thesis C++ measured here",
-                         value=c["ratio_to_thesis_cpp"], limit=c["target_ratio"], unit="x",
-                         detail=f"{c['free_fall_compiled_ms']:.2f} ms vs {c['thesis_cpp_measured_here_ms']:.0f} ms"))
+        # No ratio to the thesis's C++ without the companion's programs timed in the same run (see run.py).
+        rows.append(dict(target="1 s free fall (ECS -> task, RKF45 1e-6) / thesis C++ in the same run",
+                         value=None, limit=0.25, unit="x",
+                         detail=f"{c['free_fall_compiled_ms']:.2f} ms; skipped: the companion's C++ was not timed "
+                                f"in this run (its published mean, {c['companion_published_mean_ms']:.1f} ms, "
+                                f"is from its author's machine)"))
         rows.append(dict(target="inverse-dynamics operations / Khalil & Guegan's 2078",
                          value=c["inverse_total_ops"] / c["khalil_guegan_ops"], limit=1.0, unit="x",
                          detail=f"{c['inverse_total_ops']} ops (generated {c['inverse_kernel_cse_ops']} + "
@@ -48,7 +51,7 @@ def targets(results: dict, peers: dict | None) -> list[dict]:
                              value=eq["ratio"], limit=None, unit="x",
                              detail=f"pose deviation <= {eq['level']:.1e}"))
     for r in rows:
-        r["met"] = None if r["limit"] is None else bool(r["value"] <= r["limit"])
+        r["met"] = None if r["limit"] is None or r["value"] is None else bool(r["value"] <= r["limit"])
     return rows
 
 
@@ -63,7 +66,8 @@ def main(argv=None):
     for r in rows:
         lim = "" if r["limit"] is None else f"{r['limit']:.2f}"
         verdict = "-" if r["met"] is None else ("met" if r["met"] else "MISSED")
-        print(f"{r['target']:78s} {r['value']:8.3f} {lim:>6s}  {verdict}   ({r['detail']})")
+        value = "-" if r["value"] is None else f"{r['value']:.3f}"
+        print(f"{r['target']:78s} {value:>8s} {lim:>6s}  {verdict}   ({r['detail']})")
     (HERE / "targets.json").write_text(json.dumps(rows, indent=2) + "\n")
     print("wrote benchmarks/targets.json")
 

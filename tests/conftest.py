@@ -22,7 +22,7 @@ TOP = Path(__file__).resolve().parents[1]
 #: The built book; PMDYN_HTML_DIR points the check at another build (e.g. a throwaway one).
 HTML_DIR = Path(os.environ.get("PMDYN_HTML_DIR", TOP / "_build" / "html")).resolve()
 
-# Flags verified on Debian's chromium (shared/notes/toolchain.md). Playwright adds --user-data-dir itself
+# Flags verified on Debian's chromium 156 (headless, software WebGL). Playwright adds --user-data-dir itself
 # (a fresh temporary profile, see the `browser` fixture). --enable-unsafe-swiftshader alone hangs; with
 # --use-angle=swiftshader WebGL runs on the CPU. The host-resolver rule makes any name but localhost
 # unresolvable, so even a request that slipped past the route handler could not leave the machine.

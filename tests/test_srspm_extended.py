@@ -3,12 +3,12 @@
 import os
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 import pmdyn
+from pmdyn.data import companion_freefall
 from pmdyn.errors import ParameterError, SimulationError
 from pmdyn.formulations.srspm import ExtendedActuator, ExtendedTask, extended_model
 from pmdyn.kinematics.srspm import ik
@@ -16,7 +16,6 @@ from pmdyn.mechanisms.srspm import parameter_values
 from pmdyn.mechanisms.srspm_parameters import SRSPMParameters
 from pmdyn.simulation import read_csv
 
-SHARED = Path(__file__).resolve().parents[1] / ".." / "shared" / "reference" / "thesis-cpp"
 X0 = [0, 0, 1.1, 0, 0, 0]
 
 
@@ -80,10 +79,10 @@ def test_velocities_satisfy_constraints_and_ik_rates(params, task):
 
 
 def test_free_fall_matches_thesis_cpp_output():
-    ref = np.loadtxt(SHARED / "task-space-freefall-q.dat")
+    ref = companion_freefall()
     traj = pmdyn.simulate(X0, formulation="ecs-task", method="rkf45", rtol=1e-6, atol=1e-6)
-    assert len(traj.t) == 101 and np.allclose(traj.t[1:], ref[:, 0])
-    dev = np.abs(traj.pose[1:] - ref[:, 1:7])
+    assert len(traj.t) == 101 and np.allclose(traj.t[1:], ref.t)
+    dev = np.abs(traj.pose[1:] - ref.pose)
     # both runs integrate with error control at 1e-6 (ours abs = rel = 1e-6, the C++ abs 1e-6, rel 0);
     # over 100 outputs the global errors reach a few 1e-6 m; 2e-5 m bounds the difference of the two
     assert dev.max() < 2e-5, dev.max()
@@ -153,8 +152,7 @@ def test_cli_writes_the_trajectory(tmp_path):
     assert header == "t,x,y,z,c1,c2,c3,l1,l2,l3,l4,l5,l6,energy"
     data = read_csv(out)
     assert len(data["t"]) == 101 and data["z"][-1] < -2.0
-    ref = np.loadtxt(SHARED / "task-space-freefall-q.dat")
-    assert np.max(np.abs(data["z"][1:] - ref[:, 3])) < 2e-5
+    assert np.max(np.abs(data["z"][1:] - companion_freefall().pose[:, 2])) < 2e-5
 
 
 def test_cli_singular_stop_writes_partial_and_fails(tmp_path):
