@@ -14,17 +14,21 @@ NB     ?= book/01-introduction.ipynb
 JB_FLAGS := -W -n --keep-going
 NBVAL := $(BIN)/python -m pytest -p no:cacheprovider --nbval --nbval-current-env \
          --nbval-sanitize-with tests/nbval_sanitize.cfg
+# The portability pass runs nbval on another floating-point path of this machine: numpy without its run-time
+# SIMD kernels, OpenBLAS with an older core's kernels (tools/portable_env.py says which and why).
+PORTABLE := $(BIN)/python tools/portable_env.py
+UNIT_MARKS := not browser and not executed
 # jupyter lab refuses to run as root without this flag.
 ROOT_FLAG := $(if $(filter 0,$(shell id -u)),--allow-root,)
 
 export PYTHONUTF8 := 1
 export PYDEVD_DISABLE_FILE_VALIDATION := 1
 
-.PHONY: help venv peers mathjax book test unit nbval browser chapter bench lab clean
+.PHONY: help venv peers mathjax scenes book test unit nbval nbval-portable outputs browser chapter bench lab clean
 
 help:
 	@echo "make book     create .venv, execute every notebook, build the HTML into _build/html"
-	@echo "make test     unit tests, nbval over every chapter, the strict book build, the browser check"
+	@echo "make test     unit tests, the strict book build and its outputs, nbval on another FP path, the browser check"
 	@echo "make chapter NB=book/01-introduction.ipynb   execute and build one chapter alone"
 	@echo "make lab      open the notebooks in JupyterLab"
 	@echo "make bench    run the benchmarks (benchmarks/run.py, peers.py with the peers installed, targets.py)"
@@ -54,8 +58,13 @@ mathjax: $(MATHJAX_STAMP)
 $(MATHJAX_STAMP): tools/fetch_mathjax.sh
 	$(STAGE) "mathjax (npm)" tools/fetch_mathjax.sh
 
+# The 3D scene pages are committed (book/_extra/scenes/*.html, about 50-70 KB each), so every build shows them,
+# also one that renders stored outputs; the viewer bundle they share comes from the installed meshcat package.
+scenes: venv
+	@$(BIN)/python -c 'from pmdyn.viz import write_bundle; write_bundle("book/_extra/scenes")'
+
 # ---- the book --------------------------------------------------------------------------------
-book: venv mathjax
+book: venv mathjax scenes
 	rm -rf _build
 	$(STAGE) "book build" $(BIN)/jupyter-book build . $(JB_FLAGS)
 	@echo
@@ -64,24 +73,35 @@ book: venv mathjax
 # One chapter alone: executes only NB; the other chapters are rendered from their stored outputs, so the
 # numbering, citations and cross-references are those of the full book (strict, like `make book`).
 # Output: _build/chapter/_build/html. See tools/chapter.py.
-chapter: venv mathjax
+chapter: venv mathjax scenes
 	rm -rf _build/chapter
 	$(STAGE) "chapter" $(BIN)/python tools/chapter.py "$(NB)"
 
 # ---- tests -----------------------------------------------------------------------------------
 # Every pytest run below fails on exit status 5 ("no tests collected") like on any other failure.
+# Each chapter is executed twice: once by the book build, whose executions are compared with the stored outputs
+# by nbval's own comparison (tests/test_executed_outputs.py), and once by nbval on another floating-point path.
 test: venv mathjax
-	$(STAGE) "unit tests" $(BIN)/python -m pytest tests/ -m "not browser"
-	$(STAGE) "nbval" $(NBVAL) book/
+	$(STAGE) "unit tests" $(BIN)/python -m pytest tests/ -m "$(UNIT_MARKS)"
 	$(MAKE) --no-print-directory book
+	$(STAGE) "stored outputs" $(BIN)/python -m pytest tests/test_executed_outputs.py -m executed
+	$(STAGE) "nbval (portable)" $(PORTABLE) $(NBVAL) book/
 	$(STAGE) "browser check" $(BIN)/python -m pytest tests/test_browser.py -m browser
 	$(STAGE) "scene browser check" $(BIN)/python -m pytest tests/test_viz_browser.py -m browser
 
 unit: venv
-	$(BIN)/python -m pytest tests/ -m "not browser"
+	$(BIN)/python -m pytest tests/ -m "$(UNIT_MARKS)"
 
+# nbval itself on this machine's own floating-point path (make test compares the book build's executions instead)
 nbval: venv
 	$(NBVAL) book/
+
+nbval-portable: venv
+	$(PORTABLE) $(NBVAL) book/
+
+# the stored outputs against the last book build's executions (after make book)
+outputs: venv
+	$(BIN)/python -m pytest tests/test_executed_outputs.py -m executed
 
 browser: venv
 	$(BIN)/python -m pytest tests/test_browser.py -m browser

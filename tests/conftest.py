@@ -50,6 +50,10 @@ def pytest_configure(config):
         "markers",
         "browser: opens the built book (_build/html) in headless chromium; `make test` runs it after the book build",
     )
+    config.addinivalue_line(
+        "markers",
+        "executed: compares the book build's executed notebooks (_build/jupyter_execute) with the stored outputs",
+    )
 
 
 def chromium_executable() -> str | None:

@@ -104,3 +104,15 @@ def test_unknown_names_are_errors():
         data.companion_timings("nonexistent")
     with pytest.raises(FileNotFoundError, match="shipped"):
         data.companion_file("nonexistent.dat")
+
+
+def test_every_embedded_scene_page_is_in_the_repository():
+    """Each 3D scene a chapter embeds is a committed page, so a build from stored outputs shows it too."""
+    scenes = TOP / "book" / "_extra" / "scenes"
+    tracked = {p.resolve() for p in tracked_files()}
+    embedded = set()
+    for nb in (TOP / "book").glob("*.ipynb"):
+        embedded |= set(re.findall(r'src=\\?"\.\./scenes/([\w.-]+\.html)\\?"', nb.read_text(encoding="utf-8")))
+    assert len(embedded) >= 5, embedded
+    missing = sorted(name for name in embedded if (scenes / name).resolve() not in tracked)
+    assert not missing, f"scene pages embedded by the chapters but not committed in book/_extra/scenes: {missing}"
