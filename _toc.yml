@@ -19,6 +19,7 @@ parts:
   - caption: Appendices
     chapters:
       - file: book/b-compilers-and-engines
+      - file: book/d-conventions
   - caption: Back matter
     chapters:
       - file: book/references

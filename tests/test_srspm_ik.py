@@ -1,6 +1,7 @@
-"""Tests of pmdyn.kinematics.rotations and pmdyn.kinematics.srspm (conventions.md §1, §3, §4.3).
+"""Tests of pmdyn.kinematics.rotations and pmdyn.kinematics.srspm (conventions §1, §3, §4.3, book Appendix D).
 
-Reference numbers from conventions.md are compared with half a unit in their last printed digit.
+Reference numbers printed in conventions §1 (book Appendix D) are compared with half a unit in their last
+printed digit.
 Derivatives are checked three ways: against central finite differences (tolerances from the step),
 against an independent sympy derivation, and against each other (J xdot = qdot).
 """

@@ -1,7 +1,7 @@
-"""Tests of pmdyn.mechanisms.srspm_parameters against conventions.md §1, §2 and §8.
+"""Tests of pmdyn.mechanisms.srspm_parameters against conventions §1, §2 and §8 (book Appendix D).
 
-Reference numbers are the values printed in conventions.md; each is compared with half a unit in its
-last printed digit (e.g. 5e-5 for 4 d.p.), plus 1e-12 for floating-point rounding.
+Reference numbers are the values printed in conventions §1, §2 and §8 (book Appendix D); each is compared
+with half a unit in its last printed digit (e.g. 5e-5 for 4 d.p.), plus 1e-12 for floating-point rounding.
 """
 
 import dataclasses

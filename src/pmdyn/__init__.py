@@ -10,6 +10,10 @@ Layers (imports flow one way, top to bottom):
 * ``pmdyn.formulations``  -- constrained forward dynamics and the mappings to independent coordinates
 * ``pmdyn.simulation``    -- integrators, the ``simulate`` API and the consistency checks e1-e4
 * ``pmdyn.viz``           -- meshcat scenes and static HTML export
+
+Citations of the form "conventions §x" or "conventions §x item y" in the docstrings and tests refer to the
+book's Appendix D (book/d-conventions.md), which restates the conventions of the thesis's companion code and
+its differences from the thesis text.
 """
 
 __version__ = "0.1.0"

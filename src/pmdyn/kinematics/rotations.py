@@ -1,6 +1,6 @@
 """Rotation helpers (numpy), vectorised over leading axes.
 
-Conventions (conventions.md, notation and §3): ``skew(v) @ w == cross(v, w)``; ``vee`` takes the entries
+Conventions (conventions, notation and §3, book Appendix D): ``skew(v) @ w == cross(v, w)``; ``vee`` takes the entries
 (3,2), (1,3), (2,1); ``rot_x``, ``rot_y``, ``rot_z`` are the right-handed elementary rotations; the platform
 orientation is given by Cayley/Gibbs parameters ``c`` (the thesis calls them "Rodrigues' parameters"):
 
