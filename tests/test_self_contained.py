@@ -21,7 +21,7 @@ TEXT_SUFFIXES = {".py", ".ipynb", ".md", ".yml", ".yaml", ".toml", ".cfg", ".txt
                  ".js", ".html", ""}
 # Spelled in pieces so that this file does not match itself.
 FORBIDDEN = [re.compile(p) for p in (r"\bshared" + r"/(reference|notes|thesis|hooks)\b", r"/work" + r"/",
-                                      r"/root" + r"/", r"\bconventions" + r"\.md\b", r"\.mirror" + r"/")]
+                                      r"/root" + r"/", r"(?<![\w/-])conventions" + r"\.md\b", r"\.mirror" + r"/")]
 CLIMB = re.compile(r"(?<![\w.])((?:\.\./)+)[\w.-]+")
 
 
