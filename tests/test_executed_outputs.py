@@ -5,15 +5,19 @@ in ``_build/jupyter_execute/``. Executing them a second time for nbval would dou
 this check reuses those executions: for every code cell it applies nbval's own comparison
 (``nbval.plugin.IPyNbCell.compare_outputs``: the same output keys skipped, PNG/JPEG not compared, streams
 coalesced, the sanitizers of ``tests/nbval_sanitize.cfg`` applied to both sides) and honours the same markers
-(``# NBVAL_IGNORE_OUTPUT``, ``# NBVAL_SKIP`` and their tags). `make nbval` still runs nbval itself, and
-`make nbval-portable` re-executes every chapter under nbval on another floating-point path.
+(``# NBVAL_IGNORE_OUTPUT``, ``# NBVAL_SKIP`` and their tags). MyST-NB moves the ``glue`` outputs of an executed
+notebook into ``NAME.glue.json``; they are compared there, key by key, with the stored cell's glue outputs
+(split off by MyST-NB's own function). `make nbval` still runs nbval itself, and `make nbval-portable`
+re-executes every chapter under nbval on another floating-point path.
 
     make book && .venv/bin/python -m pytest tests/test_executed_outputs.py -m executed
 """
 
 from __future__ import annotations
 
+import copy
 import difflib
+import json
 import os
 from collections import defaultdict
 from pathlib import Path
@@ -21,6 +25,7 @@ from types import SimpleNamespace
 
 import nbformat
 import pytest
+from myst_nb.ext.glue import extract_glue_data_cell
 from nbval import plugin as nbval_plugin
 
 TOP = Path(__file__).resolve().parents[1]
@@ -100,6 +105,8 @@ def test_executed_outputs_match_stored(name):
     executed_code = [c for c in executed.cells if c.cell_type == "code"]
     assert [c.source for c in stored_code] == [c.source for c in executed_code], \
         f"{executed_path} was executed from another version of {name}.ipynb: rebuild the book"
+    glue_path = executed_path.with_suffix(".glue.json")
+    executed_glue = json.loads(glue_path.read_text(encoding="utf-8")) if glue_path.is_file() else {}
     patterns = _patterns()
     failures = []
     for number, (ref, test) in enumerate(zip(stored_code, executed_code)):
@@ -108,9 +115,17 @@ def test_executed_outputs_match_stored(name):
             if ref.execution_count is None and ref.outputs:
                 failures.append(f"Cell {number}: unrun reference cell has outputs")
             continue
+        ref = copy.deepcopy(ref)
+        stored_glue = extract_glue_data_cell(ref)          # as the build did to the executed cell
         cell = _Cell(patterns)
         if not cell.compare(nbval_plugin.coalesce_streams(list(test.outputs)),
                             nbval_plugin.coalesce_streams(list(ref.outputs))):
             failures.append(f"Cell {number}: outputs differ\n" + "\n".join(cell.comparison_traceback))
+        for key, output in stored_glue:
+            cell = _Cell(patterns)
+            if key not in executed_glue:
+                failures.append(f"Cell {number}: glue {key!r} is stored but the build did not produce it")
+            elif not cell.compare([nbformat.from_dict(executed_glue[key])], [output]):
+                failures.append(f"Cell {number}: glue {key!r} differs\n" + "\n".join(cell.comparison_traceback))
     assert not failures, f"{name}.ipynb: {len(failures)} cell(s) differ from the stored outputs\n\n" + \
         "\n\n".join(failures)
