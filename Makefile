@@ -109,7 +109,9 @@ browser: venv
 
 # ---- working with the project ----------------------------------------------------------------
 # Kernels, formulations and the compiled path (run.py), the peer engines if `make peers` installed them
-# (peers.py), then the targets of issue 8 from both records (targets.py). Reports only; nothing asserts a time.
+# (peers.py), then the targets of issues 8 and 17 from both records (targets.py). With THESIS_CPP_DIR set (the
+# companion repository's work tree), run.py also builds and times the thesis's C++ programs in the same run
+# (benchmarks/companion.py). Reports only; nothing asserts a time.
 bench: venv
 	$(BIN)/python benchmarks/run.py
 	$(BIN)/python benchmarks/peers.py

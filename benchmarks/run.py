@@ -4,8 +4,10 @@
 
 For each model: raw and CSE'd operation counts, generated code size, generation and compile time (fresh,
 in a temporary cache), the kernel's per-call time (median of many calls), one constrained forward-dynamics
-evaluation, and -- for the SRSPM -- the 1 s free fall with the thesis's RKF45 settings, next to the thesis's
-C++ timings (the companion repository's 1000-run means, whole process) as the baseline.
+evaluation, and -- for the SRSPM -- the 1 s free fall with the thesis's RKF45 settings. With THESIS_CPP_DIR set
+(a work tree of the companion repository), the thesis's six C++ free-fall programs are built outside this
+repository and timed here alternately with the matching pmdyn call (benchmarks/companion.py): the `companion`
+section, the only place a ratio to the C++ comes from. The companion's published 1000-run means are context only.
 Writes benchmarks/results.json. Tests never assert these timings.
 """
 
@@ -167,18 +169,31 @@ def main(argv=None):
     ap.add_argument("--output", default=str(HERE / "results.json"))
     args = ap.parse_args(argv)
     os.environ.setdefault("PMDYN_PROGRESS", "1")
+    t_start = time.perf_counter()
+    saved_cache = os.environ.get("PMDYN_CACHE_DIR")
     with tempfile.TemporaryDirectory() as tmp:           # fresh cache: generation and compile are measured
         os.environ["PMDYN_CACHE_DIR"] = tmp
         krows = kernel_rows(args.quick)
         crow = compiled_rows(args.quick)
         frows = free_fall_rows(args.quick)
+    if saved_cache is None:
+        os.environ.pop("PMDYN_CACHE_DIR", None)
+    else:
+        os.environ["PMDYN_CACHE_DIR"] = saved_cache
+    # the thesis's C++ programs, timed in this run (the user's kernel cache, the C++ builds cached by source hash)
+    sys.path.insert(0, str(HERE))
+    import companion
+    comp = companion.companion_section(args.quick)
     import numpy
     import scipy
     import sympy
 
     machine = dict(python=sys.version.split()[0], platform=platform.platform(), processor=platform.processor(),
                    cpus=os.cpu_count(), numpy=numpy.__version__, scipy=scipy.__version__, sympy=sympy.__version__)
-    out = dict(machine=machine, kernels=krows, compiled_task_space=crow, free_fall=frows)
+    if "skipped" not in comp:
+        comp["machine"] = machine
+    out = dict(machine=machine, quick=args.quick, kernels=krows, compiled_task_space=crow, free_fall=frows,
+               companion=comp, bench_seconds=time.perf_counter() - t_start)
     Path(args.output).write_text(json.dumps(out, indent=2))
     print(f"machine: {machine}")
     print(f"\n{'model':24s} {'backend':7s} {'nnz':>5s} {'raw ops':>8s} {'CSE ops':>8s} {'C bytes':>8s} "
@@ -204,6 +219,8 @@ def main(argv=None):
               f"{'met' if c['inverse_target_met'] else 'MISSED'}")
         print(f"1 s free fall {c['free_fall_compiled_ms']:.1f} ms; the companion's published mean "
               f"{c['companion_published_mean_ms']:.1f} ms was measured on its author's machine (context, no ratio)")
+    companion.print_table(comp)
+    print(f"\nbenchmark took {out['bench_seconds']:.0f} s")
     print(f"\nwrote {args.output}")
 
 

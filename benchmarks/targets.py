@@ -1,9 +1,10 @@
-"""Issue 8's performance targets, read from the records of benchmarks/run.py and benchmarks/peers.py.
+"""Issue 8's and issue 17's performance targets, read from the records of benchmarks/run.py and benchmarks/peers.py.
 
     .venv/bin/python benchmarks/targets.py        (the last step of `make bench`)
 
 Prints one line per target (value, target, met or missed) and writes benchmarks/targets.json. Only reports:
-no test asserts a timing.
+no test asserts a timing. A ratio to the thesis's C++ comes only from the `companion` section of results.json
+(both sides timed in the same run, alternating, on the machine it names); without it the target is skipped.
 """
 
 from __future__ import annotations
@@ -18,13 +19,33 @@ HERE = Path(__file__).resolve().parent
 def targets(results: dict, peers: dict | None) -> list[dict]:
     rows = []
     c = results.get("compiled_task_space", {})
+    comp = results.get("companion") or {}
+    progs = comp.get("programs", {})
+    ecs = progs.get("ecs-task")
+    if ecs:
+        for limit in (0.25, 0.03):
+            rows.append(dict(target=f"1 s free fall (ECS -> task, RKF45) / thesis C++, same run [{limit:g}x]",
+                             value=ecs["ratio"], limit=limit, unit="x",
+                             detail=f"{ecs['pmdyn_ms']:.2f} ms vs {ecs['cpp_ms']:.2f} ms, medians of "
+                                    f"{ecs['pairs']} alternating pairs"))
+    else:
+        why = comp.get("skipped") or comp.get("failed", {}).get("ecs-task") or "no companion section in results.json"
+        for limit in (0.25, 0.03):
+            rows.append(dict(target=f"1 s free fall (ECS -> task, RKF45) / thesis C++, same run [{limit:g}x]",
+                             value=None, limit=limit, unit="x", detail=f"skipped: {why[:160]}"))
+    if progs:
+        for key, r in progs.items():
+            rows.append(dict(target=f"free fall, {r['label']} / its thesis C++ program, same run",
+                             value=r["ratio"], limit=0.1, unit="x",
+                             detail=f"{r['pmdyn_ms']:.2f} ms vs {r['cpp_ms']:.2f} ms"))
+        for key, why in comp.get("failed", {}).items():
+            rows.append(dict(target=f"free fall, {key} / its thesis C++ program, same run", value=None, limit=0.1,
+                             unit="x", detail=f"skipped: the C++ was not built or run: {why[:120]}"))
+    else:
+        rows.append(dict(target="every formulation's free fall / its thesis C++ program, same run", value=None,
+                         limit=0.1, unit="x",
+                         detail=f"skipped: {comp.get('skipped', 'no companion section in results.json')[:160]}"))
     if "free_fall_compiled_ms" in c:
-        # No ratio to the thesis's C++ without the companion's programs timed in the same run (see run.py).
-        rows.append(dict(target="1 s free fall (ECS -> task, RKF45 1e-6) / thesis C++ in the same run",
-                         value=None, limit=0.25, unit="x",
-                         detail=f"{c['free_fall_compiled_ms']:.2f} ms; skipped: the companion's C++ was not timed "
-                                f"in this run (its published mean, {c['companion_published_mean_ms']:.1f} ms, "
-                                f"is from its author's machine)"))
         rows.append(dict(target="inverse-dynamics operations / Khalil & Guegan's 2078",
                          value=c["inverse_total_ops"] / c["khalil_guegan_ops"], limit=1.0, unit="x",
                          detail=f"{c['inverse_total_ops']} ops (generated {c['inverse_kernel_cse_ops']} + "
@@ -65,7 +86,7 @@ def main(argv=None):
     print(f"\n{'target':78s} {'value':>8s} {'limit':>6s}  result")
     for r in rows:
         lim = "" if r["limit"] is None else f"{r['limit']:.2f}"
-        verdict = "-" if r["met"] is None else ("met" if r["met"] else "MISSED")
+        verdict = ("skipped" if r["value"] is None else "-") if r["met"] is None else ("met" if r["met"] else "MISSED")
         value = "-" if r["value"] is None else f"{r['value']:.3f}"
         print(f"{r['target']:78s} {value:>8s} {lim:>6s}  {verdict}   ({r['detail']})")
     (HERE / "targets.json").write_text(json.dumps(rows, indent=2) + "\n")
