@@ -411,7 +411,7 @@ int main(int argc, char **argv)
 """
 
 
-def rhs_limit(quick: bool, simulate_ms: float | None) -> dict:
+def rhs_limit(quick: bool, simulate_ms: float | None = None) -> dict:
     """ECS -> task free fall: the compiled right-hand side's time per call measured in a C loop (dlopen of the
     cached reduced kernel, the trajectory's own states in turn), times the call count of the run."""
     import pmdyn
@@ -467,8 +467,9 @@ def rhs_limit(quick: bool, simulate_ms: float | None) -> dict:
 
 
 # ---- the section ----------------------------------------------------------------------------------------------
-def companion_section(quick: bool = False, log=print) -> dict:
-    """The `companion` section of results.json, or {"skipped": why}."""
+def companion_section(quick: bool = False, log=print, rhs: dict | None = None) -> dict:
+    """The `companion` section of results.json, or {"skipped": why}. ``rhs``: :func:`rhs_limit` measured earlier in
+    the run (run.py measures it while the kernel cache of the run still exists); else measured here."""
     root = os.environ.get("THESIS_CPP_DIR")
     if not root:
         return dict(skipped="THESIS_CPP_DIR is not set: the thesis's C++ programs were not built or timed, "
@@ -522,8 +523,10 @@ def companion_section(quick: bool = False, log=print) -> dict:
         log(f"companion: {key}: C++ {timing['cpp_ms']:.1f} ms, pmdyn {timing['pmdyn_ms']:.1f} ms, "
             f"ratio {timing['ratio']:.3f}, max |diff| {check['max_abs_diff']:.1e}")
     ecs = rows.get("ecs-task")
-    limit = rhs_limit(quick, ecs["pmdyn_ms"] if ecs else None)
+    limit = dict(rhs if rhs is not None else rhs_limit(quick, None))
     if ecs and "rhs_limit_ms" in limit:
+        limit["simulate_ms"] = ecs["pmdyn_ms"]
+        limit["rhs_share_of_simulate"] = limit["rhs_limit_ms"] / ecs["pmdyn_ms"]
         limit["cpp_ms"] = ecs["cpp_ms"]
         limit["limit_ratio_to_cpp"] = limit["rhs_limit_ms"] / ecs["cpp_ms"]
     return dict(thesis_cpp_dir=str(root), pairs=pairs, spawn_overhead_ms=overhead * 1e3,

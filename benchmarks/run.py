@@ -176,14 +176,17 @@ def main(argv=None):
         krows = kernel_rows(args.quick)
         crow = compiled_rows(args.quick)
         frows = free_fall_rows(args.quick)
+        sys.path.insert(0, str(HERE))
+        import companion
+        # the ECS -> task limit: its right-hand sides alone, the kernel of this run called from a C loop (measured
+        # here, while this run's kernel cache exists)
+        rhs = companion.rhs_limit(args.quick)
     if saved_cache is None:
         os.environ.pop("PMDYN_CACHE_DIR", None)
     else:
         os.environ["PMDYN_CACHE_DIR"] = saved_cache
     # the thesis's C++ programs, timed in this run (the user's kernel cache, the C++ builds cached by source hash)
-    sys.path.insert(0, str(HERE))
-    import companion
-    comp = companion.companion_section(args.quick)
+    comp = companion.companion_section(args.quick, rhs=rhs)
     import numpy
     import scipy
     import sympy
@@ -193,7 +196,7 @@ def main(argv=None):
     if "skipped" not in comp:
         comp["machine"] = machine
     out = dict(machine=machine, quick=args.quick, kernels=krows, compiled_task_space=crow, free_fall=frows,
-               companion=comp, bench_seconds=time.perf_counter() - t_start)
+               rhs_limit_ecs_task=rhs, companion=comp, bench_seconds=time.perf_counter() - t_start)
     Path(args.output).write_text(json.dumps(out, indent=2))
     print(f"machine: {machine}")
     print(f"\n{'model':24s} {'backend':7s} {'nnz':>5s} {'raw ops':>8s} {'CSE ops':>8s} {'C bytes':>8s} "
@@ -219,6 +222,10 @@ def main(argv=None):
               f"{'met' if c['inverse_target_met'] else 'MISSED'}")
         print(f"1 s free fall {c['free_fall_compiled_ms']:.1f} ms; the companion's published mean "
               f"{c['companion_published_mean_ms']:.1f} ms was measured on its author's machine (context, no ratio)")
+    if "rhs_limit_ms" in rhs:
+        print(f"\nECS -> task, 1 s free fall (RKF45, epsrel 0): {rhs['rhs_calls']} right-hand sides x "
+              f"{rhs['kernel_us_c_loop']:.2f} us (the compiled kernel in a C loop) = {rhs['rhs_limit_ms']:.3f} ms; "
+              f"through ctypes {rhs['rhs_us_python']:.2f} us per call; integration {rhs['integrate_ms']:.2f} ms")
     companion.print_table(comp)
     print(f"\nbenchmark took {out['bench_seconds']:.0f} s")
     print(f"\nwrote {args.output}")

@@ -45,6 +45,12 @@ def targets(results: dict, peers: dict | None) -> list[dict]:
         rows.append(dict(target="every formulation's free fall / its thesis C++ program, same run", value=None,
                          limit=0.1, unit="x",
                          detail=f"skipped: {comp.get('skipped', 'no companion section in results.json')[:160]}"))
+    lim = comp.get("rhs_limit_ecs_task", {})
+    if "limit_ratio_to_cpp" in lim:
+        rows.append(dict(target="ECS -> task free fall, its right-hand sides alone / thesis C++ [limit, no target]",
+                         value=lim["limit_ratio_to_cpp"], limit=None, unit="x",
+                         detail=f"{lim['rhs_calls']} x {lim['kernel_us_c_loop']:.2f} us = {lim['rhs_limit_ms']:.2f} ms "
+                                f"(C loop) vs C++ {lim['cpp_ms']:.2f} ms; whole simulate {lim['simulate_ms']:.2f} ms"))
     if "free_fall_compiled_ms" in c:
         rows.append(dict(target="inverse-dynamics operations / Khalil & Guegan's 2078",
                          value=c["inverse_total_ops"] / c["khalil_guegan_ops"], limit=1.0, unit="x",
