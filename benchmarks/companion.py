@@ -196,7 +196,9 @@ def build(root: Path, key: str, log=print) -> dict:
     inc = eigen_include()
     if inc:
         env["CPLUS_INCLUDE_PATH"] = inc + (":" + env["CPLUS_INCLUDE_PATH"] if env.get("CPLUS_INCLUDE_PATH") else "")
-    info = dict(compiler=compiler, compiler_version=version, source_hash=digest, build_dir=str(out),
+    # the record names places by their role, not by this machine's paths (it is committed)
+    info = dict(compiler=compiler, compiler_version=version, source_hash=digest,
+                build_dir=f"<companion cache>/{out.name}",
                 n_sources=sum(p.suffix == ".cpp" for p in srcs), cached=True, build_s=0.0)
     timed, check = out / "timed", out / "check"
     if not (timed / "a").is_file() or not (check / "a").is_file():
@@ -529,7 +531,7 @@ def companion_section(quick: bool = False, log=print, rhs: dict | None = None) -
         limit["rhs_share_of_simulate"] = limit["rhs_limit_ms"] / ecs["pmdyn_ms"]
         limit["cpp_ms"] = ecs["cpp_ms"]
         limit["limit_ratio_to_cpp"] = limit["rhs_limit_ms"] / ecs["cpp_ms"]
-    return dict(thesis_cpp_dir=str(root), pairs=pairs, spawn_overhead_ms=overhead * 1e3,
+    return dict(thesis_cpp_dir="$THESIS_CPP_DIR", pairs=pairs, spawn_overhead_ms=overhead * 1e3,
                 timing="wall time: each C++ program as a whole process (spawn to exit, as the thesis's /usr/bin/time), "
                        "pmdyn the whole in-process call; alternating, first round discarded; medians",
                 programs=rows, failed=failures, rhs_limit_ecs_task=limit)
