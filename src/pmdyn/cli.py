@@ -4,7 +4,10 @@
                    --method rkf45 --rtol 1e-6 --atol 1e-6 --output traj.csv
     pmdyn params --reading companion --output srspm.json
 
-Exit status: 0 on success, 1 when a simulation stopped early (the trajectory so far is written), 2 on bad input.
+Exit status: 0 on success; 1 when a simulation stopped early (e.g. at a singular configuration: the trajectory
+so far is written, marked ``# partial:``); 2 on bad input or usage (nothing is computed); 130 when interrupted
+(Ctrl-C: the samples computed so far are written, marked ``# partial: interrupted``). ``--output -`` writes
+the CSV to standard output. Output files are checked before the computation and written atomically.
 """
 
 from __future__ import annotations
@@ -12,8 +15,12 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import warnings
 
-from .errors import ParameterError, PmdynError, SimulationError
+from .errors import Interrupted, ParameterError, PmdynError, PmdynWarning, SimulationError
+from .files import STDOUT, check_output, write_atomic
+
+EXIT_OK, EXIT_STOPPED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 
 def _parser():
@@ -34,50 +41,99 @@ def _parser():
     s.add_argument("--atol", type=float, default=1e-6)
     s.add_argument("--dt", type=float, default=None, help="fixed step of rk4 (s)")
     s.add_argument("--params", default=None, help="SRSPM parameters as JSON (default: the thesis's, companion reading)")
-    s.add_argument("--output", "-o", required=True, help="CSV file to write")
+    s.add_argument("--output", "-o", required=True, help="CSV file to write ('-': standard output)")
     p = sub.add_parser("params", help="write the SRSPM parameters as JSON")
     p.add_argument("--reading", default="companion",
                    choices=["companion", "table-labels", "steel-plate", "consistent-plate"])
     p.add_argument("--gravity", type=float, default=9.8)
-    p.add_argument("--output", "-o", default="-")
+    p.add_argument("--output", "-o", default="-", help="JSON file to write ('-', the default: standard output)")
     return ap
+
+
+def _say(message):
+    print(f"pmdyn: {message}", file=sys.stderr, flush=True)
+
+
+def _notice(message, category, filename, lineno, file=None, line=None):
+    """Warnings as one line on stderr (the library's notices: a rebuilt cache entry, a fallback)."""
+    kind = "notice" if issubclass(category, PmdynWarning) else category.__name__
+    _say(f"{kind}: {message}")
+
+
+def _write(traj, path):
+    """Write the trajectory CSV to ``path`` (atomically) or to stdout for '-'."""
+    if path == STDOUT:
+        traj.write_csv(sys.stdout)
+        sys.stdout.flush()
+    else:
+        traj.to_csv(path)
+
+
+def _write_partial(traj, path):
+    """Write a stopped or interrupted run's samples; returns False (having said why) if the write failed."""
+    where = "standard output" if path == STDOUT else path
+    try:
+        _write(traj, path)
+    except (OSError, KeyboardInterrupt) as exc:
+        why = "interrupted" if isinstance(exc, KeyboardInterrupt) else str(exc)
+        _say(f"error: could not write the {len(traj.t)} samples computed so far to {where}: {why}")
+        return False
+    _say(f"wrote {len(traj.t)} samples up to t = {traj.t[-1]:.6g} s to {where} (marked '# partial')")
+    return True
+
+
+def _simulate(args):
+    from .mechanisms.srspm_parameters import SRSPMParameters
+    from .simulation.simulate import simulate
+
+    check_output(args.output, "--output")              # before any work: a long run must not be lost
+    params = SRSPMParameters.from_json(args.params) if args.params else None
+    try:
+        traj = simulate(args.x0, args.xdot0, formulation=args.formulation, t_end=args.t_end,
+                        samples=args.samples, method=args.method, rtol=args.rtol, atol=args.atol,
+                        params=params, dt=args.dt)
+    except Interrupted as exc:
+        if exc.partial is not None and len(exc.partial.t):
+            _write_partial(exc.partial, args.output)
+        _say(f"interrupted: {exc}")
+        return EXIT_INTERRUPTED
+    except SimulationError as exc:
+        if exc.partial is not None:
+            _write_partial(exc.partial, args.output)
+        _say(f"simulation stopped: {exc}")               # the stop is reported even if the write failed
+        return EXIT_STOPPED
+    _write(traj, args.output)
+    where = "standard output" if args.output == STDOUT else args.output
+    _say(f"wrote {len(traj.t)} samples to {where} ({traj.nsteps} steps, {traj.nfev} "
+         f"right-hand sides, {traj.seconds * 1e3:.1f} ms)")
+    return EXIT_OK
+
+
+def _params(args):
+    from .mechanisms.srspm_parameters import SRSPMParameters
+
+    check_output(args.output, "--output")
+    text = SRSPMParameters.thesis(args.reading, gravity=args.gravity).to_json()
+    if args.output == STDOUT:
+        print(text)
+    else:
+        write_atomic(args.output, lambda fh: fh.write(text))
+    return EXIT_OK
 
 
 def main(argv=None):
     os.environ.setdefault("PMDYN_PROGRESS", "1")
-    args = _parser().parse_args(argv)
-    from .mechanisms.srspm_parameters import SRSPMParameters
-
+    warnings.showwarning = _notice
     try:
-        if args.command == "params":
-            text = SRSPMParameters.thesis(args.reading, gravity=args.gravity).to_json()
-            if args.output == "-":
-                print(text)
-            else:
-                with open(args.output, "w") as fh:
-                    fh.write(text)
-            return 0
-        from .simulation.simulate import simulate
-
-        params = SRSPMParameters.from_json(args.params) if args.params else None
+        args = _parser().parse_args(argv)
         try:
-            traj = simulate(args.x0, args.xdot0, formulation=args.formulation, t_end=args.t_end,
-                            samples=args.samples, method=args.method, rtol=args.rtol, atol=args.atol,
-                            params=params, dt=args.dt)
-        except SimulationError as exc:
-            if exc.partial is not None:
-                exc.partial.to_csv(args.output)
-                print(f"pmdyn: wrote {len(exc.partial.t)} samples up to t = {exc.partial.t[-1]:.6g} s "
-                      f"to {args.output}", file=sys.stderr)
-            print(f"pmdyn: simulation stopped: {exc}", file=sys.stderr)
-            return 1
-        traj.to_csv(args.output)
-        print(f"pmdyn: wrote {len(traj.t)} samples to {args.output} ({traj.nsteps} steps, {traj.nfev} "
-              f"right-hand sides, {traj.seconds * 1e3:.1f} ms)", file=sys.stderr)
-        return 0
-    except (ParameterError, PmdynError, OSError, ValueError) as exc:
-        print(f"pmdyn: error: {exc}", file=sys.stderr)
-        return 2
+            return _simulate(args) if args.command == "simulate" else _params(args)
+        except (ParameterError, PmdynError, OSError, ValueError) as exc:
+            _say(f"error: {exc}")
+            return EXIT_USAGE
+    except KeyboardInterrupt:
+        _say("interrupted")
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":

@@ -40,3 +40,44 @@ class SimulationError(PmdynError, RuntimeError):
         super().__init__(message)
         self.partial = partial
         self.cause = cause
+
+
+class InputError(ParameterError):
+    """An argument of a public function is invalid: wrong shape or type, not finite, out of range, or an
+    option that does not apply. ``argument`` names it in the caller's terms (e.g. ``xdot0[2]``)."""
+
+    def __init__(self, message, *, argument=None):
+        super().__init__(message)
+        self.argument = argument
+
+
+class PoseError(InputError, KinematicsError):
+    """A pose argument or one of its rates (``x0``, ``xdot``, ``xddot``) is invalid: wrong shape or not finite.
+    Both an :class:`InputError` and a :class:`KinematicsError` (what the kinematics raised for it before)."""
+
+
+class IntegrationError(SimulationError):
+    """An integration that makes no progress: a tolerance below what double precision can give, a step
+    size collapsing, or a step budget that cannot be met. ``time``, ``step`` and ``tolerance`` give the
+    context (each may be None); ``partial`` holds the trajectory so far."""
+
+    def __init__(self, message, *, partial=None, cause=None, time=None, step=None, tolerance=None):
+        super().__init__(message, partial=partial, cause=cause)
+        self.time, self.step, self.tolerance = time, step, tolerance
+
+
+class Interrupted(SimulationError, KeyboardInterrupt):
+    """The user interrupted a run (Ctrl-C). Still a :class:`KeyboardInterrupt`, so an interrupt keeps
+    ending the program or the notebook cell; ``partial`` holds the samples computed so far."""
+
+
+class CacheError(PmdynError, OSError):
+    """A generated artefact in the cache is corrupt or cannot be loaded, even after one rebuild."""
+
+
+class CompilerError(PmdynError, RuntimeError):
+    """The C compiler failed on generated code (the message holds the end of its output)."""
+
+
+class PmdynWarning(UserWarning):
+    """A notice: pmdyn recovered from a problem (a rebuilt cache entry, a fallback) and says what it did."""

@@ -26,6 +26,7 @@ import sympy as sp
 from sympy.printing.c import C99CodePrinter
 from sympy.printing.pycode import PythonCodePrinter
 
+from ..errors import CompilerError
 from . import cache
 from .progress import stage
 
@@ -157,12 +158,44 @@ def _emit_py(func, inputs, decls, subexprs, results):
     return "\n".join(lines) + "\n"
 
 
+#: compilers that failed in this process (path -> reason): not tried again, the Python kernels are used
+_BROKEN: dict[str, str] = {}
+_NOTICES: set[str] = set()
+SLOWDOWN = "about 40x slower (37x measured for the SRSPM free fall)"
+
+
 def compiler():
-    """The C compiler to use ($CC, else cc/gcc/clang on PATH), or None."""
+    """The C compiler to use ($CC, else cc/gcc/clang on PATH), or None (also if it failed in this process)."""
     for cand in (os.environ.get("CC"), "cc", "gcc", "clang"):
         if cand and shutil.which(cand):
-            return shutil.which(cand)
+            found = shutil.which(cand)
+            return None if found in _BROKEN else found
     return None
+
+
+def _once(message):
+    if message not in _NOTICES:
+        _NOTICES.add(message)
+        cache.notice(message)
+
+
+def compile_c(cmd, what):
+    """Run the compiler command ``cmd``; a failure raises :class:`~pmdyn.errors.CompilerError`."""
+    try:
+        res = subprocess.run(cmd, capture_output=True, text=True)
+    except OSError as exc:
+        raise CompilerError(f"compiling {what} failed: cannot run {cmd[0]}: {exc}") from None
+    if res.returncode != 0:
+        raise CompilerError(f"compiling {what} failed ({cmd[0]} exit status {res.returncode}):\n"
+                            f"{res.stderr[-2000:]}")
+
+
+def compiler_failed(cc, exc: CompilerError, instead=f"the pure-Python kernels, {SLOWDOWN}"):
+    """Remember that ``cc`` failed (so no further kernel tries it) and say once what runs ``instead``."""
+    first = next((ln for ln in str(exc).splitlines()[1:] if ln.strip()), str(exc).splitlines()[0])
+    _BROKEN[cc] = first
+    _once(f"the C compiler {cc} failed ({first.strip()[:120]}); using {instead}: fix the compiler or set CC, "
+          "or set PMDYN_BACKEND=python to choose the Python kernels")
 
 
 def _requested_backend(backend):
@@ -253,8 +286,22 @@ def generate(key, name, inputs, outputs, backend=None):
     want_c = backend in ("auto", "c")
     cc = compiler() if want_c else None
     if backend == "c" and cc is None:
-        raise RuntimeError("backend 'c' requested but no C compiler was found (set CC or install gcc)")
-    kind = "c" if cc else "python"
+        why = f"it failed: {_BROKEN[shutil.which(os.environ.get('CC') or 'cc') or '']}" if _BROKEN else "none was found"
+        raise CompilerError(f"backend 'c' requested but no working C compiler is available ({why}; set CC or "
+                            "install gcc)")
+    if backend == "auto" and cc is None and not _BROKEN:
+        _once(f"no C compiler found (set CC or install gcc): using the pure-Python kernels, {SLOWDOWN}")
+    if cc is not None:
+        try:
+            return _generate(key, name, inputs, outputs, "c", cc)
+        except CompilerError as exc:
+            if backend == "c":
+                raise
+            compiler_failed(cc, exc)
+    return _generate(key, name, inputs, outputs, "python", None)
+
+
+def _generate(key, name, inputs, outputs, kind, cc):
     full_key = hashlib.sha256("|".join([GENERATOR_VERSION, key, name, kind, " ".join(CFLAGS)]).encode()).hexdigest()
     func = "pmdyn_" + "".join(ch if ch.isalnum() else "_" for ch in name)
 
@@ -272,10 +319,7 @@ def generate(key, name, inputs, outputs, backend=None):
         if kind == "c":
             t3 = time.perf_counter()
             with stage(f"compiling kernel {name!r} ({len(c_src) / 1024:.0f} KiB of C)"):
-                cmd = [cc, *CFLAGS, "-o", str(tmp / "kernel.so"), str(tmp / "kernel.c"), "-lm"]
-                res = subprocess.run(cmd, capture_output=True, text=True)
-                if res.returncode != 0:
-                    raise RuntimeError(f"compiling kernel {name!r} failed:\n{res.stderr[-2000:]}")
+                compile_c([cc, *CFLAGS, "-o", str(tmp / "kernel.so"), str(tmp / "kernel.c"), "-lm"], f"kernel {name!r}")
             t_compile = time.perf_counter() - t3
         if os.environ.get("PMDYN_TEST_SLOW_GENERATION"):       # lets the tests kill a generation midway
             time.sleep(float(os.environ["PMDYN_TEST_SLOW_GENERATION"]))
@@ -285,8 +329,7 @@ def generate(key, name, inputs, outputs, backend=None):
                     c_bytes=len(c_src.encode()), py_bytes=len(py_src.encode()),
                     seconds=dict(derive=t_derive, cse=t_cse, print=t_print, compile=t_compile))
 
-    entry = cache.store(full_key, build)
-    return Kernel(entry, cache.read_meta(entry))
+    return cache.load(full_key, build, Kernel, f"kernel {name!r}")
 
 
 class Kernel:

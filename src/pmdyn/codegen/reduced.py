@@ -29,7 +29,6 @@ import ctypes
 import hashlib
 import json
 import os
-import subprocess
 import time
 from pathlib import Path
 
@@ -37,7 +36,8 @@ import numpy as np
 import sympy as sp
 
 from . import cache
-from .kernel import CFLAGS, GENERATOR_VERSION, Kernel, compiler, lower
+from ..errors import CompilerError
+from .kernel import CFLAGS, GENERATOR_VERSION, Kernel, compile_c, compiler, compiler_failed, lower
 from .progress import stage
 
 REDUCED_VERSION = "pmdyn-reduced-9"
@@ -511,10 +511,8 @@ def generate_reduced(name, key, mapping, guards, x_symbols, p_symbols, lim_symbo
         t1 = time.perf_counter()
         sources = [tmp / "driver.c", tmp / "map.c", tmp / "dynamics.c"] + ([tmp / "inverse.c"] if id_low is not None else [])
         with stage(f"compiling the reduced right-hand side {name!r}"):
-            cmd = [cc, *CFLAGS, *DRIVER_FLAGS, "-o", str(tmp / "reduced.so"), *map(str, sources), "-lm"]
-            res = subprocess.run(cmd, capture_output=True, text=True)
-            if res.returncode != 0:
-                raise RuntimeError(f"compiling {name!r} failed:\n{res.stderr[-3000:]}")
+            compile_c([cc, *CFLAGS, *DRIVER_FLAGS, "-o", str(tmp / "reduced.so"), *map(str, sources), "-lm"],
+                      f"the reduced right-hand side {name!r}")
         return dict(generator=REDUCED_VERSION, name=name, func=func, nx=nx, nu=nu, np=len(p_symbols),
                     nlim=len(lim_symbols), guards=[g for g, _ in guards], has_inverse=id_low is not None,
                     map_raw_ops=low["raw_ops"], map_cse_ops=low["cse_ops"], dynamics_cse_ops=dyn_low["cse_ops"],
@@ -525,8 +523,11 @@ def generate_reduced(name, key, mapping, guards, x_symbols, p_symbols, lim_symbo
                     c_bytes=len(driver.encode()) + low["c_bytes"] + (id_low["c_bytes"] if id_low else 0),
                     seconds=dict(generate=t_gen, compile=time.perf_counter() - t1))
 
-    entry = cache.store(full_key, build)
-    return ReducedKernel(entry, cache.read_meta(entry))
+    try:
+        return cache.load(full_key, build, ReducedKernel, f"reduced right-hand side {name!r}")
+    except CompilerError as exc:       # the numpy path (same kernels through numpy) runs instead
+        compiler_failed(cc, exc, "the numpy path for the reduced right-hand side (several times slower)")
+        return None
 
 
 __all__ = ["generate_reduced", "ReducedKernel", "OK", "GUARD", "BLOCK_SINGULAR", "NOT_SPD", "FORCE_MAP_SINGULAR",

@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .. import validation as check
 from ..errors import ParameterError, SingularityError
 from ..formulations.constrained import COND_LIMIT
 from ..formulations.srspm import ExtendedTask
@@ -206,7 +207,12 @@ class ComputedTorque:
 
     def forces(self, t, x, xdot):
         """The six leg forces (N) of the control law at time t and state (x, xdot)."""
-        x, xdot = np.asarray(x, float), np.asarray(xdot, float)
+        t = check.number(t, "t", unit="s")
+        x, xdot = check.pose(x, "x"), check.pose(xdot, "xdot", 1)
+        return check.finite(self.forces_unchecked(t, x, xdot), "forces", f" at t = {t:.6g} s")
+
+    def forces_unchecked(self, t, x, xdot):
+        """:meth:`forces` without the argument checks (x, xdot float arrays): the closed loop's inner call."""
         th_d, thd_d, thdd_d, _ = self.desired(t)
         th, thd, Jd_xd, J = leg_kinematics(self.params, x, xdot)
         tau = thdd_d + self.kp * (th_d - th) + self.kv * (thd_d - thd)
@@ -221,7 +227,7 @@ class ComputedTorque:
                 f"{cond:.3g} >= {self.cond_limit:.3g}) at pose x = {np.array2string(x, precision=5)}",
                 matrix="dl/dx", cond=cond, time=t, state=np.concatenate([x, xdot]))
         xdd = Jinv @ (tau - Jd_xd)
-        return self.task.inverse_dynamics(x, xdot, xdd, t)[0]
+        return self.task.inverse_unchecked(np.concatenate([x, xdot]), xdd, t)[0]
 
 
 # ---- closed loop ---------------------------------------------------------------------------------------
@@ -262,8 +268,15 @@ def simulate_tracking(controller, x0, xdot0=None, t_end=None, samples=315, metho
     integration restarts at the reference's breakpoints (corners of the rectangle).
     Outputs at ``samples`` equally spaced times in [0, t_end] (default ``t_end``: the trajectory's duration).
     """
+    if not isinstance(controller, ComputedTorque):
+        raise ParameterError(f"controller must be a ComputedTorque, got {type(controller).__name__}")
     task, ref = controller.task, controller.trajectory
-    t_end = ref.duration if t_end is None else float(t_end)
+    t_end = check.number(ref.duration if t_end is None else t_end, "t_end", low=0.0, low_open=True, unit="s")
+    samples = check.count(samples, "samples", minimum=2)
+    check.choice(method, "method", ("rkf45", "dop853"))
+    rtol, atol = check.tolerances(rtol, atol)
+    if hold is not None:
+        hold = check.number(hold, "hold", low=0.0, low_open=True, unit="s")
     y = task.initial_state(x0, xdot0)
     t_out = np.linspace(0.0, t_end, int(samples))
     Y = np.empty((len(t_out), 12))
@@ -273,11 +286,11 @@ def simulate_tracking(controller, x0, xdot0=None, t_end=None, samples=315, metho
     opts = {"rtol": rtol, "atol": atol} if method != "rk4" else {}
 
     def closed(t, yy):
-        task.forces = controller.forces(t, yy[:6], yy[6:])
-        return task.rhs(t, yy)
+        task.forces = controller.forces_unchecked(t, yy[:6], yy[6:])
+        return task.rhs_unchecked(t, yy)
 
     def held(t, yy):
-        return task.rhs(t, yy)
+        return task.rhs_unchecked(t, yy)
 
     start = time.perf_counter()
     if hold is None:

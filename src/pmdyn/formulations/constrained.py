@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import validation as check
 from ..errors import SingularityError
 
 COND_LIMIT = 1e12   # a matrix whose 1-norm condition number exceeds this is treated as singular
@@ -195,3 +196,52 @@ def solve_spd(Mx, bx, context=""):
         raise SingularityError(f"reduced mass matrix is not positive definite{context}", matrix="M_x",
                                cond=float(np.linalg.cond(Mx))) from None
     return np.linalg.solve(L.T, np.linalg.solve(L, bx))
+
+
+class Formulation:
+    """The public entries a formulation shares, with their argument checks (:mod:`pmdyn.validation`).
+
+    A subclass defines ``n_indep`` (the state is ``(x, xdot)``, ``2 n_indep`` numbers), ``_accelerations(t, y,
+    forces)`` and, if it has a faster one, ``rhs_unchecked``. :meth:`rhs` and :meth:`accelerations` check
+    their arguments and results once per call; :meth:`rhs_unchecked` is the integrator's right-hand side,
+    which skips them (the integrators check their state and every derivative themselves)."""
+
+    n_indep = 6
+
+    def _arguments(self, t, y, forces=None, time_required=False):
+        y = check.vector(y, "y", 2 * self.n_indep)
+        if t is not None or time_required:
+            t = check.number(t, "t", unit="s")
+        if forces is not None:
+            forces = check.vector(forces, "forces", self.n_inputs)
+        return t, y, forces
+
+    n_inputs = 6
+
+    @staticmethod
+    def _initial_arguments(x0, xdot0):
+        return check.pose(x0, "x0"), None if xdot0 is None else check.pose(xdot0, "xdot0", 1)
+
+    def accelerations(self, t, y, forces=None):
+        """(independent accelerations, q, qd, qdd, terms) at the state y (time t in s, may be None)."""
+        t, y, forces = self._arguments(t, y, forces)
+        out = self._accelerations_at(t, y, forces)
+        check.finite(out[0], "accelerations", _at(t))
+        return out
+
+    def _accelerations_at(self, t, y, forces=None):
+        return self._accelerations(t, y, forces)
+
+    def rhs(self, t, y):
+        """dy/dt = (xdot, xddot) at time t (s) and state y (checked; see :meth:`rhs_unchecked`)."""
+        t, y, _ = self._arguments(t, y, time_required=True)
+        return check.finite(self.rhs_unchecked(t, y), "dy/dt", _at(t))
+
+    def rhs_unchecked(self, t, y):
+        """:meth:`rhs` without the argument and result checks: the integrator's right-hand side."""
+        acc = self._accelerations_at(t, y)[0]
+        return np.concatenate([y[len(y) // 2:], acc])
+
+
+def _at(t):
+    return f" at t = {t:.6g} s" if t is not None else ""

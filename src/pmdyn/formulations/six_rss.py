@@ -100,7 +100,8 @@ class SixRSSTask(ExtendedTask):
 
     def crank_rates(self, x, xdot):
         """(theta, thetadot) at the task state (x, xdot)."""
-        q, qd, _ = self.expand(np.concatenate([np.asarray(x, float), np.asarray(xdot, float)]))
+        y = self._inverse_arguments(x, xdot, np.zeros(6), None)[0]
+        q, qd, _ = self.expand(y)
         return q[THETA], qd[THETA]
 
 

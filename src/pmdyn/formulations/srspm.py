@@ -26,7 +26,8 @@ from ..kinematics.tracking import newton
 from ..mechanisms.srspm import extended_mechanism, inverse_kinematics, parameter_values, stroke_symbols
 from ..symbolic.inverse import INVERSE_VERSION, inverse_dynamics_system
 from ..mechanisms.srspm_parameters import SRSPMParameters
-from .constrained import COND_LIMIT, Projection, solve_spd
+from .. import validation as check
+from .constrained import COND_LIMIT, Formulation, Projection, solve_spd
 
 POSE = slice(0, 6)
 PHI = slice(6, 12)
@@ -61,7 +62,7 @@ class _Where:
         return format(self, "")
 
 
-class _Extended:
+class _Extended(Formulation):
     n_indep = 6
 
     def __init__(self, params: SRSPMParameters | None = None, backend=None, cond_limit=COND_LIMIT):
@@ -96,8 +97,9 @@ class _Extended:
         factored = self.projection.factor(J, _Where(t, q), self.cond_limit)
         return q, factored[0] @ y[6:], factored
 
-    def accelerations(self, t, y, forces=None):
-        """Independent accelerations and the full (q, qd, qdd, terms) at state y."""
+    def _accelerations(self, t, y, forces=None):
+        """Independent accelerations and the full (q, qd, qdd, terms) at state y (unchecked: see
+        :meth:`accelerations`)."""
         q, qd, factored = self.expand(y, t)
         u = self.forces if forces is None else forces
         T = self.model.evaluate(q, qd, self.p, u)
@@ -105,10 +107,6 @@ class _Extended:
         Mx, bx, S, c = self.projection.reduce(T.M, T.h, T.G, T.J, T.gamma, T.Q, where, self.cond_limit, factored)
         xdd = solve_spd(Mx, bx, where)
         return xdd, q, qd, S @ xdd + c, T
-
-    def rhs(self, t, y):
-        xdd = self.accelerations(t, y)[0]
-        return np.concatenate([y[6:], xdd])
 
     def checks(self, t, y):
         """Thesis Sec. 4.2 checks at one state: (e1, e2, e3, E) = (max|eta|, max|J qd|, max|J qdd + gamma|, T + V)."""
@@ -202,17 +200,17 @@ class ExtendedTask(_Extended):
 
     def _fail(self, code, t, y):
         """Word the failure of the compiled path: the numpy path raises the precise error at the same state."""
-        self.accelerations(t, y)
+        self._accelerations(t, y)
         what = {GUARD: "closed-form IK guard", BLOCK_SINGULAR: "J_y block singular", NOT_SPD: "M_x not SPD",
                 FORCE_MAP_SINGULAR: "actuator map singular"}.get(code, f"code {code}")
         err = KinematicsError if code == GUARD else SingularityError
         raise err(f"compiled ECS->task right-hand side failed ({what}){_Where(t, y[:6])}, but the numpy path "
                   f"did not: info = {self.fast.info.tolist()}")
 
-    def rhs(self, t, y):
+    def rhs_unchecked(self, t, y):
         fast = self.fast
         if fast is None:
-            return super().rhs(t, y)
+            return super().rhs_unchecked(t, y)
         fast.y[:] = y                     # inlined ReducedKernel.rhs: this is the integrator's inner loop
         code = fast._call_rhs(*fast._a_rhs)
         if code:
@@ -222,21 +220,39 @@ class ExtendedTask(_Extended):
     def inverse_dynamics(self, x, xdot, xddot, t=None):
         """Actuator forces (N) that give the pose accelerations xddot at (x, xdot): the computed-torque
         control law's model term. Returns (f, Q_x) with Q_x = S^T (M qdd + h + G) the task-space force."""
-        y = np.concatenate([np.asarray(x, float), np.asarray(xdot, float)])
+        y, xddot, t = self._inverse_arguments(x, xdot, xddot, t)
+        return self._inverse_result(*self.inverse_unchecked(y, xddot, t), t)
+
+    def inverse_unchecked(self, y, xddot, t=None):
+        """:meth:`inverse_dynamics` at the state y = (x, xdot) without the argument and result checks (the
+        controller's inner loop, :class:`pmdyn.control.tracking.ComputedTorque`)."""
         if self.fast is not None and self.fast.has_inverse:
             code, out = self.fast.inverse(y, xddot)
             if code == 0:
                 return out[6:].copy(), out[:6].copy()
             self._fail(code, t, y)
-        return self.inverse_dynamics_reference(x, xdot, xddot, t)
+        return self._inverse_numpy(y, xddot, t)
 
     def inverse_dynamics_reference(self, x, xdot, xddot, t=None):
         """The numpy path of :meth:`inverse_dynamics`."""
-        y = np.concatenate([np.asarray(x, float), np.asarray(xdot, float)])
+        y, xddot, t = self._inverse_arguments(x, xdot, xddot, t)
+        return self._inverse_result(*self._inverse_numpy(y, xddot, t), t)
+
+    @staticmethod
+    def _inverse_arguments(x, xdot, xddot, t):
+        x, xdot, xddot = check.pose(x, "x"), check.pose(xdot, "xdot", 1), check.pose(xddot, "xddot", 2)
+        t = None if t is None else check.number(t, "t", unit="s")
+        return np.concatenate([x, xdot]), xddot, t
+
+    @staticmethod
+    def _inverse_result(u, Qx, t):
+        where = f" at t = {t:.6g} s" if t is not None else ""
+        return check.finite(u, "inverse dynamics (inputs)", where), check.finite(Qx, "inverse dynamics (Q_x)", where)
+
+    def _inverse_numpy(self, y, xddot, t):
         q, qd, factored = self.expand(y, t)
         T = self.model.evaluate(q, qd, self.p)
-        Qx = self.projection.inverse(T.M, T.h, T.G, T.J, T.gamma, np.asarray(xddot, float), _Where(t, q),
-                                     self.cond_limit, factored)
+        Qx = self.projection.inverse(T.M, T.h, T.G, T.J, T.gamma, xddot, _Where(t, q), self.cond_limit, factored)
         A = factored[0].T @ self._input_matrix()
         return np.linalg.solve(A, Qx), Qx
 
@@ -252,8 +268,8 @@ class ExtendedTask(_Extended):
         return np.concatenate([x, phi, psi, theta])
 
     def initial_state(self, x0, xdot0=None):
-        xdot0 = np.zeros(6) if xdot0 is None else np.asarray(xdot0, dtype=float)
-        return np.concatenate([np.asarray(x0, dtype=float), xdot0])
+        x0, xdot0 = self._initial_arguments(x0, xdot0)
+        return np.concatenate([x0, np.zeros(6) if xdot0 is None else xdot0])
 
 
 class ExtendedActuator(_Extended):
@@ -271,7 +287,7 @@ class ExtendedActuator(_Extended):
 
     def initial_state(self, x0, xdot0=None):
         """Leg lengths and rates of the pose x0 (closed-form IK), and the tracker started at that branch."""
-        x0 = np.asarray(x0, dtype=float)
+        x0, xdot0 = self._initial_arguments(x0, xdot0)
         theta, phi, psi = ik(self.params, x0)
         self._guess = np.concatenate([x0, phi, psi])
         ldot = np.zeros(6)
@@ -280,7 +296,7 @@ class ExtendedActuator(_Extended):
             _, J = self.model.constraints(q, self.p)
             task = Projection(24, list(range(6)), *self._pattern(), 18)
             S, _ = task.basis(J, np.zeros(18))
-            ldot = (S @ np.asarray(xdot0, dtype=float))[LEGS]
+            ldot = (S @ xdot0)[LEGS]
         return np.concatenate([theta, ldot])
 
     def _pattern(self):

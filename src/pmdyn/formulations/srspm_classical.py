@@ -76,7 +76,7 @@ from ..mechanisms.srspm_configuration import (LENGTHS, check_platform_frame, con
 from ..mechanisms.srspm import parameter_values
 from ..mechanisms.srspm_parameters import SRSPMParameters
 from ..symbolic.lagrange import Dynamics, _time_derivative_times, derive
-from .constrained import COND_LIMIT, Projection, multipliers, solve_spd
+from .constrained import COND_LIMIT, Formulation, Projection, multipliers, solve_spd
 
 __all__ = ["CLASSICAL", "Actuator", "Configuration", "ConfigurationModel", "Task", "configuration_model",
            "derive_composed", "derive_configuration"]
@@ -306,7 +306,7 @@ def _with_time(exc: SingularityError, t, y, matrix=None, prefix=""):
                             state=None if y is None else np.array(y, dtype=float))
 
 
-class _Classical:
+class _Classical(Formulation):
     """What the three formulations share: the model, the parameters, the constraint split, the outputs."""
 
     n_indep = 6
@@ -371,16 +371,12 @@ class _Classical:
     def legs(self, q):
         return np.asarray(q)[LENGTHS]
 
-    def accelerations(self, t, y, forces=None):
+    def _accelerations_at(self, t, y, forces=None):
         """(independent accelerations, q, qd, qdd, terms) at the state y; singularities carry the time."""
         try:
             return self._accelerations(t, y, forces)
         except SingularityError as exc:
             raise _with_time(exc, t, y) from None
-
-    def rhs(self, t, y):
-        acc = self.accelerations(t, y)[0]
-        return np.concatenate([y[len(y) // 2:], acc])
 
 
 class Configuration(_Classical):
@@ -397,11 +393,11 @@ class Configuration(_Classical):
 
     def initial_state(self, x0, xdot0=None):
         """q0 from the closed-form IK of the pose x0, qdot0 from its rates (so J qdot0 = 0)."""
-        x0 = np.asarray(x0, dtype=float)
+        x0, xdot0 = self._initial_arguments(x0, xdot0)
         theta, phi, psi = ik(self.params, x0)
         qd0 = np.zeros(18)
         if xdot0 is not None:
-            ld, phid, psid = ik_velocity(self.params, x0, np.asarray(xdot0, dtype=float))
+            ld, phid, psid = ik_velocity(self.params, x0, xdot0)
             qd0 = np.concatenate([phid, psid, ld])
         return np.concatenate([phi, psi, theta, qd0])
 
@@ -442,12 +438,12 @@ class Actuator(_Classical):
 
     def initial_state(self, x0, xdot0=None):
         """Leg lengths and rates of the pose x0 (closed-form IK) and the tracker started on that branch."""
-        x0 = np.asarray(x0, dtype=float)
+        x0, xdot0 = self._initial_arguments(x0, xdot0)
         theta, phi, psi = ik(self.params, x0)
         self._guess = np.concatenate([phi, psi])
         ldot = np.zeros(6)
         if xdot0 is not None:
-            ldot = ik_velocity(self.params, x0, np.asarray(xdot0, dtype=float))[0]
+            ldot = ik_velocity(self.params, x0, xdot0)[0]
         return np.concatenate([theta, ldot])
 
     def configuration(self, l, t=None):
@@ -530,8 +526,8 @@ class Task(_Classical):
     name = "task"
 
     def initial_state(self, x0, xdot0=None):
-        xdot0 = np.zeros(6) if xdot0 is None else np.asarray(xdot0, dtype=float)
-        return np.concatenate([np.asarray(x0, dtype=float), xdot0])
+        x0, xdot0 = self._initial_arguments(x0, xdot0)
+        return np.concatenate([x0, np.zeros(6) if xdot0 is None else xdot0])
 
     def configuration(self, x, t=None):
         theta, phi, psi = ik(self.params, x)

@@ -16,6 +16,7 @@ below the platform joint along the leg, and the lower *cylinder* (body "b"), who
 
 import dataclasses
 import json
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -431,8 +432,8 @@ class SRSPMParameters:
             doc[n] = v.tolist() if n in _ARRAY_FIELDS else (None if v is None else list(v) if n == "stroke" else v)
         text = json.dumps(doc, indent=1, allow_nan=False)
         if path is not None:
-            with open(path, "w", encoding="utf-8") as fh:
-                fh.write(text + "\n")
+            from ..files import write_atomic
+            write_atomic(path, lambda fh: fh.write(text + "\n"))
         return text
 
     @classmethod
@@ -454,10 +455,19 @@ class SRSPMParameters:
             Malformed JSON, wrong ``format`` tag, unknown or missing keys, or invalid values.
         """
         if isinstance(source, str) and source.lstrip().startswith("{"):
-            text = source
-        else:
+            return cls._from_text(source)
+        try:
             with open(source, encoding="utf-8") as fh:
                 text = fh.read()
+        except UnicodeDecodeError as exc:
+            raise ParameterError(f"{os.fspath(source)}: not a text (UTF-8) file: {exc}") from None
+        try:
+            return cls._from_text(text)
+        except ParameterError as exc:      # name the file: the messages say what is wrong in it
+            raise ParameterError(f"{os.fspath(source)}: {exc}") from exc
+
+    @classmethod
+    def _from_text(cls, text):
         try:
             doc = json.loads(text)
         except json.JSONDecodeError as exc:

@@ -33,13 +33,16 @@ from __future__ import annotations
 
 import math
 import sys
+import time
 from dataclasses import dataclass
 from fractions import Fraction as _Fr
 from typing import Callable
 
 import numpy as np
 
-from pmdyn.errors import SimulationError
+from pmdyn.codegen.progress import ticker
+from pmdyn.errors import IntegrationError, Interrupted, SimulationError
+from pmdyn.validation import tolerances
 
 __all__ = [
     "Solution",
@@ -219,7 +222,7 @@ def _nonfinite_message(method: str, t: float, index: int, value: float) -> str:
 
 
 def _raise_failure(message: str, method: str, T, Y, rows: int, nfev: int, nsteps: int, nrej: int,
-                   cause: BaseException | None = None):
+                   cause: BaseException | None = None, kind=SimulationError, **context):
     partial = Solution(
         t=np.array(T[:rows], copy=True),
         y=np.array(Y[:rows], copy=True),
@@ -230,10 +233,14 @@ def _raise_failure(message: str, method: str, T, Y, rows: int, nfev: int, nsteps
         message=message,
         method=method,
     )
-    err = SimulationError(message, partial=partial, cause=cause)
+    err = kind(message, partial=partial, cause=cause, **context)
     if cause is not None:
         raise err from cause
     raise err from None  # hide the internal exception used to leave the stepping loop
+
+
+def _interrupt_message(method: str, t: float) -> str:
+    return f"{method}: interrupted at t = {float(t)!r}"
 
 
 def _rhs_failure_message(method: str, exc: BaseException, t_call: float, t_last: float) -> str:
@@ -241,6 +248,53 @@ def _rhs_failure_message(method: str, exc: BaseException, t_call: float, t_last:
         f"{method}: right-hand side raised {type(exc).__name__} at t = {float(t_call)!r} "
         f"(last accepted state at t = {float(t_last)!r}): {exc}"
     )
+
+
+#: Accepted steps between two looks of the :class:`_Watch` (progress line, stall and budget checks).
+WATCH_EVERY = 1000
+#: A step size below this fraction of the time span counts as collapsed (checked every WATCH_EVERY steps).
+COLLAPSE = 1e-12
+#: Steps of one output interval (rkf45) or of the run (dop853) after which the projected total is judged.
+BUDGET_AFTER = 100_000
+
+
+class _Watch:
+    """Looks at a running integration every :data:`WATCH_EVERY` accepted steps: draws the progress line on a
+    terminal, and stops a run that makes no progress -- a step size collapsed below ``COLLAPSE`` times the
+    time span, or (after ``BUDGET_AFTER`` steps) a projected step count ten times over ``max_steps``.
+
+    ``check`` returns (message, context) of a failure or None. Valid runs never reach the budget (they
+    finish in far fewer steps), so their steps and outputs are unchanged."""
+
+    def __init__(self, method, t0, t1, rtol, atol, max_steps):
+        self.method, self.t0, self.t1 = method, t0, t1
+        self.span = abs(t1 - t0)
+        self.rtol, self.atol, self.max_steps = rtol, atol, max_steps
+        self.tick = ticker(f"{method}: integrating")
+
+    def _tolerance(self):
+        return f"rtol = {self.rtol:.3g}, atol = {self.atol:.3g}"
+
+    def check(self, t, h, nsteps, ta, tb, n_interval):
+        self.tick(f"{nsteps} steps, t = {t:.6g} of {self.t1:g} s, h = {abs(h):.3g} s")
+        ctx = dict(time=float(t), step=float(abs(h)), tolerance=(self.rtol, self.atol))
+        if abs(h) < COLLAPSE * self.span:
+            return (f"{self.method}: no progress: the step size collapsed to h = {abs(h):.3g} s at t = {t!r} "
+                    f"(below {COLLAPSE:g} of the time span {self.span:g} s) after {nsteps} steps; the tolerance "
+                    f"({self._tolerance()}) cannot be met there: the state may be at or near a singularity, or "
+                    "the tolerance may be too tight"), ctx
+        if self.max_steps and n_interval >= BUDGET_AFTER:
+            done = abs(t - ta) / abs(tb - ta)
+            if done * 10 * self.max_steps < n_interval:
+                need = n_interval / done if done > 0 else math.inf
+                return (f"{self.method}: no progress: {n_interval} steps took the solution only from "
+                        f"t = {ta!r} to t = {t!r} (h = {abs(h):.3g} s), so reaching t = {tb!r} would take about "
+                        f"{need:.3g} steps, far over max_steps = {self.max_steps}; the tolerance "
+                        f"({self._tolerance()}) cannot be met at a reasonable cost from this state"), ctx
+        return None
+
+    def close(self):
+        self.tick.close()
 
 
 # --------------------------------------------------------------------------------------
@@ -343,9 +397,8 @@ def rkf45(
     t0, sign, T = _output_times(t_span, t_eval)
     y = _initial_state(y0)
     n = y.size
-    rtol, atol, h0, hmin, hmax = float(rtol), float(atol), float(h0), float(hmin), float(hmax)
-    if rtol < 0 or atol < 0 or not (rtol > 0 or atol > 0):
-        raise ValueError(f"rtol and atol must be >= 0 and not both zero, got rtol={rtol}, atol={atol}")
+    rtol, atol = tolerances(rtol, atol, float(np.max(np.abs(y))))
+    h0, hmin, hmax = float(h0), float(hmin), float(hmax)
     if a_y < 0 or a_dydt < 0:
         raise ValueError("a_y and a_dydt must be non-negative")
     if not (h0 > 0 and math.isfinite(h0)):
@@ -397,6 +450,9 @@ def rkf45(
     rows = 1
     tc = t0  # time of the current f call (for error messages)
     fail = None  # message of an integrator-side failure
+    fail_ctx = {}  # its context (IntegrationError attributes)
+    watch = _Watch(method, t0, float(T[-1]), rtol, atol, nmax)
+    watch_next = WATCH_EVERY
 
     try:
         nfev += 1
@@ -527,6 +583,12 @@ def rkf45(
                         f"t = {float(T[kout - 1])!r} and t = {t1!r} (reached t = {t!r}; GSL_EMAXITER)"
                     )
                     break
+                if nsteps >= watch_next:
+                    watch_next = nsteps + WATCH_EVERY
+                    stall = watch.check(t, h, nsteps, float(T[kout - 1]), t1, nint)
+                    if stall is not None:
+                        fail, fail_ctx = stall
+                        break
                 if abs(h) > hmax:
                     h = sign * hmax
                 if abs(h) < hmin:
@@ -542,12 +604,19 @@ def rkf45(
             rows = kout + 1
     except _NonFinite as bad:
         fail = _nonfinite_message(method, bad.t, bad.index, bad.value)
+        fail_ctx = None
     except _ShapeError:
         raise
+    except KeyboardInterrupt as exc:
+        _raise_failure(_interrupt_message(method, t), method, T, Y, rows, nfev, nsteps, nrej, exc, Interrupted)
     except Exception as exc:  # noqa: BLE001 - any failure of f stops the integration
         _raise_failure(_rhs_failure_message(method, exc, tc, t), method, T, Y, rows, nfev, nsteps, nrej, exc)
+    finally:
+        watch.close()
     if fail is not None:
-        _raise_failure(fail, method, T, Y, rows, nfev, nsteps, nrej)
+        if fail_ctx is None:
+            _raise_failure(fail, method, T, Y, rows, nfev, nsteps, nrej)
+        _raise_failure(fail, method, T, Y, rows, nfev, nsteps, nrej, None, IntegrationError, **fail_ctx)
     return Solution(t=T, y=Y, nfev=nfev, nsteps=nsteps, nrejected=nrej, status="ok",
                     message="reached the last output time", method=method)
 
@@ -579,6 +648,7 @@ def dop853(
     atol: float = 1e-12,
     first_step: float | None = None,
     max_step: float = math.inf,
+    max_steps: int | None = 10**6,
 ) -> Solution:
     """High-accuracy integration with scipy's Dormand–Prince 8(5,3) (``method="DOP853"``).
 
@@ -602,6 +672,9 @@ def dop853(
         mixed error norm.
     first_step, max_step : float, optional
         Initial and maximum step size (s), passed to scipy.
+    max_steps : int or None
+        Step budget: a run that after 100000 steps projects to more than ten times this many stops
+        early with :class:`~pmdyn.errors.IntegrationError` (None: no budget).
 
     Returns
     -------
@@ -619,6 +692,7 @@ def dop853(
     method = "dop853"
     t0, sign, T = _output_times(t_span, t_eval)
     y = _initial_state(y0)
+    rtol, atol = tolerances(rtol, atol, float(np.max(np.abs(y))))
     n = y.size
     K = T.size
     Y = np.empty((K, n))
@@ -641,6 +715,8 @@ def dop853(
     nsteps = nrej = 0
     t_last = t0
     fail = None
+    fail_ctx = {}
+    watch = _Watch(method, t0, float(T[-1]), rtol, atol, int(max_steps) if max_steps else 0)
     try:
         if K > 1:
             solver = DOP853(fun, t0, y, float(T[-1]), rtol=rtol, atol=atol,
@@ -656,6 +732,12 @@ def dop853(
                 nsteps += 1
                 nrej += max(0, round((calls[0] - before) / stages) - 1)
                 t_last = t_new = solver.t
+                if nsteps % WATCH_EVERY == 0:
+                    stall = watch.check(t_new, solver.step_size or 0.0, nsteps, t0, float(T[-1]), nsteps)
+                    if stall is not None:
+                        fail, fail_ctx = stall
+                        rows = k
+                        break
                 dense = None
                 while k < K and sign * (T[k] - t_new) <= 0:
                     if T[k] == t_new:
@@ -672,13 +754,21 @@ def dop853(
                 fail = f"{method}: solver stopped at t = {float(solver.t)!r} before the last output"
     except _NonFinite as bad:
         fail = _nonfinite_message(method, bad.t, bad.index, bad.value)
+        fail_ctx = None
     except _ShapeError:
         raise
+    except KeyboardInterrupt as exc:
+        _raise_failure(_interrupt_message(method, t_last), method, T, Y, rows, calls[0], nsteps, nrej, exc,
+                       Interrupted)
     except Exception as exc:  # noqa: BLE001
         _raise_failure(_rhs_failure_message(method, exc, calls[1], t_last), method, T, Y, rows,
                        calls[0], nsteps, nrej, exc)
+    finally:
+        watch.close()
     if fail is not None:
-        _raise_failure(fail, method, T, Y, rows, calls[0], nsteps, nrej)
+        if fail_ctx is None:
+            _raise_failure(fail, method, T, Y, rows, calls[0], nsteps, nrej)
+        _raise_failure(fail, method, T, Y, rows, calls[0], nsteps, nrej, None, IntegrationError, **fail_ctx)
     return Solution(t=T, y=Y, nfev=calls[0], nsteps=nsteps, nrejected=nrej, status="ok",
                     message="reached the last output time", method=method)
 
@@ -778,6 +868,8 @@ def rk4(f: RHS, t_span, y0, dt: float, t_eval=None) -> Solution:
                        nfev, nsteps, 0)
     except _ShapeError:
         raise
+    except KeyboardInterrupt as exc:
+        _raise_failure(_interrupt_message(method, t), method, T, Y, rows, nfev, nsteps, 0, exc, Interrupted)
     except Exception as exc:  # noqa: BLE001
         _raise_failure(_rhs_failure_message(method, exc, tc, t), method, T, Y, rows, nfev, nsteps, 0, exc)
     return Solution(t=T, y=Y, nfev=nfev, nsteps=nsteps, nrejected=0, status="ok",

@@ -4,18 +4,24 @@ from __future__ import annotations
 
 import csv
 import inspect
+import io
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import ParameterError, SimulationError
+from .. import validation as check
+from ..errors import Interrupted, ParameterError, SimulationError
+from ..files import write_atomic
 from ..formulations import srspm as _extended
 from ..formulations.srspm_classical import CLASSICAL
 from ..mechanisms.srspm_parameters import SRSPMParameters
 from .integrators import integrate
 
 CSV_HEADER = ["t", "x", "y", "z", "c1", "c2", "c3", "l1", "l2", "l3", "l4", "l5", "l6", "energy"]
+#: First line of the CSV of a run that did not reach t_end (stopped or interrupted): a comment, which CSV
+#: readers skip with comment="#" (numpy's loadtxt by default, pandas with comment="#"; :func:`read_csv`).
+PARTIAL_MARK = "# partial:"
 METHODS = ("rkf45", "dop853", "rk4")
 # every SRSPM formulation by name: the extended space mapped to task / actuator space (Ch. 5) and the
 # classical configuration-, actuator- and task-space models (Ch. 2, 4)
@@ -28,8 +34,9 @@ class Trajectory:
 
     Attributes: ``t`` (K,) s; ``pose`` (K, 6) platform centre (m) and Cayley parameters; ``legs`` (K, 6)
     leg lengths (m); ``energy`` (K,) total mechanical energy (J); ``state`` (K, 12) the integrated state
-    of the formulation; ``checks`` (K, 3) the thesis's e1, e2, e3 (if requested); ``status`` "ok" or
-    "stopped" with ``message``; integration statistics.
+    of the formulation; ``checks`` (K, 3) the thesis's e1, e2, e3 (if requested); ``status`` "ok",
+    "stopped" (e.g. a singular configuration) or "interrupted" (Ctrl-C) with ``message``; integration
+    statistics.
     """
 
     t: np.ndarray
@@ -53,18 +60,32 @@ class Trajectory:
         """e4 of the thesis: 100 (E(t) - E(0)) / E(0)."""
         return 100.0 * (self.energy - self.energy[0]) / self.energy[0]
 
+    def write_csv(self, fh):
+        """Write the CSV to an open text file (see :meth:`to_csv`)."""
+        if self.status != "ok":
+            t_last = float(self.t[-1]) if len(self.t) else 0.0
+            why = " ".join(self.message.split())
+            fh.write(f"{PARTIAL_MARK} {self.status} at t = {t_last:.6g} s ({len(self.t)} of "
+                     f"{self.settings.get('samples', len(self.t) - 1) + 1} samples): {why}\n")
+        w = csv.writer(fh, lineterminator="\r\n")
+        w.writerow(CSV_HEADER)
+        for row in np.column_stack([self.t, self.pose, self.legs, self.energy]):
+            w.writerow([repr(float(v)) for v in row])
+
     def to_csv(self, path):
-        with open(path, "w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(CSV_HEADER)
-            for row in np.column_stack([self.t, self.pose, self.legs, self.energy]):
-                w.writerow([repr(float(v)) for v in row])
+        """Write the columns :data:`CSV_HEADER` to ``path`` atomically (a failed write keeps the previous
+        file). A run that did not reach t_end gets a first line ``# partial: <status> at t = ... s ...``."""
+        write_atomic(path, self.write_csv, newline="")
 
 
 def read_csv(path):
-    """Read a trajectory CSV written by :meth:`Trajectory.to_csv`: returns a dict of column arrays."""
-    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-    return {name: data[:, i] for i, name in enumerate(CSV_HEADER)}
+    """Read a trajectory CSV written by :meth:`Trajectory.to_csv` (a ``# partial:`` line is skipped): returns a
+    dict of column arrays."""
+    with open(path, newline="") as fh:
+        lines = [ln for ln in fh if not ln.startswith("#")]
+    names = lines[0].strip().split(",") if lines else CSV_HEADER
+    data = np.loadtxt(io.StringIO("".join(lines[1:])), delimiter=",", ndmin=2).reshape(-1, len(names))
+    return {name: data[:, i] for i, name in enumerate(names)}
 
 
 def make_formulation(name="ecs-task", params=None, backend=None, compiled=True):
@@ -72,8 +93,9 @@ def make_formulation(name="ecs-task", params=None, backend=None, compiled=True):
 
     ``compiled=False`` selects the numpy path of a formulation that also has a compiled right-hand side
     (``ecs-task``); the others have only one path."""
-    if name not in FORMULATIONS:
-        raise ParameterError(f"unknown formulation {name!r}; choose one of {sorted(FORMULATIONS)}")
+    check.choice(name, "formulation", FORMULATIONS)
+    if params is not None and not isinstance(params, SRSPMParameters):
+        raise ParameterError(f"params must be SRSPMParameters (or None for the thesis's), got {type(params).__name__}")
     cls = FORMULATIONS[name]
     if "fast" in inspect.signature(cls.__init__).parameters:
         return cls(params, backend=backend, fast=compiled)
@@ -87,14 +109,18 @@ def _sample(form, t, Y, x0, checks):
     chk = np.zeros((K, 3)) if checks else None
     if hasattr(form, "_guess"):
         form.initial_state(x0)                        # restart the tracker on the initial branch
-    for k in range(K):
-        q, qd, _ = form.expand(Y[k], t[k])
-        pose[k], legs[k] = form.pose(q), form.legs(q)
-        kin, pot = form.model.energy(q, qd, form.p)
-        energy[k] = kin + pot
-        if checks:
-            chk[k] = form.checks(t[k], Y[k])[:3]
-    return pose, legs, energy, chk
+    k = 0
+    try:
+        for k in range(K):
+            q, qd, _ = form.expand(Y[k], t[k])
+            pose[k], legs[k] = form.pose(q), form.legs(q)
+            kin, pot = form.model.energy(q, qd, form.p)
+            energy[k] = kin + pot
+            if checks:
+                chk[k] = form.checks(t[k], Y[k])[:3]
+    except KeyboardInterrupt:                         # keep the rows done: the caller reports the interrupt
+        return k, pose[:k], legs[:k], energy[:k], None if chk is None else chk[:k]
+    return K, pose, legs, energy, chk
 
 
 def simulate(x0, xdot0=None, *, formulation="ecs-task", t_end=1.0, samples=100, method="rkf45",
@@ -115,43 +141,75 @@ def simulate(x0, xdot0=None, *, formulation="ecs-task", t_end=1.0, samples=100, 
 
     Raises
     ------
+    InputError (a ParameterError)
+        For an invalid argument, named in the message (``xdot0[2] must be finite``), before any work.
     SimulationError
         When the run stops early (e.g. a singular configuration); ``.partial`` is the Trajectory so far.
+        :class:`~pmdyn.errors.IntegrationError` when the integration makes no progress (collapsing step
+        size, step budget); :class:`~pmdyn.errors.Interrupted` (also a KeyboardInterrupt) on Ctrl-C.
     """
-    if method not in METHODS:
-        raise ParameterError(f"unknown method {method!r}; choose one of {METHODS}")
-    if not (np.isfinite(t_end) and t_end > 0):
-        raise ParameterError(f"t_end must be a positive number of seconds, got {t_end}")
-    if int(samples) < 1:
-        raise ParameterError(f"samples must be >= 1, got {samples}")
+    check.choice(method, "method", METHODS)
+    check.choice(formulation, "formulation", FORMULATIONS)
+    t_end = check.number(t_end, "t_end", low=0.0, low_open=True, unit="s")
+    samples = check.count(samples, "samples")
+    x0 = check.pose(x0, "x0")
+    if xdot0 is not None:
+        xdot0 = check.pose(xdot0, "xdot0", 1)
+    checks, compiled = check.flag(checks, "checks"), check.flag(compiled, "compiled")
+    if method == "rk4":
+        if dt is None:
+            raise ParameterError("method 'rk4' needs a fixed step dt (s)")
+        dt = check.number(dt, "dt", low=0.0, low_open=True, unit="s")
+        if h0 is not None:
+            raise check.InputError("h0 applies only to method 'rkf45' (rk4 steps with dt)", argument="h0")
+    else:
+        if dt is not None:
+            raise check.InputError(f"dt applies only to method 'rk4'; {method} chooses its own steps from rtol and "
+                                   "atol", argument="dt")
+        if h0 is not None and method != "rkf45":
+            raise check.InputError(f"h0 applies only to method 'rkf45'; {method} chooses its first step itself",
+                                   argument="h0")
+        if h0 is not None:
+            h0 = check.number(h0, "h0", low=0.0, low_open=True, unit="s")
+        rtol, atol = check.tolerances(rtol, atol)
     form = make_formulation(formulation, params, backend, compiled)
-    x0 = np.asarray(x0, dtype=float)
     y0 = form.initial_state(x0, xdot0)
-    t_eval = np.linspace(0.0, t_end, int(samples) + 1)
+    t_eval = np.linspace(0.0, t_end, samples + 1)
     opts = {}
     if method == "rkf45":
         opts = dict(rtol=rtol, atol=atol, h0=h0 if h0 is not None else 1e-6)
     elif method == "dop853":
         opts = dict(rtol=rtol, atol=atol)
     else:
-        if dt is None:
-            raise ParameterError("method 'rk4' needs a fixed step dt (s)")
         opts = dict(dt=dt)
-    settings = dict(x0=x0.tolist(), xdot0=None if xdot0 is None else list(map(float, xdot0)), t_end=t_end,
-                    samples=int(samples), method=method, **{k: v for k, v in opts.items()})
+    settings = dict(x0=x0.tolist(), xdot0=None if xdot0 is None else xdot0.tolist(), t_end=t_end,
+                    samples=samples, method=method, **{k: v for k, v in opts.items()})
     t0 = time.perf_counter()
     try:
-        sol = integrate(form.rhs, (0.0, t_end), y0, method=method, t_eval=t_eval, **opts)
+        sol = integrate(form.rhs_unchecked, (0.0, t_end), y0, method=method, t_eval=t_eval, **opts)
         status, message = "ok", sol.message
+    except Interrupted as exc:
+        sol, status, message, failure = exc.partial, "interrupted", str(exc), exc
     except SimulationError as exc:
-        sol, status, message = exc.partial, "stopped", str(exc)
-        failure = exc
+        sol, status, message, failure = exc.partial, "stopped", str(exc), exc
+    except KeyboardInterrupt as exc:                 # outside the stepping loop: nothing integrated yet
+        raise Interrupted("interrupted before the integration started", partial=None) from exc
     else:
         failure = None
     seconds = time.perf_counter() - t0
-    pose, legs, energy, chk = _sample(form, sol.t, sol.y, x0, checks)
-    traj = Trajectory(sol.t, pose, legs, energy, sol.y, formulation, method, status, message, sol.nfev,
-                      sol.nsteps, sol.nrejected, seconds, chk, settings)
+    rows, pose, legs, energy, chk = _sample(form, sol.t, sol.y, x0, checks)
+    if rows < len(sol.t):                            # Ctrl-C while sampling: keep the rows done
+        status, message = "interrupted", f"interrupted while sampling the outputs, after t = {sol.t[rows - 1]:.6g} s" \
+            if rows else "interrupted while sampling the outputs"
+        failure = Interrupted(message)
+    traj = Trajectory(sol.t[:rows], pose, legs, energy, sol.y[:rows], formulation, method, status, message,
+                      sol.nfev, sol.nsteps, sol.nrejected, seconds, chk, settings)
     if failure is not None:
-        raise SimulationError(message, partial=traj, cause=failure.cause) from failure
+        kind = Interrupted if status == "interrupted" else type(failure) if isinstance(failure, SimulationError) \
+            else SimulationError
+        err = kind(message, partial=traj, cause=failure.cause)
+        for attr in ("time", "step", "tolerance"):   # IntegrationError's context
+            if hasattr(failure, attr):
+                setattr(err, attr, getattr(failure, attr))
+        raise err from failure
     return traj
