@@ -70,16 +70,14 @@ def _write(traj, path):
 
 
 def _write_partial(traj, path):
-    """Write a stopped or interrupted run's samples; returns False (having said why) if the write failed."""
+    """Write a stopped or interrupted run's samples; returns what to say about it (one clause)."""
     where = "standard output" if path == STDOUT else path
     try:
         _write(traj, path)
     except (OSError, KeyboardInterrupt) as exc:
         why = "interrupted" if isinstance(exc, KeyboardInterrupt) else str(exc)
-        _say(f"error: could not write the {len(traj.t)} samples computed so far to {where}: {why}")
-        return False
-    _say(f"wrote {len(traj.t)} samples up to t = {traj.t[-1]:.6g} s to {where} (marked '# partial')")
-    return True
+        return f"could not write the {len(traj.t)} samples computed so far to {where} ({why})"
+    return f"wrote {len(traj.t)} samples up to t = {traj.t[-1]:.6g} s to {where}, marked '# partial'"
 
 
 def _simulate(args):
@@ -92,14 +90,14 @@ def _simulate(args):
         traj = simulate(args.x0, args.xdot0, formulation=args.formulation, t_end=args.t_end,
                         samples=args.samples, method=args.method, rtol=args.rtol, atol=args.atol,
                         params=params, dt=args.dt)
-    except Interrupted as exc:
-        if exc.partial is not None and len(exc.partial.t):
-            _write_partial(exc.partial, args.output)
-        _say(f"interrupted: {exc}")
+    except Interrupted as exc:                         # one line: where it stopped and what was kept
+        kept = _write_partial(exc.partial, args.output) if exc.partial is not None and len(exc.partial.t) \
+            else "nothing computed yet"
+        _say(f"interrupted ({exc}): {kept}")
         return EXIT_INTERRUPTED
     except SimulationError as exc:
         if exc.partial is not None:
-            _write_partial(exc.partial, args.output)
+            _say(_write_partial(exc.partial, args.output))
         _say(f"simulation stopped: {exc}")               # the stop is reported even if the write failed
         return EXIT_STOPPED
     _write(traj, args.output)
@@ -123,7 +121,7 @@ def _params(args):
 
 def main(argv=None):
     os.environ.setdefault("PMDYN_PROGRESS", "1")
-    warnings.showwarning = _notice
+    shown, warnings.showwarning = warnings.showwarning, _notice
     try:
         args = _parser().parse_args(argv)
         try:
@@ -134,6 +132,8 @@ def main(argv=None):
     except KeyboardInterrupt:
         _say("interrupted")
         return EXIT_INTERRUPTED
+    finally:
+        warnings.showwarning = shown
 
 
 if __name__ == "__main__":

@@ -254,14 +254,15 @@ def _rhs_failure_message(method: str, exc: BaseException, t_call: float, t_last:
 WATCH_EVERY = 1000
 #: A step size below this fraction of the time span counts as collapsed (checked every WATCH_EVERY steps).
 COLLAPSE = 1e-12
-#: Steps of one output interval (rkf45) or of the run (dop853) after which the projected total is judged.
-BUDGET_AFTER = 100_000
+#: (steps, factor): after this many steps of one output interval (rkf45) or of the run (dop853), a projected
+#: step count above factor * max_steps stops the run (no valid run comes near: they take thousands of steps).
+BUDGETS = ((10_000, 100), (100_000, 10))
 
 
 class _Watch:
     """Looks at a running integration every :data:`WATCH_EVERY` accepted steps: draws the progress line on a
     terminal, and stops a run that makes no progress -- a step size collapsed below ``COLLAPSE`` times the
-    time span, or (after ``BUDGET_AFTER`` steps) a projected step count ten times over ``max_steps``.
+    time span, or a projected step count far over ``max_steps`` (:data:`BUDGETS`).
 
     ``check`` returns (message, context) of a failure or None. Valid runs never reach the budget (they
     finish in far fewer steps), so their steps and outputs are unchanged."""
@@ -276,6 +277,7 @@ class _Watch:
         return f"rtol = {self.rtol:.3g}, atol = {self.atol:.3g}"
 
     def check(self, t, h, nsteps, ta, tb, n_interval):
+        t, h = float(t), float(h)
         self.tick(f"{nsteps} steps, t = {t:.6g} of {self.t1:g} s, h = {abs(h):.3g} s")
         ctx = dict(time=float(t), step=float(abs(h)), tolerance=(self.rtol, self.atol))
         if abs(h) < COLLAPSE * self.span:
@@ -283,9 +285,10 @@ class _Watch:
                     f"(below {COLLAPSE:g} of the time span {self.span:g} s) after {nsteps} steps; the tolerance "
                     f"({self._tolerance()}) cannot be met there: the state may be at or near a singularity, or "
                     "the tolerance may be too tight"), ctx
-        if self.max_steps and n_interval >= BUDGET_AFTER:
+        factor = next((f for after, f in reversed(BUDGETS) if n_interval >= after), None)
+        if self.max_steps and factor is not None:
             done = abs(t - ta) / abs(tb - ta)
-            if done * 10 * self.max_steps < n_interval:
+            if done * factor * self.max_steps < n_interval:
                 need = n_interval / done if done > 0 else math.inf
                 return (f"{self.method}: no progress: {n_interval} steps took the solution only from "
                         f"t = {ta!r} to t = {t!r} (h = {abs(h):.3g} s), so reaching t = {tb!r} would take about "
@@ -824,8 +827,10 @@ def rk4(f: RHS, t_span, y0, dt: float, t_eval=None) -> Solution:
     nfev = nsteps = 0
     rows = 1
     t = tc = t0
+    tick = ticker(f"{method}: integrating")
     try:
         for kout in range(1, K):
+            tick(f"{nsteps} steps, t = {t:.6g} of {float(T[-1]):g} s")
             tb = float(T[kout])
             ta = t
             span = tb - ta
@@ -872,6 +877,8 @@ def rk4(f: RHS, t_span, y0, dt: float, t_eval=None) -> Solution:
         _raise_failure(_interrupt_message(method, t), method, T, Y, rows, nfev, nsteps, 0, exc, Interrupted)
     except Exception as exc:  # noqa: BLE001
         _raise_failure(_rhs_failure_message(method, exc, tc, t), method, T, Y, rows, nfev, nsteps, 0, exc)
+    finally:
+        tick.close()
     return Solution(t=T, y=Y, nfev=nfev, nsteps=nsteps, nrejected=0, status="ok",
                     message="reached the last output time", method=method)
 

@@ -171,7 +171,7 @@ def simulate(x0, xdot0=None, *, formulation="ecs-task", t_end=1.0, samples=100, 
                                    argument="h0")
         if h0 is not None:
             h0 = check.number(h0, "h0", low=0.0, low_open=True, unit="s")
-        rtol, atol = check.tolerances(rtol, atol)
+        rtol, atol = check.tolerances(rtol, atol, float(np.max(np.abs(x0))))   # the state's scale: the pose's
     form = make_formulation(formulation, params, backend, compiled)
     y0 = form.initial_state(x0, xdot0)
     t_eval = np.linspace(0.0, t_end, samples + 1)
