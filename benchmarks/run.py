@@ -102,14 +102,16 @@ def compiled_rows(quick):
     xdd = np.array([0.5, -0.2, 1.0, 0.3, 0.2, -0.1])
     inner = 200 if quick else 2000
     t_eval = np.linspace(0.0, 1.0, 101)
-    row = dict(rhs_compiled_us=median_time(lambda: fast.rhs(0.0, y), 7, inner) * 1e6,
-               rhs_numpy_us=median_time(lambda: slow.rhs(0.0, y), 7, inner // 10) * 1e6,
-               inverse_compiled_us=median_time(lambda: fast.inverse_dynamics(y[:6], y[6:], xdd), 7, inner) * 1e6,
+    # the integrator's and the controller's entries (rhs_unchecked, inverse_unchecked): the public rhs and
+    # inverse_dynamics add their argument checks (pmdyn.validation), a few microseconds per call
+    row = dict(rhs_compiled_us=median_time(lambda: fast.rhs_unchecked(0.0, y), 7, inner) * 1e6,
+               rhs_numpy_us=median_time(lambda: slow.rhs_unchecked(0.0, y), 7, inner // 10) * 1e6,
+               inverse_compiled_us=median_time(lambda: fast.inverse_unchecked(y, xdd), 7, inner) * 1e6,
                inverse_numpy_us=median_time(lambda: fast.inverse_dynamics_reference(y[:6], y[6:], xdd), 7,
                                             inner // 10) * 1e6)
     for label, form in (("compiled", fast), ("numpy", slow)):
         def run():
-            return integrate(form.rhs, (0.0, 1.0), y0, method="rkf45", t_eval=t_eval, rtol=1e-6, atol=1e-6,
+            return integrate(form.rhs_unchecked, (0.0, 1.0), y0, method="rkf45", t_eval=t_eval, rtol=1e-6, atol=1e-6,
                              h0=1e-6)
         sol = run()
         row[f"free_fall_{label}_ms"] = median_time(run, 5 if quick else 21) * 1e3
@@ -151,7 +153,7 @@ def free_fall_rows(quick):
         kw = dict(formulation=name, t_end=t_end, samples=100, method="rkf45", rtol=1e-6, atol=1e-6)
         form = make_formulation(name)
         y0 = form.initial_state([0, 0, 1.1, 0, 0, 0])
-        rhs_s = median_time(lambda: form.rhs(0.0, y0), 7, 50 if quick else 500)
+        rhs_s = median_time(lambda: form.rhs_unchecked(0.0, y0), 7, 50 if quick else 500)
 
         def run():
             try:

@@ -33,16 +33,19 @@ def vector(value, name, size, *, labels=None, error=InputError):
     """``value`` as a new float array of shape ``(size,)`` with finite entries.
 
     ``labels`` (optional, ``size`` names) describe the entries in the message of a wrong size."""
-    what = f" ({', '.join(labels)})" if labels else ""
     if value is None:
-        raise _make(error, f"{name} is required: {size} numbers{what}", name)
+        raise _make(error, f"{name} is required: {size} numbers{_labels(labels)}", name)
     try:
         arr = np.array(value, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise _make(error, f"{name} must be {size} real numbers{what}, got {_fmt(value)} ({exc})", name) from None
+        raise _make(error, f"{name} must be {size} real numbers{_labels(labels)}, got {_fmt(value)} ({exc})",
+                    name) from None
     if arr.shape != (size,):
+        what = _labels(labels)
         got = "a single number" if arr.ndim == 0 else f"shape {arr.shape}"
         raise _make(error, f"{name} must be {size} numbers{what}, got {got}", name)
+    if np.isfinite(arr).all():
+        return arr
     bad = np.flatnonzero(~np.isfinite(arr))
     if bad.size:
         i = int(bad[0])
@@ -52,15 +55,18 @@ def vector(value, name, size, *, labels=None, error=InputError):
 
 
 POSE_LABELS = ("x", "y", "z", "c1", "c2", "c3")
-_ORDER = {0: "", 1: "d", 2: "d2"}
+#: the entries of a pose (order 0), of its rate (1) and of its acceleration (2)
+_POSE_LABELS = (POSE_LABELS, tuple(f"d{v}/dt" for v in POSE_LABELS), tuple(f"d2{v}/dt2" for v in POSE_LABELS))
 
 
 def pose(value, name, order=0):
     """A platform pose (``order`` 0: x, y, z in m and the Cayley parameters c1, c2, c3), its rate (1) or
     acceleration (2) as a float array of shape (6,); raises :class:`~pmdyn.errors.PoseError`."""
-    labels = POSE_LABELS if order == 0 else tuple(f"{_ORDER[order]}{v}/dt{'2' if order == 2 else ''}"
-                                                  for v in POSE_LABELS)
-    return vector(value, name, 6, labels=labels, error=PoseError)
+    return vector(value, name, 6, labels=_POSE_LABELS[order], error=PoseError)
+
+
+def _labels(labels):
+    return f" ({', '.join(labels)})" if labels else ""
 
 
 def _make(error, message, argument):
@@ -134,10 +140,12 @@ def tolerances(rtol, atol, scale=1.0):
     return rtol, atol
 
 
-def finite(result, name, where=""):
-    """``result`` if every entry is finite; otherwise raise (so that NaN never leaves a public function)."""
+def finite(result, name, t=None):
+    """``result`` if every entry is finite; otherwise raise (so that NaN never leaves a public function).
+    ``t`` (s, optional) is the time the result belongs to, for the message."""
     arr = np.asarray(result)
     if arr.dtype.kind in "fc" and not np.isfinite(arr).all():
+        where = f" at t = {t:.6g} s" if t is not None else ""
         i = int(np.flatnonzero(~np.isfinite(arr.ravel()))[0])
         raise InputError(f"{name} is not finite{where}: entry {i} is {arr.ravel()[i]!r} (the inputs are outside "
                          "the range where the model is defined in double precision)", argument=name)

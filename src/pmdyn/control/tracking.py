@@ -209,7 +209,7 @@ class ComputedTorque:
         """The six leg forces (N) of the control law at time t and state (x, xdot)."""
         t = check.number(t, "t", unit="s")
         x, xdot = check.pose(x, "x"), check.pose(xdot, "xdot", 1)
-        return check.finite(self.forces_unchecked(t, x, xdot), "forces", f" at t = {t:.6g} s")
+        return check.finite(self.forces_unchecked(t, x, xdot), "forces", t)
 
     def forces_unchecked(self, t, x, xdot):
         """:meth:`forces` without the argument checks (x, xdot float arrays): the closed loop's inner call."""

@@ -226,7 +226,7 @@ class Formulation:
         """(independent accelerations, q, qd, qdd, terms) at the state y (time t in s, may be None)."""
         t, y, forces = self._arguments(t, y, forces)
         out = self._accelerations_at(t, y, forces)
-        check.finite(out[0], "accelerations", _at(t))
+        check.finite(out[0], "accelerations", t)
         return out
 
     def _accelerations_at(self, t, y, forces=None):
@@ -235,13 +235,10 @@ class Formulation:
     def rhs(self, t, y):
         """dy/dt = (xdot, xddot) at time t (s) and state y (checked; see :meth:`rhs_unchecked`)."""
         t, y, _ = self._arguments(t, y, time_required=True)
-        return check.finite(self.rhs_unchecked(t, y), "dy/dt", _at(t))
+        return check.finite(self.rhs_unchecked(t, y), "dy/dt", t)
 
     def rhs_unchecked(self, t, y):
         """:meth:`rhs` without the argument and result checks: the integrator's right-hand side."""
         acc = self._accelerations_at(t, y)[0]
         return np.concatenate([y[len(y) // 2:], acc])
 
-
-def _at(t):
-    return f" at t = {t:.6g} s" if t is not None else ""

@@ -246,8 +246,7 @@ class ExtendedTask(_Extended):
 
     @staticmethod
     def _inverse_result(u, Qx, t):
-        where = f" at t = {t:.6g} s" if t is not None else ""
-        return check.finite(u, "inverse dynamics (inputs)", where), check.finite(Qx, "inverse dynamics (Q_x)", where)
+        return check.finite(u, "inverse dynamics (inputs)", t), check.finite(Qx, "inverse dynamics (Q_x)", t)
 
     def _inverse_numpy(self, y, xddot, t):
         q, qd, factored = self.expand(y, t)
