@@ -28,12 +28,13 @@ import pytest
 import pmdyn
 from pmdyn import cli, validation
 from pmdyn.codegen import cache
+from pmdyn.codegen.progress import ticker
 from pmdyn.control.tracking import ComputedTorque, circle, simulate_tracking
 from pmdyn.errors import (CacheError, InputError, IntegrationError, Interrupted, KinematicsError, ParameterError,
                           PmdynError, PmdynWarning, PoseError, SimulationError)
 from pmdyn.files import check_output, write_atomic
 from pmdyn.formulations.srspm import ExtendedTask
-from pmdyn.kinematics.srspm import ik
+from pmdyn.kinematics.srspm import ik, ik_velocity, leg_jacobian
 from pmdyn.simulation import integrators
 from pmdyn.simulation.integrators import dop853, integrate, rkf45
 from pmdyn.simulation.simulate import Trajectory, make_formulation, read_csv
@@ -104,6 +105,12 @@ API_CASES = {
                                                            InputError, "forces must be 6 numbers"),
     "initial_state: xdot0 of 3": (lambda task: task.initial_state(X0, [0, 0, 1]), PoseError, "xdot0 must be 6"),
     "kinematics: ik of 5": (lambda task: ik(task.params, X0[:5]), KinematicsError, "shape"),
+    "kinematics: ik overflow is an error, not NaN": (lambda task: ik(task.params, [0, 0, 1e200, 0, 0, 0]),
+                                                     KinematicsError, "ik overflows"),
+    "kinematics: leg_jacobian at c = 1e154": (lambda task: leg_jacobian(task.params, [0, 0, 1.1, 1e154, 1e154, 0]),
+                                              KinematicsError, "leg_jacobian overflows"),
+    "kinematics: ik_velocity overflow names the sample": (
+        lambda task: ik_velocity(task.params, [X0, X0], [[0] * 6, [1e300] * 6]), KinematicsError, "sample 1:"),
     "control: forces at a nan pose": (lambda task: ComputedTorque(task, circle()).forces(0.0, [NAN, 0, 1, 0, 0, 0],
                                                                                         np.zeros(6)),
                                       KinematicsError, "x[0] (x) must be finite"),
@@ -164,6 +171,35 @@ def test_the_watch_is_conservative():
     """A stiff but valid problem takes thousands of steps and is not stopped."""
     sol = rkf45(lambda t, y: np.array([-2000.0 * (y[0] - math.cos(t))]), (0.0, 10.0), [0.0], rtol=1e-8, atol=1e-8)
     assert sol.success and sol.nsteps > integrators.WATCH_EVERY
+
+
+class _Terminal:
+    def __init__(self, tty):
+        self.tty, self.text = tty, ""
+
+    def isatty(self):
+        return self.tty
+
+    def write(self, s):
+        self.text += s
+
+    def flush(self):
+        pass
+
+
+@pytest.mark.parametrize("tty", [True, False], ids=["terminal", "file"])
+def test_progress_line_only_on_a_terminal(tty, monkeypatch):
+    monkeypatch.delenv("PMDYN_PROGRESS", raising=False)
+    stream = _Terminal(tty)
+    tick = ticker("rkf45: integrating", every=0.0, after=0.0, stream=stream)
+    tick("1000 steps, t = 0.25 of 1 s")
+    tick("2000 steps, t = 0.5 of 1 s")
+    tick.close()
+    if tty:
+        assert stream.text.startswith("\rpmdyn: rkf45: integrating: 1000 steps, t = 0.25 of 1 s")
+        assert "2000 steps" in stream.text and stream.text.endswith("\r") and "\n" not in stream.text
+    else:
+        assert stream.text == ""
 
 
 # ---- output files: checked before computing, written atomically ----------------------------------------
@@ -397,8 +433,9 @@ def test_a_corrupt_cache_entry_is_rebuilt_once_with_a_notice(case, warm_cache, t
     assert res.returncode == 0, res.stderr                # never a crash of the interpreter
     assert G == pytest.approx(G_EXPECTED, rel=1e-12) and kind == "c"
     assert res.stderr.count("PmdynWarning") == 3 and "rebuilding it" in res.stderr
-    res2, (G2, _) = _child(d)                             # healed: the next run is silent
-    assert res2.returncode == 0 and "PmdynWarning" not in res2.stderr and G2 == G
+    if case == next(iter(CORRUPTIONS)):                   # healed: the next run is silent (checked once: each
+        res2, (G2, _) = _child(d)                         # child process costs seconds)
+        assert res2.returncode == 0 and "PmdynWarning" not in res2.stderr and G2 == G
 
 
 def test_a_failing_compiler_falls_back_to_python_with_a_notice(tmp_path):

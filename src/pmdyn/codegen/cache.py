@@ -176,7 +176,7 @@ def verify(entry: Path, meta: dict) -> None:
     if recorded is None:
         meta["checksums"] = checksums(entry)
         try:
-            part = entry / (COMPLETE + ".part")
+            part = entry / f"{COMPLETE}.{os.getpid()}.part"      # per process: concurrent upgrades do not mix
             part.write_text(json.dumps(meta))
             os.replace(part, entry / COMPLETE)
         except OSError:

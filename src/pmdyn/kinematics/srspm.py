@@ -19,6 +19,8 @@ trajectory, the sample index: non-finite or mis-shaped input, a leg shorter than
 ``phi_i`` is undefined).
 """
 
+import functools
+
 import numpy as np
 
 from pmdyn.errors import KinematicsError
@@ -51,6 +53,25 @@ def _as_poses(x, name="x", like=None):
         n = int(np.argmax(~np.isfinite(X).all(axis=1)))
         raise KinematicsError(f"sample {n}: {name} must be finite, got {name} = {_fmt(X[n])}")
     return X, single
+
+
+def _finite_out(fn):
+    """Decorate a kinematics function so that it never returns a non-finite value: an overflow (a pose or
+    rate too large for double precision, e.g. a Cayley parameter of 1e154) raises KinematicsError instead."""
+    @functools.wraps(fn)
+    def checked(params, x, *rates):
+        out = fn(params, x, *rates)
+        for arr in out if isinstance(out, tuple) else (out,):
+            if not np.isfinite(arr).all():
+                X = np.asarray(x, dtype=float)
+                bad = np.isfinite(arr).reshape(arr.shape[:X.ndim - 1] + (-1,)).all(axis=-1) if X.ndim == 2 else None
+                where = f"sample {int(np.argmin(bad))}: " if bad is not None else ""
+                pose = X[int(np.argmin(bad))] if bad is not None else X
+                raise KinematicsError(f"{where}{fn.__name__} overflows at pose x = {_fmt(pose)}"
+                                      f"{' with its rates' if rates else ''}: the values are too large for double "
+                                      "precision")
+        return out
+    return checked
 
 
 def _fmt(v):
@@ -112,6 +133,7 @@ def _cross_cols(a, b):
     return _EPS @ outer.reshape(outer.shape[:-3] + (9, outer.shape[-1]))
 
 
+@_finite_out
 def ik(params, x):
     """Closed-form inverse kinematics: leg lengths and U-joint angles of a pose.
 
@@ -156,6 +178,7 @@ def _rates(X, Xd, r, d, l, h):
     return G, w, dd, ld, qx, hd, phid, psid
 
 
+@_finite_out
 def ik_velocity(params, x, xdot):
     """Rates of the IK coordinates, by the analytic chain rule.
 
@@ -179,6 +202,7 @@ def ik_velocity(params, x, xdot):
     return ld, phid, psid
 
 
+@_finite_out
 def ik_acceleration(params, x, xdot, xddot):
     """Second time derivatives of the IK coordinates, analytic.
 
@@ -228,6 +252,7 @@ def _pose_rows(g, r, G):
     return np.concatenate([np.swapaxes(g, -1, -2), np.swapaxes(_cross_cols(r, g), -1, -2) @ G], axis=-1)
 
 
+@_finite_out
 def ik_jacobian(params, x):
     """Jacobian of the IK coordinates ``q = (phi_1..6, psi_1..6, l_1..6)`` w.r.t. the pose.
 
@@ -259,6 +284,7 @@ def ik_jacobian(params, x):
     return _pose_rows(g, np.concatenate([r, r, r], axis=-1), cayley_rate_world(X[..., 3:]))
 
 
+@_finite_out
 def leg_jacobian(params, x):
     """Jacobian ``dl/dx`` of the leg lengths w.r.t. the pose: row i is ``[u_i, (r_i x u_i)^T G_w(c)]``.
 
@@ -280,6 +306,7 @@ def leg_jacobian(params, x):
     return _pose_rows(d / l[..., None, :], r, cayley_rate_world(X[..., 3:]))
 
 
+@_finite_out
 def platform_vertices(params, x):
     """World positions ``a_i = p + R(c) a_{l,i}`` of the platform joints (m), shape (..., 6, 3).
 
@@ -289,6 +316,7 @@ def platform_vertices(params, x):
     return params.platform_points @ np.swapaxes(cayley(X[..., 3:]), -1, -2) + X[..., None, :3]
 
 
+@_finite_out
 def leg_axes(params, x):
     """Unit leg vectors ``u_i = d_i / l_i = R_y(phi_i) R_x(psi_i) e_z``, shape (..., 6, 3).
 
