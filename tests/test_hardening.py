@@ -110,7 +110,7 @@ API_CASES = {
     "kinematics: leg_jacobian at c = 1e154": (lambda task: leg_jacobian(task.params, [0, 0, 1.1, 1e154, 1e154, 0]),
                                               KinematicsError, "leg_jacobian overflows"),
     "kinematics: ik_velocity overflow names the sample": (
-        lambda task: ik_velocity(task.params, [X0, X0], [[0] * 6, [1e300] * 6]), KinematicsError, "sample 1:"),
+        lambda task: ik_velocity(task.params, [X0, X0], [[0] * 6, [1e308] * 6]), KinematicsError, "sample 1:"),
     "control: forces at a nan pose": (lambda task: ComputedTorque(task, circle()).forces(0.0, [NAN, 0, 1, 0, 0, 0],
                                                                                         np.zeros(6)),
                                       KinematicsError, "x[0] (x) must be finite"),
@@ -127,6 +127,7 @@ API_CASES = {
 }
 
 
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")        # numpy's overflow on the way to the refusal
 @pytest.mark.parametrize("case", list(API_CASES), ids=list(API_CASES))
 def test_bad_input_is_refused_naming_the_argument(case, task):
     call, error, fragment = API_CASES[case]
