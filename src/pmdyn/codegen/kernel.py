@@ -286,7 +286,7 @@ def generate(key, name, inputs, outputs, backend=None):
     want_c = backend in ("auto", "c")
     cc = compiler() if want_c else None
     if backend == "c" and cc is None:
-        why = f"it failed: {_BROKEN[shutil.which(os.environ.get('CC') or 'cc') or '']}" if _BROKEN else "none was found"
+        why = "it failed: " + "; ".join(f"{cc}: {r}" for cc, r in _BROKEN.items()) if _BROKEN else "none was found"
         raise CompilerError(f"backend 'c' requested but no working C compiler is available ({why}; set CC or "
                             "install gcc)")
     if backend == "auto" and cc is None and not _BROKEN:
