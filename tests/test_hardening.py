@@ -73,6 +73,7 @@ API_CASES = {
     "simulate: samples 2.7": (_sim(samples=2.7), InputError, "samples must be a whole number"),
     "simulate: samples 0": (_sim(samples=0), InputError, "samples must be a whole number >= 1"),
     "simulate: samples True": (_sim(samples=True), InputError, "samples"),
+    "simulate: samples 1e9 (gigabytes)": (_sim(samples=1e9), InputError, "samples must be at most 10000000"),
     "simulate: t_end nan": (_sim(t_end=NAN), ParameterError, "t_end must be finite"),
     "simulate: t_end 0": (_sim(t_end=0), ParameterError, "t_end must be > 0"),
     "simulate: rtol inf": (_sim(rtol=INF), InputError, "rtol must be finite"),
@@ -375,6 +376,22 @@ def test_api_interrupt_keeps_the_partial_trajectory(monkeypatch):
     assert 1 < len(traj.t) < 101 and traj.pose.shape == (len(traj.t), 6)
 
 
+def test_a_failing_compiler_for_the_reduced_rhs_falls_back_to_the_numpy_path(task, monkeypatch):
+    from pmdyn.codegen import kernel, reduced
+    from pmdyn.errors import CompilerError
+    from pmdyn.formulations.srspm import reduced_task_kernel
+
+    def failing(*args, **kwargs):
+        raise CompilerError("compiling the reduced right-hand side failed (cc exit status 1):\ncc: internal error")
+
+    monkeypatch.setattr(kernel, "_BROKEN", {})
+    monkeypatch.setattr(kernel, "_NOTICES", set())
+    monkeypatch.setattr(reduced.cache, "load", failing)
+    with pytest.warns(PmdynWarning, match="failed .*cc: internal error.*numpy path"):
+        fast = reduced_task_kernel(task.model, task.projection, cond_limit=0.5e12)   # a new key: generated
+    assert fast is None
+
+
 # ---- the cache heals: each case in a child process with a private cache ---------------------------------
 _CHILD = textwrap.dedent("""
     import sys, warnings
@@ -549,6 +566,30 @@ def test_property_rhs_never_returns_nan(task, x, xdot, t):
         warnings.simplefilter("ignore", RuntimeWarning)
         _no_nan_out(lambda: task.rhs(t, y))
         _no_nan_out(lambda: task.accelerations(t, y)[0])
+
+
+OPTION = st.sampled_from([NAN, INF, -INF, -1.0, 0.0, 1e-300, 1e-3, 2.7, True, "1", None, 1e300])
+
+
+@settings(max_examples=100, deadline=None, derandomize=True, database=None,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(x0=near_home().filter(lambda v: np.shape(v) != (6,) or not np.any(np.abs(np.asarray(v)[3:]) == 1e8)),
+       xdot0=st.one_of(st.none(), arrays()), t_end=st.one_of(st.just(1e-3), OPTION),
+       samples=st.one_of(st.integers(-2, 3), OPTION), method=st.sampled_from(["rkf45", "dop853", "rk4", "euler"]),
+       rtol=st.one_of(st.just(1e-6), OPTION), atol=st.one_of(st.just(1e-6), OPTION),
+       dt=st.one_of(st.none(), st.just(1e-4), OPTION), h0=st.one_of(st.none(), OPTION))
+def test_property_simulate_never_returns_nan(x0, xdot0, t_end, samples, method, rtol, atol, dt, h0):
+    if isinstance(t_end, float) and t_end > 1e-3:
+        t_end = 1e-3                                      # keep the valid runs short
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        try:
+            traj = pmdyn.simulate(x0, xdot0, t_end=t_end, samples=samples, method=method, rtol=rtol, atol=atol,
+                                  dt=dt, h0=h0)
+        except PmdynError:
+            return
+    for arr in (traj.t, traj.pose, traj.legs, traj.energy, traj.state):
+        assert np.all(np.isfinite(arr))
 
 
 @PROPERTY

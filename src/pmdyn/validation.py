@@ -90,8 +90,8 @@ def number(value, name, *, low=None, high=None, low_open=False, unit=""):
     return v
 
 
-def count(value, name, minimum=1):
-    """``value`` as an int >= ``minimum``; floats are accepted only when whole (``2.0``, not ``2.7``)."""
+def count(value, name, minimum=1, maximum=None):
+    """``value`` as an int in ``[minimum, maximum]``; floats are accepted only when whole (``2.0``, not ``2.7``)."""
     if isinstance(value, (bool, np.bool_)):
         raise InputError(f"{name} must be a whole number >= {minimum}, got {value!r}", argument=name)
     if isinstance(value, (numbers.Integral, np.integer)):
@@ -102,6 +102,8 @@ def count(value, name, minimum=1):
         raise InputError(f"{name} must be a whole number >= {minimum}, got {_fmt(value)}", argument=name)
     if n < minimum:
         raise InputError(f"{name} must be a whole number >= {minimum}, got {n}", argument=name)
+    if maximum is not None and n > maximum:
+        raise InputError(f"{name} must be at most {maximum}, got {n}", argument=name)
     return n
 
 

@@ -22,6 +22,8 @@ CSV_HEADER = ["t", "x", "y", "z", "c1", "c2", "c3", "l1", "l2", "l3", "l4", "l5"
 #: First line of the CSV of a run that did not reach t_end (stopped or interrupted): a comment, which CSV
 #: readers skip with comment="#" (numpy's loadtxt by default, pandas with comment="#"; :func:`read_csv`).
 PARTIAL_MARK = "# partial:"
+#: More output samples than this would take gigabytes (the state, pose, legs and energy of every one).
+MAX_SAMPLES = 10**7
 METHODS = ("rkf45", "dop853", "rk4")
 # every SRSPM formulation by name: the extended space mapped to task / actuator space (Ch. 5) and the
 # classical configuration-, actuator- and task-space models (Ch. 2, 4)
@@ -151,7 +153,7 @@ def simulate(x0, xdot0=None, *, formulation="ecs-task", t_end=1.0, samples=100, 
     check.choice(method, "method", METHODS)
     check.choice(formulation, "formulation", FORMULATIONS)
     t_end = check.number(t_end, "t_end", low=0.0, low_open=True, unit="s")
-    samples = check.count(samples, "samples")
+    samples = check.count(samples, "samples", maximum=MAX_SAMPLES)
     x0 = check.pose(x0, "x0")
     if xdot0 is not None:
         xdot0 = check.pose(xdot0, "xdot0", 1)
