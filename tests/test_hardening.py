@@ -24,6 +24,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings, strategies as st
+from hypothesis.extra import numpy as hnp
 
 import pmdyn
 from pmdyn import cli, validation
@@ -163,10 +165,17 @@ def test_a_run_that_cannot_progress_stops_early_with_the_reason():
 
 
 def test_a_collapsing_step_size_stops_the_integration():
-    # y' = 1 / (1 - t): the step size must collapse towards t = 1
-    with pytest.raises(IntegrationError, match="collapsed|underflow|no progress") as info:
-        rkf45(lambda t, y: np.array([1.0 / (1.0 - t) ** 2]), (0.0, 2.0), [0.0], t_eval=[2.0])
+    # y' = 1 / (1 - t)^2 blows up at t = 1: the step size collapses on the way
+    def blow_up(t, y):
+        return np.array([1.0 / (1.0 - t) ** 2])
+
+    with pytest.raises(IntegrationError, match="step size underflow at t = 0.99999") as info:   # GSL's own test
+        rkf45(blow_up, (0.0, 2.0), [0.0], t_eval=[2.0])
     assert info.value.partial is not None
+    with pytest.raises(IntegrationError, match=r"step size collapsed to h = .* at t = 0\.99999.*rtol = 1e-12") as info:
+        dop853(blow_up, (0.0, 2.0), [0.0], t_eval=[2.0])
+    err = info.value
+    assert 0.999 < err.time < 1.0 and err.step < 2e-12 and err.tolerance == (1e-12, 1e-12)
 
 
 def test_the_watch_is_conservative():
@@ -516,9 +525,6 @@ def test_cache_load_rebuilds_once_then_names_the_entry(tmp_path, monkeypatch):
 
 
 # ---- property: whatever arrays come in, no NaN goes out and only pmdyn's errors are raised ---------------
-hypothesis = pytest.importorskip("hypothesis")
-from hypothesis import HealthCheck, given, settings, strategies as st  # noqa: E402
-from hypothesis.extra import numpy as hnp  # noqa: E402
 
 EXTREMES = st.sampled_from([0.0, -0.0, 1.0, -1.0, 1.1, 0.3, 1e-300, 5e-324, 1e8, -1e8, 1e300, -1e300, 1.8e308,
                             NAN, INF, -INF])
