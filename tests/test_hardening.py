@@ -325,6 +325,19 @@ def test_cli_stopped_run_reports_the_stop_even_if_the_write_fails(tmp_path, caps
     assert not (tmp_path / "a.csv").exists()
 
 
+def test_cli_failed_final_write_keeps_the_previous_file(tmp_path, capsys, monkeypatch):
+    (tmp_path / "a.csv").write_text("previous\n")
+
+    def failing(self, fh):
+        fh.write("t,x")
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(Trajectory, "write_csv", failing)
+    code, _, err = _main(SIM + ["-o", "a.csv"], capsys, monkeypatch, tmp_path)
+    assert code == 2 and "could not write the 3 samples to a.csv" in err and "No space left" in err
+    assert (tmp_path / "a.csv").read_text() == "previous\n" and [p.name for p in tmp_path.iterdir()] == ["a.csv"]
+
+
 def test_cli_ctrl_c_writes_the_samples_so_far_and_exits_130(tmp_path):
     """A real interrupt (SIGINT) of a run in progress, on a terminal: one line, the samples marked partial."""
     out = tmp_path / "run.csv"

@@ -100,8 +100,12 @@ def _simulate(args):
             _say(_write_partial(exc.partial, args.output))
         _say(f"simulation stopped: {exc}")               # the stop is reported even if the write failed
         return EXIT_STOPPED
-    _write(traj, args.output)
     where = "standard output" if args.output == STDOUT else args.output
+    try:
+        _write(traj, args.output)
+    except OSError as exc:                             # e.g. a full disk: any previous file is kept intact
+        _say(f"error: could not write the {len(traj.t)} samples to {where}: {exc}")
+        return EXIT_USAGE
     _say(f"wrote {len(traj.t)} samples to {where} ({traj.nsteps} steps, {traj.nfev} "
          f"right-hand sides, {traj.seconds * 1e3:.1f} ms)")
     return EXIT_OK

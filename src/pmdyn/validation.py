@@ -75,6 +75,8 @@ def _make(error, message, argument):
 
 def number(value, name, *, low=None, high=None, low_open=False, unit=""):
     """``value`` as a finite float within ``[low, high]`` (``low_open``: strictly above ``low``)."""
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        value = value[()]
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (numbers.Real, np.floating, np.integer)):
         raise InputError(f"{name} must be a real number{unit and ' (' + unit + ')'}, got {_fmt(value)}",
                          argument=name)

@@ -19,8 +19,8 @@ from ..mechanisms.srspm_parameters import SRSPMParameters
 from .integrators import integrate
 
 CSV_HEADER = ["t", "x", "y", "z", "c1", "c2", "c3", "l1", "l2", "l3", "l4", "l5", "l6", "energy"]
-#: First line of the CSV of a run that did not reach t_end (stopped or interrupted): a comment, which CSV
-#: readers skip with comment="#" (numpy's loadtxt by default, pandas with comment="#"; :func:`read_csv`).
+#: First line of the CSV of a run that did not reach t_end (stopped or interrupted): a comment line, which
+#: :func:`read_csv` and readers told about comments (pandas' ``read_csv(..., comment="#")``) skip.
 PARTIAL_MARK = "# partial:"
 #: More output samples than this would take gigabytes (the state, pose, legs and energy of every one).
 MAX_SAMPLES = 10**7
@@ -68,7 +68,7 @@ class Trajectory:
             t_last = float(self.t[-1]) if len(self.t) else 0.0
             why = " ".join(self.message.split())
             fh.write(f"{PARTIAL_MARK} {self.status} at t = {t_last:.6g} s ({len(self.t)} of "
-                     f"{self.settings.get('samples', len(self.t) - 1) + 1} samples): {why}\n")
+                     f"{self.settings.get('samples', len(self.t) - 1) + 1} samples): {why}\r\n")
         w = csv.writer(fh, lineterminator="\r\n")
         w.writerow(CSV_HEADER)
         for row in np.column_stack([self.t, self.pose, self.legs, self.energy]):
