@@ -36,7 +36,7 @@ from pmdyn.errors import (CacheError, InputError, IntegrationError, Interrupted,
                           PmdynError, PmdynWarning, PoseError, SimulationError)
 from pmdyn.files import check_output, write_atomic
 from pmdyn.formulations.srspm import ExtendedTask
-from pmdyn.kinematics.srspm import ik, ik_velocity, leg_jacobian
+from pmdyn.kinematics.srspm import ik, ik_acceleration, ik_velocity, leg_jacobian
 from pmdyn.simulation import integrators
 from pmdyn.simulation.integrators import dop853, integrate, rkf45
 from pmdyn.simulation.simulate import Trajectory, make_formulation, read_csv
@@ -585,6 +585,24 @@ def test_property_rhs_never_returns_nan(task, x, xdot, t):
         warnings.simplefilter("ignore", RuntimeWarning)
         _no_nan_out(lambda: task.rhs(t, y))
         _no_nan_out(lambda: task.accelerations(t, y)[0])
+
+
+KIN_SHAPES = st.one_of(st.just((6,)), st.just((3, 6)), hnp.array_shapes(min_dims=0, max_dims=3, max_side=7))
+
+
+@PROPERTY
+@given(data=st.data())
+def test_property_kinematics_and_control_never_return_nan(task, data):
+    x = data.draw(st.one_of(near_home(), arrays(KIN_SHAPES)), label="x")
+    shape = np.shape(x) if data.draw(st.booleans(), label="same shape") else data.draw(KIN_SHAPES, label="shape")
+    xdot, xddot = (data.draw(arrays(st.just(shape)), label=n) for n in ("xdot", "xddot"))
+    P = task.params
+    ctl = ComputedTorque(task, circle())
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        for call in (lambda: ik(P, x), lambda: ik_velocity(P, x, xdot), lambda: ik_acceleration(P, x, xdot, xddot),
+                     lambda: leg_jacobian(P, x), lambda: ctl.forces(0.1, x, xdot)):
+            _no_nan_out(call)
 
 
 OPTION = st.sampled_from([NAN, INF, -INF, -1.0, 0.0, 1e-300, 1e-3, 2.7, True, "1", None, 1e300])
