@@ -164,8 +164,11 @@ def test_a_run_that_cannot_progress_stops_early_with_the_reason():
     assert err.partial is not None and err.partial.status == "stopped"
 
 
-def test_a_collapsing_step_size_stops_the_integration():
-    # y' = 1 / (1 - t)^2 blows up at t = 1: the step size collapses on the way
+def test_a_collapsing_step_size_stops_the_integration(monkeypatch):
+    # y' = 1 / (1 - t)^2 blows up at t = 1: the step size collapses on the way (and stays collapsed for more
+    # than COLLAPSE_STEPS, lowered here to keep the test short)
+    monkeypatch.setattr(integrators, "COLLAPSE_STEPS", 2000)
+
     def blow_up(t, y):
         return np.array([1.0 / (1.0 - t) ** 2])
 

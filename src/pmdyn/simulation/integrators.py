@@ -252,8 +252,12 @@ def _rhs_failure_message(method: str, exc: BaseException, t_call: float, t_last:
 
 #: Accepted steps between two looks of the :class:`_Watch` (progress line, stall and budget checks).
 WATCH_EVERY = 1000
-#: A step size below this fraction of the time span counts as collapsed (checked every WATCH_EVERY steps).
+#: A step size below this fraction of the time span counts as collapsed (checked every WATCH_EVERY steps) ...
 COLLAPSE = 1e-12
+#: ... and stops the run when it stays collapsed for this many steps. A run that approaches a singular pose
+#: shrinks its steps to ~1e-15 s for some 10^4 steps before the right-hand side reports the singularity (the
+#: SRSPM's actuator spaces with dop853 at 1e-12): that report, with the time and condition number, must win.
+COLLAPSE_STEPS = 50_000
 #: (steps, factor): after this many steps of one output interval (rkf45) or of the run (dop853), a projected
 #: step count above factor * max_steps stops the run (no valid run comes near: they take thousands of steps).
 BUDGETS = ((10_000, 100), (100_000, 10))
@@ -261,8 +265,8 @@ BUDGETS = ((10_000, 100), (100_000, 10))
 
 class _Watch:
     """Looks at a running integration every :data:`WATCH_EVERY` accepted steps: draws the progress line on a
-    terminal, and stops a run that makes no progress -- a step size collapsed below ``COLLAPSE`` times the
-    time span, or a projected step count far over ``max_steps`` (:data:`BUDGETS`).
+    terminal, and stops a run that makes no progress -- a step size that stays below ``COLLAPSE`` times the
+    time span for ``COLLAPSE_STEPS`` steps, or a projected step count far over ``max_steps`` (:data:`BUDGETS`).
 
     ``check`` returns (message, context) of a failure or None. Valid runs never reach the budget (they
     finish in far fewer steps), so their steps and outputs are unchanged."""
@@ -272,6 +276,7 @@ class _Watch:
         self.span = abs(t1 - t0)
         self.rtol, self.atol, self.max_steps = rtol, atol, max_steps
         self.tick = ticker(f"{method}: integrating")
+        self.collapsed_at = None      # the step count at the first check that saw the step size collapsed
 
     def _tolerance(self):
         return f"rtol = {self.rtol:.3g}, atol = {self.atol:.3g}"
@@ -280,11 +285,15 @@ class _Watch:
         t, h = float(t), float(h)
         self.tick(f"{nsteps} steps, t = {t:.6g} of {self.t1:g} s, h = {abs(h):.3g} s")
         ctx = dict(time=float(t), step=float(abs(h)), tolerance=(self.rtol, self.atol))
-        if abs(h) < COLLAPSE * self.span:
+        if abs(h) >= COLLAPSE * self.span:
+            self.collapsed_at = None
+        elif self.collapsed_at is None:
+            self.collapsed_at = nsteps
+        elif nsteps - self.collapsed_at >= COLLAPSE_STEPS:
             return (f"{self.method}: no progress: the step size collapsed to h = {abs(h):.3g} s at t = {t!r} "
-                    f"(below {COLLAPSE:g} of the time span {self.span:g} s) after {nsteps} steps; the tolerance "
-                    f"({self._tolerance()}) cannot be met there: the state may be at or near a singularity, or "
-                    "the tolerance may be too tight"), ctx
+                    f"(below {COLLAPSE:g} of the time span {self.span:g} s for {nsteps - self.collapsed_at} "
+                    f"steps); the tolerance ({self._tolerance()}) cannot be met there: the state may be at or "
+                    "near a singularity, or the tolerance may be too tight"), ctx
         factor = next((f for after, f in reversed(BUDGETS) if n_interval >= after), None)
         if self.max_steps and factor is not None:
             done = abs(t - ta) / abs(tb - ta)
