@@ -14,6 +14,7 @@ notice naming ``PMDYN_CACHE_DIR``.
 
 from __future__ import annotations
 
+import atexit
 import errno
 import fcntl
 import hashlib
@@ -65,6 +66,7 @@ def cache_dir() -> Path:
 def _fall_back(base: Path, exc: OSError) -> Path:
     if base not in _FALLBACK:
         tmp = Path(tempfile.mkdtemp(prefix="pmdyn-cache-"))
+        atexit.register(shutil.rmtree, tmp, ignore_errors=True)      # loaded libraries stay mapped
         _FALLBACK[base] = tmp
         notice(f"the kernel cache {base} cannot be written ({exc.strerror or exc}); using the temporary cache "
                f"{tmp} for this process (kernels are generated again next time): set PMDYN_CACHE_DIR to a "
