@@ -18,6 +18,11 @@ NBVAL := $(BIN)/python -m pytest -p no:cacheprovider --nbval --nbval-current-env
 # SIMD kernels, OpenBLAS with an older core's kernels (tools/portable_env.py says which and why).
 PORTABLE := $(BIN)/python tools/portable_env.py
 UNIT_MARKS := not browser and not executed
+# The unit tests and the portability pass run on JOBS pytest-xdist workers (make test JOBS=1 runs them serially);
+# nbval's cells of one notebook stay in one worker, in order (--dist loadscope).
+JOBS ?= 2
+XDIST := $(if $(filter 1,$(JOBS)),,-n $(JOBS))
+NBVAL_XDIST := $(if $(filter 1,$(JOBS)),,-n $(JOBS) --dist loadscope)
 # jupyter lab refuses to run as root without this flag.
 ROOT_FLAG := $(if $(filter 0,$(shell id -u)),--allow-root,)
 
@@ -82,22 +87,22 @@ chapter: venv mathjax scenes
 # Each chapter is executed twice: once by the book build, whose executions are compared with the stored outputs
 # by nbval's own comparison (tests/test_executed_outputs.py), and once by nbval on another floating-point path.
 test: venv mathjax
-	$(STAGE) "unit tests" $(BIN)/python -m pytest tests/ -m "$(UNIT_MARKS)"
+	$(STAGE) "unit tests" $(BIN)/python -m pytest tests/ -m "$(UNIT_MARKS)" $(XDIST)
 	$(MAKE) --no-print-directory book
 	$(STAGE) "stored outputs" $(BIN)/python -m pytest tests/test_executed_outputs.py -m executed
-	$(STAGE) "nbval (portable)" $(PORTABLE) $(NBVAL) book/
+	$(STAGE) "nbval (portable)" $(PORTABLE) $(NBVAL) $(NBVAL_XDIST) book/
 	$(STAGE) "browser check" $(BIN)/python -m pytest tests/test_browser.py -m browser
 	$(STAGE) "scene browser check" $(BIN)/python -m pytest tests/test_viz_browser.py -m browser
 
 unit: venv
-	$(BIN)/python -m pytest tests/ -m "$(UNIT_MARKS)"
+	$(BIN)/python -m pytest tests/ -m "$(UNIT_MARKS)" $(XDIST)
 
 # nbval itself on this machine's own floating-point path (make test compares the book build's executions instead)
 nbval: venv
 	$(NBVAL) book/
 
 nbval-portable: venv
-	$(PORTABLE) $(NBVAL) book/
+	$(PORTABLE) $(NBVAL) $(NBVAL_XDIST) book/
 
 # the stored outputs against the last book build's executions (after make book)
 outputs: venv
