@@ -29,6 +29,7 @@ HTML_DIR = Path(os.environ.get("PMDYN_HTML_DIR", TOP / "_build" / "html")).resol
 CHROMIUM_FLAGS = [
     "--headless",
     "--no-sandbox",
+    "--disable-dev-shm-usage",  # containers often give /dev/shm 64 MB; chromium then uses /tmp instead
     "--use-angle=swiftshader",
     "--enable-unsafe-swiftshader",
     "--disable-background-networking",

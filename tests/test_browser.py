@@ -9,7 +9,9 @@ run deselects it (`-m "not browser"`). Per page it asserts:
   delimiters are left in the text;
 * every ``<img>`` loaded (``naturalWidth > 0``);
 * every embedded 3D scene (an iframe of class ``pmdyn-scene`` or whose src lies under ``_extra/``/``scenes/``)
-  has a canvas with a WebGL context and its picture changes between two screenshots about 1 s apart.
+  has a canvas with a WebGL context and, scrolled into view, its picture changes between two screenshots about
+  1 s apart. The page check itself asks for reduced motion (the scenes then hold their first frame), so that
+  software WebGL does not slow the rest of the check on a small machine.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from __future__ import annotations
 import html.parser
 import io
 import re
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from urllib.parse import urljoin, urlsplit
@@ -82,6 +85,8 @@ class Record:
     console_errors: list[str] = field(default_factory=list)
     external: list[str] = field(default_factory=list)
     failed: list[str] = field(default_factory=list)
+    #: requests made and not yet finished or failed (keyed by the Request object)
+    pending: dict = field(default_factory=dict)
 
     def problems(self) -> list[str]:
         out = [f"console error: {text}" for text in self.console_errors if text not in CONSOLE_ALLOWLIST]
@@ -114,10 +119,13 @@ def guarded(browser):
     browser.unroute("**/*")
 
 
-def _open(guarded, book_url: str, rel: str):
+def _open(guarded, book_url: str, rel: str, *, motion: bool = False):
+    """Open a page with every request checked. Without `motion` the page is asked for reduced motion, so its
+    scenes load (their requests are checked) but draw one frame instead of animating in software WebGL."""
     context, state = guarded
     record = state["record"] = Record()
     page = context.new_page()
+    page.emulate_media(reduced_motion="no-preference" if motion else "reduce")
     page.on("console", lambda msg: msg.type == "error" and record.console_errors.append(msg.text))
     page.on("pageerror", lambda exc: record.console_errors.append(f"uncaught: {exc.message}"))
     page.on(
@@ -131,6 +139,9 @@ def _open(guarded, book_url: str, rel: str):
         and record.failed.append(f"{r.failure} {r.url}"),
     )
     page.on("websocket", lambda ws: _is_local(ws.url) or record.external.append(ws.url))
+    page.on("request", lambda r: record.pending.__setitem__(r, r.url))
+    page.on("requestfinished", lambda r: record.pending.pop(r, None))
+    page.on("requestfailed", lambda r: record.pending.pop(r, None))
     url = f"{book_url}/{rel}"
     redirect = REDIRECT.search((HTML_DIR / rel).read_text(encoding="utf-8", errors="replace"))
     if redirect:
@@ -140,6 +151,27 @@ def _open(guarded, book_url: str, rel: str):
     else:
         page.goto(url, wait_until="load", timeout=60_000)
     return page, record
+
+
+def _settle(page, record: Record, quiet_ms: int = 500, timeout_s: float = 240.0) -> list[str]:
+    """Wait until no request has been in flight for `quiet_ms`; the problems if that does not happen in time.
+
+    Playwright's "networkidle" state is not used: it is an exception without a cause when it does not come, and on a
+    slow machine the software-WebGL scenes of a page keep the renderer so busy that it can take minutes. Counting
+    the page's own requests says which one is outstanding, and every request is checked by the handlers of `_open`.
+    """
+    deadline = time.monotonic() + timeout_s
+    quiet_since = None
+    while time.monotonic() < deadline:
+        if record.pending:
+            quiet_since = None
+        elif quiet_since is None:
+            quiet_since = time.monotonic()
+        elif (time.monotonic() - quiet_since) * 1000 >= quiet_ms:
+            return []
+        page.wait_for_timeout(100)
+    urls = sorted(set(record.pending.values()))
+    return [f"requests still in flight after {timeout_s:.0f} s: {', '.join(urls) or '(none)'}"]
 
 
 def _report(rel: str, problems: list[str]) -> None:
@@ -201,9 +233,7 @@ def test_page(rel, html_dir, book_url, guarded):
             problems += [f"MathJax error: {text}" for text in errors]
             problems += [f"raw TeX left in the text: {text!r}" for text in page.evaluate(_RAW_TEX_JS)]
         problems += [f"image did not load: {src}" for src in page.evaluate(_IMAGES_JS)]
-        # every request has been made (and checked) once the network is idle; on a loaded 2-core machine the
-        # software-WebGL scenes of a page can delay that for tens of seconds, hence the generous limit
-        page.wait_for_load_state("networkidle", timeout=120_000)
+        problems += _settle(page, record)
     finally:
         page.close()
     _report(rel, record.problems() + problems)
@@ -230,7 +260,7 @@ def _differs(png_a: bytes, png_b: bytes) -> bool:
     or [pytest.param(None, id="no-scene", marks=pytest.mark.skip(reason="no 3D scene in the built book yet"))],
 )
 def test_scenes(rel, html_dir, book_url, guarded):
-    page, record = _open(guarded, book_url, rel)
+    page, record = _open(guarded, book_url, rel, motion=True)
     problems: list[str] = []
     try:
         iframes = [

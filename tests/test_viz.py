@@ -326,8 +326,8 @@ def test_export_has_no_network_reference(exported):
     assert "//" not in re.sub(r"<script id=\"pmdyn-scene\".*?</script>", "", text, flags=re.S).replace(
         "://", ""), "no protocol-relative URL"
     srcs = re.findall(r'\b(?:src|href)="([^"]*)"', text)
-    assert srcs == ["data:,", "meshcat.min.js"], srcs            # the empty favicon and the shared bundle
-    assert re.findall(r"<script\b[^>]*\bsrc=", text) == ['<script src=']
+    assert srcs == ["data:,", "meshcat.min.js", "pmdyn-scene.js"], srcs  # the empty favicon, the shared bundle and player
+    assert re.findall(r"<script\b[^>]*\bsrc=", text) == ["<script src="] * 2
     with pytest.raises(ParameterError):
         viz.export_html(viz.srspm_scene(SRSPMParameters.thesis()), None, exported.with_name("x.html"),
                         js_url="https://example.org/meshcat.js")
@@ -353,6 +353,9 @@ def test_write_bundle_copies_once(tmp_path):
     assert out == tmp_path / "scenes" / "meshcat.min.js"
     assert out.read_bytes() == viz.export.bundle_source().read_bytes()
     assert "MIT" in (tmp_path / "scenes" / "meshcat.min.js.LICENSE.txt").read_text()
+    player = (tmp_path / "scenes" / viz.export.PLAYER_NAME).read_text()
+    assert "MeshCat.Viewer" in player and "IntersectionObserver" in player
+    assert "//" not in player, "the shared player holds no URL (nor a // comment that could hide one)"
     stamp = out.stat().st_mtime_ns
     time.sleep(0.01)
     viz.write_bundle(tmp_path / "scenes")

@@ -17,15 +17,14 @@ from urllib.parse import urlsplit
 import numpy as np
 import pytest
 
+from conftest import CHROMIUM_FLAGS, chromium_executable
 from pmdyn import viz
 from pmdyn.mechanisms.srspm_parameters import SRSPMParameters
 
 pytestmark = pytest.mark.browser
 
-CHROMIUM = "/usr/bin/chromium"
-FLAGS = ["--headless", "--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
-         "--disable-background-networking", "--disable-component-update", "--disable-sync", "--disable-quic",
-         "--no-first-run"]
+CHROMIUM = chromium_executable() or "/usr/bin/chromium"
+FLAGS = CHROMIUM_FLAGS
 LOCAL_HOSTS = {"127.0.0.1", "localhost"}
 DURATION = 1.6               # s, the test motion's length (one loop)
 
@@ -63,6 +62,10 @@ def scene_site(tmp_path_factory):
     scene = viz.srspm_scene(params)
     viz.write_bundle(root / "scenes")
     viz.export_html(scene, viz.animate(scene, t, viz.srspm_frames(params, pose)), root / "scenes" / "motion.html")
+    # a chapter-like page: the scene far below the first screen
+    (root / "scenes" / "host.html").write_text(
+        '<!DOCTYPE html><html><head><link rel="icon" href="data:,"></head><body><div style="height: 3000px"></div>'
+        '<iframe id="scene" src="motion.html" style="width: 640px; height: 400px; border: 0"></iframe></body></html>')
     return root
 
 
@@ -112,3 +115,39 @@ def test_exported_scene_renders_and_plays(sync_playwright, base_url):
     assert errors == [], f"console errors: {errors}"
     assert foreign == [], f"requests off 127.0.0.1: {foreign}"
     assert failed == [], f"failed requests: {failed}"
+
+
+def _viewer_state(frame):
+    return frame.evaluate("() => window.pmdynViewer && pmdynViewer.animator.playing")
+
+
+def test_scene_pauses_out_of_view_and_under_reduced_motion(sync_playwright, base_url):
+    """The shared player draws an animation only while it is on screen, and never under reduced motion."""
+    with tempfile.TemporaryDirectory(prefix="pmdyn-viz-chromium-") as profile, sync_playwright() as pw:
+        context = pw.chromium.launch_persistent_context(
+            profile, executable_path=CHROMIUM, headless=True, args=FLAGS, viewport={"width": 800, "height": 600},
+            service_workers="block")
+        try:
+            page = context.new_page()
+            page.goto(f"{base_url}/scenes/host.html", wait_until="load")
+            frame = page.frame_locator("#scene")
+            handle = page.locator("#scene").element_handle().content_frame()
+            handle.wait_for_function("() => window.pmdynViewer !== undefined", timeout=10_000)
+            page.wait_for_timeout(500)
+            assert _viewer_state(handle) is False, "a scene out of view keeps animating"
+            page.locator("#scene").scroll_into_view_if_needed()
+            handle.wait_for_function("() => pmdynViewer.animator.playing === true", timeout=10_000)
+            assert frame.locator("canvas").count() == 1
+            page.close()
+
+            still = context.new_page()
+            still.emulate_media(reduced_motion="reduce")
+            still.goto(f"{base_url}/scenes/motion.html", wait_until="load")
+            still.wait_for_function("() => window.pmdynViewer !== undefined", timeout=10_000)
+            still.wait_for_timeout(500)
+            assert _viewer_state(still) is False, "the scene animates although reduced motion is asked for"
+            first = still.screenshot()
+            still.wait_for_timeout(1000)
+            assert still.screenshot() == first, "the picture changes under reduced motion"
+        finally:
+            context.close()

@@ -15,7 +15,8 @@ reproducible, all in forms the viewer reads natively:
 * floats are packed in single precision. three.js keeps keyframes in Float32Arrays and WebGL draws in float32,
   so the browser loses nothing; numerically a transform is exact to ~1e-7 (relative).
 
-The animation plays on load and loops; meshcat's "Open Controls" panel has play / pause / reset and the time
+The animation plays on load and loops while the scene is on screen (the shared replay script
+``pmdyn-scene.js`` pauses it out of view and under "prefers-reduced-motion"); meshcat's "Open Controls" panel has play / pause / reset and the time
 slider (Animations > default).
 """
 
@@ -35,9 +36,12 @@ from pmdyn.errors import ParameterError
 
 from .meshcat_scene import _meshcat, initial_local_transforms, scene_commands
 
-__all__ = ["write_bundle", "export_html", "read_commands", "embed", "html_src", "BUNDLE_NAME", "bundle_source"]
+__all__ = ["write_bundle", "export_html", "read_commands", "embed", "html_src", "BUNDLE_NAME", "PLAYER_NAME", "bundle_source"]
 
 BUNDLE_NAME = "meshcat.min.js"
+#: the replay script every scene page shares (packaged beside this module, copied by :func:`write_bundle`)
+PLAYER_NAME = "pmdyn-scene.js"
+_PLAYER_SOURCE = Path(__file__).with_name("scene_player.js")
 _FLOAT32_EXT = 0x17          # msgpack-lite's ext type of a Float32Array
 _CONSTANT_TOL = 1e-7         # a track whose values stay this close to the first is dropped (below float32 resolution)
 _SCENE_DATA_ID = "pmdyn-scene"
@@ -52,7 +56,8 @@ def bundle_source():
 def write_bundle(directory, name=BUNDLE_NAME):
     """Copy meshcat's ``main.min.js`` into ``directory`` as ``name`` (once: unchanged files are not rewritten).
 
-    Its licence notices go beside it as ``<name>.LICENSE.txt``. Returns the bundle's path.
+    Its licence notices go beside it as ``<name>.LICENSE.txt``, and the scene pages' shared replay script as
+    :data:`PLAYER_NAME`. Returns the bundle's path.
     """
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
@@ -61,7 +66,9 @@ def write_bundle(directory, name=BUNDLE_NAME):
     license_text = "".join(f"==> {p.name} (meshcat {_meshcat_version()}, {p.relative_to(src.parents[2])})\n"
                            f"{p.read_text(encoding='utf-8')}\n" for p in notices if p.is_file())
     out = directory / name
-    for path, data in ((out, src.read_bytes()), (directory / f"{name}.LICENSE.txt", license_text.encode())):
+    files = ((out, src.read_bytes()), (directory / f"{name}.LICENSE.txt", license_text.encode()),
+             (directory / PLAYER_NAME, _PLAYER_SOURCE.read_bytes()))
+    for path, data in files:
         if not path.is_file() or path.read_bytes() != data:
             tmp = path.with_name(path.name + ".tmp")
             tmp.write_bytes(data)
@@ -133,39 +140,14 @@ _PAGE = """<!DOCTYPE html>
 <meta name="viewport" content="width=device-width, initial-scale=1">
 <link rel="icon" href="data:,">
 <title>{title}</title>
-<style>
-html, body {{ margin: 0; height: 100%; overflow: hidden; }}
-#meshcat-pane {{ width: 100vw; height: 100vh; overflow: hidden; }}
-.pmdyn-missing {{ font: 14px sans-serif; padding: 1em; box-sizing: border-box; }}
-</style>
+<style>html, body, #meshcat-pane {{ margin: 0; width: 100%; height: 100%; overflow: hidden; }}
+.pmdyn-missing {{ font: 14px sans-serif; padding: 1em; box-sizing: border-box; }}</style>
 </head>
 <body>
 <div id="meshcat-pane"></div>
 <script id="{data_id}" type="application/json">{data}</script>
 <script src="{js_url}"></script>
-<script>
-(function () {{
-  "use strict";
-  var pane = document.getElementById("meshcat-pane");
-  if (typeof MeshCat === "undefined") {{
-    pane.className = "pmdyn-missing";
-    pane.textContent = "The 3D viewer could not be loaded ({js_name} is missing next to this page).";
-    return;
-  }}
-  var scene = JSON.parse(document.getElementById("{data_id}").textContent);
-  var viewer = new MeshCat.Viewer(pane);
-  scene.commands.forEach(function (b64) {{
-    var s = atob(b64), bytes = new Uint8Array(s.length);
-    for (var i = 0; i < s.length; i++) bytes[i] = s.charCodeAt(i);
-    viewer.handle_command_bytearray(bytes);
-  }});
-  var t = scene.target;  /* meshcat's camera frame is y-up: world (x, y, z) is (x, z, -y) there */
-  viewer.controls.target.set(t[0], t[2], -t[1]);
-  viewer.controls.update();
-  viewer.set_dirty();
-  window.pmdynViewer = viewer;
-}})();
-</script>
+<script src="{player_url}"></script>
 </body>
 </html>
 """
@@ -184,7 +166,8 @@ def export_html(scene, animation_or_pose, path, *, js_url=BUNDLE_NAME, title=Non
         The ``.html`` file to write (its folder is created).
     js_url : str
         URL of meshcat's bundle relative to the page (default: ``meshcat.min.js`` beside it, see
-        :func:`write_bundle`). Must be relative: the page makes no request off its own server.
+        :func:`write_bundle`); the replay script :data:`PLAYER_NAME` is expected in the same folder. Must be
+        relative: the page makes no request off its own server.
     title : str, optional
         The page title (default: the scene name).
     repetitions : float
@@ -202,9 +185,10 @@ def export_html(scene, animation_or_pose, path, *, js_url=BUNDLE_NAME, title=Non
     data = {"format": "pmdyn-meshcat-scene/1", "scene": scene.name, "target": list(scene.target),
             "commands": [base64.b64encode(umsgpack.packb(c, force_float_precision="single")).decode("ascii")
                          for c in cmds]}
+    player_url = posixpath.join(posixpath.dirname(js_url), PLAYER_NAME)
     page = _PAGE.format(title=html.escape(title or scene.name), data_id=_SCENE_DATA_ID,
                         data=json.dumps(data, separators=(",", ":")), js_url=html.escape(js_url, quote=True),
-                        js_name=html.escape(posixpath.basename(js_url)))
+                        player_url=html.escape(player_url, quote=True))
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
