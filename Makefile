@@ -50,12 +50,17 @@ $(STAMP): requirements.txt pyproject.toml
 	$(BIN)/python -m pip install --quiet -e .
 	@touch $@
 
-# The optional peer engines (Pinocchio, MuJoCo) for the cross-validation tests and benchmarks/peers.py.
+# The peer engines (Pinocchio, MuJoCo): the chapters that cross-validate against them (6.3, its 3-RPR section,
+# Appendix B) import them, so the book and the tests install them; benchmarks/peers.py times them.
 # cmeel-boost (pulled in by pin) asks for numpy<2.4, but runs with the project's pinned numpy; re-installing the
 # pin keeps every environment on the numpy that the notebooks' stored outputs were computed with.
-peers: venv
-	$(BIN)/python -m pip install --quiet -e '.[peers]'
+PEERS_STAMP := $(VENV)/.pmdyn-peers-installed
+peers: $(PEERS_STAMP)
+
+$(PEERS_STAMP): $(STAMP)
+	$(STAGE) "peer engines" $(BIN)/python -m pip install --quiet -e '.[peers]'
 	$(BIN)/python -m pip install --quiet "$$(grep '^numpy==' requirements.txt)"
+	@touch $@
 
 # MathJax 3 from npm, copied into book/_static/mathjax (ignored by git): the book loads no CDN.
 mathjax: $(MATHJAX_STAMP)
@@ -69,7 +74,7 @@ scenes: venv
 	@$(BIN)/python -c 'from pmdyn.viz import write_bundle; write_bundle("book/_extra/scenes")'
 
 # ---- the book --------------------------------------------------------------------------------
-book: venv mathjax scenes
+book: venv peers mathjax scenes
 	rm -rf _build
 	$(STAGE) "book build" $(BIN)/jupyter-book build . $(JB_FLAGS)
 	@echo
@@ -78,7 +83,7 @@ book: venv mathjax scenes
 # One chapter alone: executes only NB; the other chapters are rendered from their stored outputs, so the
 # numbering, citations and cross-references are those of the full book (strict, like `make book`).
 # Output: _build/chapter/_build/html. See tools/chapter.py.
-chapter: venv mathjax scenes
+chapter: venv peers mathjax scenes
 	rm -rf _build/chapter
 	$(STAGE) "chapter" $(BIN)/python tools/chapter.py "$(NB)"
 
@@ -86,7 +91,7 @@ chapter: venv mathjax scenes
 # Every pytest run below fails on exit status 5 ("no tests collected") like on any other failure.
 # Each chapter is executed twice: once by the book build, whose executions are compared with the stored outputs
 # by nbval's own comparison (tests/test_executed_outputs.py), and once by nbval on another floating-point path.
-test: venv mathjax
+test: venv peers mathjax
 	$(STAGE) "unit tests" $(BIN)/python -m pytest tests/ -m "$(UNIT_MARKS)" $(XDIST)
 	$(MAKE) --no-print-directory book
 	$(STAGE) "stored outputs" $(BIN)/python -m pytest tests/test_executed_outputs.py -m executed
