@@ -14,6 +14,7 @@ parts:
       - file: book/06-comparison-of-formulations
         sections:
           - file: book/06b-six-rss          # the thesis's Sec. 6.3, a section of Chapter 6
+          - file: book/06c-describing-a-mechanism   # the 3-RPR, added step by step (issue 14)
       - file: book/07-trajectory-tracking-control
       - file: book/08-conclusion
   - caption: Appendices
