@@ -122,7 +122,14 @@ def _planar_inertia(I):
 
 
 def mechanism(name="3rpr"):
-    """The 3-RPR in its configuration space (9 coordinates, 6 constraints): see the module docstring."""
+    """The 3-RPR in its configuration space (9 coordinates, 6 constraints): see the module docstring.
+
+    Examples
+    --------
+    >>> mech = mechanism()
+    >>> mech.n, mech.k, len(mech.bodies), [f.name for f in mech.inputs]
+    (9, 6, 7, ['f_1', 'f_2', 'f_3'])
+    """
     pose, phi, rho = coordinates()
     x, y, alpha = pose
     m_p, I_p, m_c, I_c, d_c, m_r, I_r, d_r, g = sp.symbols("m_p I_p m_c I_c d_c m_r I_r d_r g", real=True)
@@ -150,7 +157,14 @@ ACTUATED = (6, 7, 8)
 
 
 def parameter_values(params: ThreeRPRParameters) -> dict:
-    """The numeric value of every parameter symbol of :func:`mechanism`, by symbol name."""
+    """The numeric value of every parameter symbol of :func:`mechanism`, by symbol name.
+
+    Examples
+    --------
+    >>> values = parameter_values(ThreeRPRParameters.example())
+    >>> values["m_p"], len(values)
+    (2.0, 21)
+    """
     P = params
     v = {"m_p": P.platform_mass, "I_p": P.platform_inertia, "m_c": P.cylinder_mass, "I_c": P.cylinder_inertia,
          "d_c": P.cylinder_com, "m_r": P.rod_mass, "I_r": P.rod_inertia, "d_r": P.rod_com, "g": P.gravity}
@@ -167,7 +181,14 @@ def inverse_kinematics():
 
     ``values`` maps phi_1..3 and rho_1..3 to expressions in the pose and the parameters,
     ``rho_i = |p + R B_i - A_i|``, ``phi_i = atan2(d_y, d_x)``; ``guards`` lists ``(leg, "length", expr)`` with
-    ``expr > 0`` where the map is valid (a leg of zero length has no direction)."""
+    ``expr > 0`` where the map is valid (a leg of zero length has no direction).
+
+    Examples
+    --------
+    >>> values, guards = inverse_kinematics()
+    >>> len(values), guards[0][:2]
+    (6, (1, 'length'))
+    """
     pose, phi, rho = coordinates()
     x, y, alpha = pose
     R = rot_z(alpha)
@@ -188,7 +209,14 @@ def _rot2(alpha):
 
 
 def platform_pivots(params: ThreeRPRParameters, x):
-    """World coordinates (3, 2) of the platform pivots at the pose x = (x, y, alpha)."""
+    """World coordinates (3, 2) of the platform pivots at the pose x = (x, y, alpha).
+
+    Examples
+    --------
+    >>> P = ThreeRPRParameters.example()
+    >>> bool(np.allclose(platform_pivots(P, [0.0, 0.0, 0.0]), P.platform_points))
+    True
+    """
     x = np.asarray(x, dtype=float)
     return x[:2] + params.platform_points @ _rot2(x[2]).T
 
@@ -196,7 +224,14 @@ def platform_pivots(params: ThreeRPRParameters, x):
 def ik(params: ThreeRPRParameters, x):
     """Numeric closed-form IK of one pose x = (x, y, alpha): (rho, phi), each shape (3,).
 
-    Raises :class:`~pmdyn.errors.KinematicsError` for a non-finite pose or a leg of zero length."""
+    Raises :class:`~pmdyn.errors.KinematicsError` for a non-finite pose or a leg of zero length.
+
+    Examples
+    --------
+    >>> rho, phi = ik(ThreeRPRParameters.example(), [0.05, -0.05, 0.1])
+    >>> rho.shape, bool((rho > 0).all())
+    ((3,), True)
+    """
     x = np.asarray(x, dtype=float)
     if x.shape != (3,) or not np.isfinite(x).all():
         raise KinematicsError(f"x must be 3 finite numbers (x, y, alpha), got {x!r}")
@@ -208,7 +243,16 @@ def ik(params: ThreeRPRParameters, x):
 
 
 def ik_velocity(params: ThreeRPRParameters, x, xdot):
-    """(rhodot, phidot) at the pose x with rates xdot = (xdot, ydot, alphadot)."""
+    """(rhodot, phidot) at the pose x with rates xdot = (xdot, ydot, alphadot).
+
+    Examples
+    --------
+    >>> P, x, xd = ThreeRPRParameters.example(), np.array([0.05, -0.05, 0.1]), np.array([0.1, 0.0, 0.2])
+    >>> h = 1e-6
+    >>> fd = (ik(P, x + h * xd)[0] - ik(P, x - h * xd)[0]) / (2 * h)
+    >>> bool(np.allclose(ik_velocity(P, x, xd)[0], fd, atol=1e-8))
+    True
+    """
     x, xdot = np.asarray(x, float), np.asarray(xdot, float)
     rho, phi = ik(params, x)
     rb = params.platform_points @ _rot2(x[2]).T                    # R B_i
@@ -219,7 +263,13 @@ def ik_velocity(params: ThreeRPRParameters, x, xdot):
 
 
 def configuration(params: ThreeRPRParameters, x):
-    """The 9 coordinates q = (x, y, alpha, phi, rho) of the pose x by the closed-form IK."""
+    """The 9 coordinates q = (x, y, alpha, phi, rho) of the pose x by the closed-form IK.
+
+    Examples
+    --------
+    >>> configuration(ThreeRPRParameters.example(), [0.0, 0.0, 0.0]).shape
+    (9,)
+    """
     rho, phi = ik(params, x)
     return np.concatenate([np.asarray(x, float), phi, rho])
 
@@ -241,6 +291,11 @@ def forward_polynomial(params: ThreeRPRParameters, rho):
     ``p = N / D`` (N, D quadratic); leg 1's closure times ``D^2`` is then a form of degree 5 in
     (cos, sin, 1), a polynomial of degree 10 in t after multiplying by ``(1 + t^2)^5``. Two factors ``1 + t^2``
     (the roots +-i) are spurious, which leaves the classical sextic. Returns the coefficients, lowest first.
+
+    Examples
+    --------
+    >>> len(forward_polynomial(ThreeRPRParameters.example(), [1.05, 0.5, 1.35]))    # degree 6
+    7
     """
     A, B = params.base_points, params.platform_points
     rho = np.asarray(rho, dtype=float)
