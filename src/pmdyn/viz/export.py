@@ -153,6 +153,13 @@ _PAGE = """<!DOCTYPE html>
 """
 
 
+def page_html(title_html, data_json, js_url=BUNDLE_NAME):
+    """A scene page from its (escaped) title and its scene data as JSON text; the template of :func:`export_html`."""
+    player_url = posixpath.join(posixpath.dirname(js_url), PLAYER_NAME)
+    return _PAGE.format(title=title_html, data_id=_SCENE_DATA_ID, data=data_json,
+                        js_url=html.escape(js_url, quote=True), player_url=html.escape(player_url, quote=True))
+
+
 def export_html(scene, animation_or_pose, path, *, js_url=BUNDLE_NAME, title=None, repetitions=float("inf")):
     """Write a standalone page that shows ``scene`` with meshcat's viewer and no server.
 
@@ -185,10 +192,7 @@ def export_html(scene, animation_or_pose, path, *, js_url=BUNDLE_NAME, title=Non
     data = {"format": "pmdyn-meshcat-scene/1", "scene": scene.name, "target": list(scene.target),
             "commands": [base64.b64encode(umsgpack.packb(c, force_float_precision="single")).decode("ascii")
                          for c in cmds]}
-    player_url = posixpath.join(posixpath.dirname(js_url), PLAYER_NAME)
-    page = _PAGE.format(title=html.escape(title or scene.name), data_id=_SCENE_DATA_ID,
-                        data=json.dumps(data, separators=(",", ":")), js_url=html.escape(js_url, quote=True),
-                        player_url=html.escape(player_url, quote=True))
+    page = page_html(html.escape(title or scene.name), json.dumps(data, separators=(",", ":")), js_url)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
