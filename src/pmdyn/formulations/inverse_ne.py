@@ -1,0 +1,145 @@
+"""The SRSPM's inverse dynamics organised around the platform's twist and wrench (:mod:`pmdyn.symbolic.newton_euler`),
+its operation count, and a numeric evaluation of the generated code for the tests.
+
+The count is made exactly as the count of :meth:`ExtendedTask.inverse_dynamics`' generated system (Chapter 1,
+Appendix B): the operations of the generated code after one joint common-subexpression elimination
+(:func:`pmdyn.codegen.kernel.lower`, sympy's ``count_ops``), with the IK's validity guards and the leg Jacobians'
+singularity values among the outputs, plus the multiplications and additions of the 6 x 6 solve
+(:func:`pmdyn.codegen.reduced.solve_flops`).
+
+A Chapter 1 cell::
+
+    from pmdyn.formulations.inverse_ne import inverse_ops
+    ops = inverse_ops()          # {"total": ..., "mul": ..., "add": ..., "fn": ..., "parts": {...}, ...}
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+import sympy as sp
+
+from ..codegen.kernel import lower
+from ..codegen.reduced import _ops_by_type, solve_flops
+from ..mechanisms.srspm import inverse_kinematics, stroke_symbols
+from ..symbolic.newton_euler import twist_inverse_system
+from .srspm import ExtendedTask
+
+MUL_KINDS = ("MUL", "DIV", "POW")
+ADD_KINDS = ("ADD", "SUB", "NEG")
+
+
+def twist_system(task: ExtendedTask | None = None, legs="kane"):
+    """The SRSPM's symbolic inverse dynamics ``A f = W`` in twist coordinates, from the description of
+    :func:`pmdyn.mechanisms.srspm.extended_mechanism` and its derivation (the model of ``task``).
+
+    Returns a dict: ``prologue``, ``A``, ``W``, ``dets``, ``QT`` (:func:`~pmdyn.symbolic.newton_euler.
+    twist_inverse_system`), ``guards`` (the IK's guards, in the leg vectors), ``inputs`` (the argument groups
+    x, xd, xdd, p, lim of the generated function)."""
+    task = ExtendedTask(fast=False) if task is None else task
+    model, projection = task.model, task.projection
+    mech = model.mechanism
+    B = sp.Matrix(mech.forces).jacobian(sp.Matrix(mech.inputs))
+    values, guards = inverse_kinematics()
+    qdd = [sp.Symbol(f"{c.name}_dd", real=True) for c in mech.coordinates]
+    solver = projection.solver
+    block_cols = projection.dep[solver.block_cols]
+    blocks = [(list(map(int, r)), list(map(int, c))) for r, c in zip(solver.block_rows, block_cols)]
+    indep = list(map(int, projection.indep))
+    pro, A, W, dets, QT, legv = twist_inverse_system(mech, model.dynamics, values, indep, blocks, B, qdd, legs=legs)
+    speeds = mech.speeds()
+    inputs = [("x", [mech.coordinates[i] for i in indep]), ("xd", [speeds[i] for i in indep]),
+              ("xdd", [qdd[i] for i in indep]), ("p", mech.parameters), ("lim", stroke_symbols())]
+    return dict(prologue=pro, A=A, W=W, dets=dets, QT=QT, inputs=inputs,
+                guards=sp.Matrix([e.xreplace(legv) for _, _, e in guards]))
+
+
+def _lower(system, outputs, name="srspm-inverse-twist"):
+    return lower(name, system["inputs"], outputs, "pmdyn_srspm_inverse_twist", prologue=system["prologue"])
+
+
+def _outputs(system, qx=False):
+    out = [("A", system["A"], False), ("W", system["W"], False), ("det", system["dets"], False),
+           ("guard", system["guards"], False)]
+    if qx:
+        out.append(("Qx", system["QT"] * system["W"], False))
+    return out
+
+
+@lru_cache(maxsize=None)
+def inverse_ops(breakdown=True, legs="kane"):
+    """The operation count of the twist-organised inverse dynamics of the SRSPM, counted like today's.
+
+    Returns a dict: ``total`` (generated operations after CSE + the 6 x 6 solve), ``generated``, ``solve``,
+    ``mul`` (multiplications, divisions, powers, with the solve's), ``add`` (additions, subtractions, negations,
+    with the solve's), ``fn`` (function calls: square roots of the IK), ``by_type`` (the generated code's counts
+    by kind) and, with ``breakdown``, ``parts``: the cumulative count lowered step by step (platform twist and
+    rate; + the legs' tip kinematics; + their rates; + their dynamics; + the balance, i.e. everything but the
+    guards), each part the difference to the previous one, ``guards`` and ``solve``.
+    """
+    system = twist_system(legs=legs)
+    low = _lower(system, _outputs(system))
+    solve = solve_flops(6)
+    ops = _ops_by_type(low)
+    mul = sum(ops.get(k, 0) for k in MUL_KINDS) + solve["mul"]
+    add = sum(ops.get(k, 0) for k in ADD_KINDS) + solve["add"]
+    fn = sum(v for k, v in ops.items() if k not in MUL_KINDS + ADD_KINDS)
+    total = low["cse_ops"] + solve["mul"] + solve["add"]
+    assert total == mul + add + fn
+    out = dict(total=total, generated=low["cse_ops"], solve=solve["mul"] + solve["add"], mul=mul, add=add, fn=fn,
+               by_type=ops)
+    if breakdown:
+        names = [s for s, _ in system["prologue"]]
+        speeds = {s for _, syms in system["inputs"][1:3] for s in syms}
+        groups = [("platform twist and its rate", ("_R", "_v", "_w", "_a", "_jw")),
+                  ("leg tips: position, velocity, acceleration", ("_r", "_d", "_ed", "_edd")),
+                  ("leg rates and accelerations", ("_s", "_c", "_l", "_Ji", "_jb", "*rates")),
+                  ("leg dynamics (Kane, body frames)", ("_k", "_tau"))]
+        chosen, parts, prev = [], {}, 0
+        for label, prefixes in groups:
+            for s in names:
+                if s in chosen:
+                    continue
+                is_rate = s.name.endswith(("_d", "_dd")) and s not in speeds
+                if s.name.startswith(tuple(p for p in prefixes if p != "*rates")) or ("*rates" in prefixes and is_rate):
+                    chosen.append(s)
+            n = _lower(system, [("y", sp.Matrix(chosen), False)])["cse_ops"]
+            parts[label] = n - prev
+            prev = n
+        n = _lower(system, _outputs(system)[:3])["cse_ops"]
+        parts["platform wrench, tip forces and the balance A f = W"] = n - prev
+        parts["IK guards"] = low["cse_ops"] - n
+        parts["6 x 6 solve"] = out["solve"]
+        assert sum(parts.values()) == total
+        out["parts"] = parts
+    return out
+
+
+class TwistInverse:
+    """The generated twist-organised inverse dynamics evaluated numerically (its Python source, then a dense
+    6 x 6 solve): ``(f, Q_x)`` at (x, xdot, xddot), to compare with :meth:`ExtendedTask.inverse_dynamics`."""
+
+    def __init__(self, task: ExtendedTask | None = None, legs="kane"):
+        self.task = ExtendedTask(fast=False) if task is None else task
+        system = twist_system(self.task, legs=legs)
+        low = _lower(system, _outputs(system, qx=True))
+        scope = {}
+        exec(compile(low["py_src"], "<srspm-inverse-twist>", "exec"), scope)     # noqa: S102 - our generated code
+        self._f = scope["pmdyn_srspm_inverse_twist"]
+        self._blocks = {b.name: b for b in low["blocks"]}
+        self._n = sum(b.size for b in low["blocks"])
+        stroke = self.task.params.stroke if self.task.params.stroke is not None else (-np.inf, np.inf)
+        self._lim = list(stroke)
+
+    def __call__(self, x, xdot, xddot):
+        flat = np.array(self._f(list(x), list(xdot), list(xddot), list(self.task.p), self._lim, [0.0] * self._n))
+        b = self._blocks
+        if not np.all(b["guard"].dense(flat) > 0):
+            raise ValueError("the pose is outside the IK's domain")
+        A, W = b["A"].dense(flat), b["W"].dense(flat)[:, 0]
+        f = np.linalg.solve(A, W)
+        return f, b["Qx"].dense(flat)[:, 0]
+
+
+__all__ = ["inverse_ops", "twist_system", "TwistInverse"]
