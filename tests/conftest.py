@@ -1,6 +1,5 @@
-"""Fixtures for the browser check (tests/test_browser.py): a local server for the built book and headless chromium.
-
-Only the browser check uses them; the unit tests need none of this.
+"""Fixtures for the browser check (tests/test_browser.py): a local server for the built book and headless chromium;
+helpers of the peer tests; and, for every test session, one symbolic derivation per mechanism (below).
 """
 
 from __future__ import annotations
@@ -54,6 +53,34 @@ def pytest_configure(config):
         "markers",
         "executed: compares the book build's executed notebooks (_build/jupyter_execute) with the stored outputs",
     )
+
+
+@pytest.fixture(scope="session", autouse=True)
+def shared_derivations():
+    """One symbolic derivation per mechanism and session (per pytest-xdist worker).
+
+    Generated kernels are cached on disk by content (pmdyn.codegen.cache), so a kernel is generated once per
+    cache whichever test asks first. Its derivation is not: each :class:`~pmdyn.codegen.model.Model` derives
+    on first use (``Model.dynamics``), so the C and the Python kernels of one mechanism, and every test that
+    builds a new model of it (e.g. the twist-organised inverse dynamics), derived it again: about 30 s for the
+    SRSPM each time on a cold cache. Here the derivations are memoised by the mechanism's content hash.
+    """
+    from pmdyn.codegen import model
+
+    original = model.derive
+    memo = {}
+
+    def derive(mech, angular="rotation", simplify_mass=True):
+        key = (mech.fingerprint(), angular, simplify_mass)
+        if key not in memo:
+            memo[key] = original(mech, angular=angular, simplify_mass=simplify_mass)
+        return memo[key]
+
+    model.derive = derive
+    try:
+        yield memo
+    finally:
+        model.derive = original
 
 
 def chromium_executable() -> str | None:

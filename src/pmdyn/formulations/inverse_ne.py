@@ -11,19 +11,24 @@ A Chapter 1 cell::
 
     from pmdyn.formulations.inverse_ne import inverse_ops
     ops = inverse_ops()          # {"total": ..., "mul": ..., "add": ..., "fn": ..., "parts": {...}, ...}
+
+(generated once and then read from the kernel cache, like the kernels).
 """
 
 from __future__ import annotations
 
-from functools import lru_cache
+import hashlib
+import re
+from pathlib import Path
 
 import numpy as np
 import sympy as sp
 
-from ..codegen.kernel import lower
+from ..codegen import cache
+from ..codegen.kernel import GENERATOR_VERSION, Block, lower
 from ..codegen.reduced import _ops_by_type, solve_flops
 from ..mechanisms.srspm import inverse_kinematics, stroke_symbols
-from ..symbolic.newton_euler import twist_inverse_system
+from ..symbolic.newton_euler import NE_VERSION, twist_inverse_system
 from .srspm import ExtendedTask
 
 MUL_KINDS = ("MUL", "DIV", "POW")
@@ -67,19 +72,8 @@ def _outputs(system, qx=False):
     return out
 
 
-@lru_cache(maxsize=None)
-def inverse_ops(breakdown=True, legs="kane"):
-    """The operation count of the twist-organised inverse dynamics of the SRSPM, counted like today's.
-
-    Returns a dict: ``total`` (generated operations after CSE + the 6 x 6 solve), ``generated``, ``solve``,
-    ``mul`` (multiplications, divisions, powers, with the solve's), ``add`` (additions, subtractions, negations,
-    with the solve's), ``fn`` (function calls: square roots of the IK), ``by_type`` (the generated code's counts
-    by kind) and, with ``breakdown``, ``parts``: the cumulative count lowered step by step (platform twist and
-    rate; + the legs' tip kinematics; + their rates; + their dynamics; + the balance, i.e. everything but the
-    guards), each part the difference to the previous one, ``guards`` and ``solve``.
-    """
-    system = twist_system(legs=legs)
-    low = _lower(system, _outputs(system))
+def _count(system, low):
+    """The operation count of a lowering of the system, with the 6 x 6 solve and the breakdown by step."""
     solve = solve_flops(6)
     ops = _ops_by_type(low)
     mul = sum(ops.get(k, 0) for k in MUL_KINDS) + solve["mul"]
@@ -89,31 +83,60 @@ def inverse_ops(breakdown=True, legs="kane"):
     assert total == mul + add + fn
     out = dict(total=total, generated=low["cse_ops"], solve=solve["mul"] + solve["add"], mul=mul, add=add, fn=fn,
                by_type=ops)
-    if breakdown:
-        names = [s for s, _ in system["prologue"]]
-        speeds = {s for _, syms in system["inputs"][1:3] for s in syms}
-        groups = [("platform twist and its rate", ("_R", "_v", "_w", "_a", "_jw")),
-                  ("leg tips: position, velocity, acceleration", ("_r", "_d", "_ed", "_edd")),
-                  ("leg rates and accelerations", ("_s", "_c", "_l", "_Ji", "_jb", "*rates")),
-                  ("leg dynamics (Kane, body frames)", ("_k", "_tau"))]
-        chosen, parts, prev = [], {}, 0
-        for label, prefixes in groups:
-            for s in names:
-                if s in chosen:
-                    continue
-                is_rate = s.name.endswith(("_d", "_dd")) and s not in speeds
-                if s.name.startswith(tuple(p for p in prefixes if p != "*rates")) or ("*rates" in prefixes and is_rate):
-                    chosen.append(s)
-            n = _lower(system, [("y", sp.Matrix(chosen), False)])["cse_ops"]
-            parts[label] = n - prev
-            prev = n
-        n = _lower(system, _outputs(system)[:3])["cse_ops"]
-        parts["platform wrench, tip forces and the balance A f = W"] = n - prev
-        parts["IK guards"] = low["cse_ops"] - n
-        parts["6 x 6 solve"] = out["solve"]
-        assert sum(parts.values()) == total
-        out["parts"] = parts
+    names = [s for s, _ in system["prologue"]]
+    speeds = {s for _, syms in system["inputs"][1:3] for s in syms}
+    groups = [("platform twist and its rate", r"_(R|v|w|a|al|wb|alb)\d+|_jw.*"),
+              ("leg tips: position, velocity, acceleration", r"_(r|d|wr|ed|edd)\d+_\d+"),
+              ("leg rates and accelerations", r"_(s|c).*|_(l|Ji|jb|g)\d*_\d+|.+_dd?"),
+              ("leg dynamics (Kane, body frames)", r"_(k|tau)\d+_.*")]
+    chosen, parts, prev = [], {}, 0
+    for label, pattern in groups:
+        for s in names:
+            if s not in chosen and s not in speeds and re.fullmatch(pattern, s.name):
+                chosen.append(s)
+        n = _lower(system, [("y", sp.Matrix(chosen), False)])["cse_ops"]
+        parts[label] = n - prev
+        prev = n
+    n = _lower(system, _outputs(system)[:3])["cse_ops"]
+    parts["platform wrench, tip forces and the balance A f = W"] = n - prev
+    parts["IK guards"] = low["cse_ops"] - n
+    parts["6 x 6 solve"] = out["solve"]
+    assert sum(parts.values()) == total
+    out["parts"] = parts
     return out
+
+
+def _generated(task: ExtendedTask, legs="kane"):
+    """(meta, Python source) of the generated twist-organised inverse dynamics, from the on-disk cache
+    (:mod:`pmdyn.codegen.cache`; generated on first use: the derivation, two lowerings and the count's breakdown)."""
+    key = hashlib.sha256("|".join([NE_VERSION, GENERATOR_VERSION, task.model.key, legs]).encode()).hexdigest()
+
+    def build(tmp: Path):
+        system = twist_system(task, legs=legs)
+        low = _lower(system, _outputs(system, qx=True))
+        (tmp / "inverse.py").write_text(low["py_src"])
+        count = _count(system, _lower(system, _outputs(system)))
+        return dict(name="srspm-inverse-twist", generator=NE_VERSION, legs=legs, ops=count,
+                    blocks=[b.to_json() for b in low["blocks"]])
+
+    def loader(entry, meta):
+        return meta, (Path(entry) / "inverse.py").read_text()
+
+    return cache.load(key, build, loader, "the twist-organised inverse dynamics")
+
+
+def inverse_ops(task: ExtendedTask | None = None, legs="kane"):
+    """The operation count of the twist-organised inverse dynamics of the SRSPM, counted like today's.
+
+    Returns a dict: ``total`` (generated operations after CSE + the 6 x 6 solve), ``generated``, ``solve``,
+    ``mul`` (multiplications, divisions, powers, with the solve's), ``add`` (additions, subtractions, negations,
+    with the solve's), ``fn`` (other function calls), ``by_type`` (the generated code's counts by kind) and
+    ``parts``: what each step adds (platform twist and its rate; the legs' tip kinematics; their rates; their
+    dynamics; the platform wrench, tip forces and balance; the IK guards; the solve), summing to ``total``.
+    Read from the on-disk cache after the first call (which generates, about a minute).
+    """
+    meta, _ = _generated(ExtendedTask(fast=False) if task is None else task, legs)
+    return meta["ops"]
 
 
 class TwistInverse:
@@ -122,13 +145,13 @@ class TwistInverse:
 
     def __init__(self, task: ExtendedTask | None = None, legs="kane"):
         self.task = ExtendedTask(fast=False) if task is None else task
-        system = twist_system(self.task, legs=legs)
-        low = _lower(system, _outputs(system, qx=True))
+        meta, src = _generated(self.task, legs)
+        self.meta = meta
         scope = {}
-        exec(compile(low["py_src"], "<srspm-inverse-twist>", "exec"), scope)     # noqa: S102 - our generated code
+        exec(compile(src, "<srspm-inverse-twist>", "exec"), scope)     # noqa: S102 - our generated code
         self._f = scope["pmdyn_srspm_inverse_twist"]
-        self._blocks = {b.name: b for b in low["blocks"]}
-        self._n = sum(b.size for b in low["blocks"])
+        self._blocks = {d["name"]: Block.from_json(d) for d in meta["blocks"]}
+        self._n = sum(b.size for b in self._blocks.values())
         stroke = self.task.params.stroke if self.task.params.stroke is not None else (-np.inf, np.inf)
         self._lim = list(stroke)
 

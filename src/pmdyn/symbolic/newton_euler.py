@@ -34,7 +34,7 @@ from .inverse import jets
 from .lagrange import Dynamics, simplify_entry
 
 # part of the cache key of code generated from twist_inverse_system: bump when its output changes
-NE_VERSION = "pmdyn-ne-1"
+NE_VERSION = "pmdyn-ne-3"
 
 
 def _split(eta, x, y):
@@ -144,17 +144,20 @@ def twist_inverse_system(mech: Mechanism, dyn: Dynamics, closed_form: dict, inde
     Jw = sp.Matrix.hstack(*[vee(R_expr.diff(xk) * R_expr.T).applyfunc(simplify_entry) for xk in x])
     xdv, xddv = sp.Matrix(xd), sp.Matrix(xdd)
     v = _defs(pro, "_v", list(Jv * xdv))
-    # the twist map's entries and their time derivatives along their expression graph (shared factors once)
-    jdefs, jval, jdot, _ = jets(list(Jw), x, xd, xdd, prefix="_jw")
+    # the twist map's entries (world and body frame) and their time derivatives along their expression graph
+    Jwb = sp.Matrix.hstack(*[vee(R_expr.T * R_expr.diff(xk)).applyfunc(simplify_entry) for xk in x])
+    jdefs, jval, jdot, _ = jets(list(Jw) + list(Jwb), x, xd, xdd, prefix="_jw")
     pro += jdefs
-    Jw_s, Jw_d = sp.Matrix(jval).reshape(*Jw.shape), sp.Matrix(jdot).reshape(*Jw.shape)
+    nw = len(Jw)
+    Jw_s, Jw_d = sp.Matrix(jval[:nw]).reshape(*Jw.shape), sp.Matrix(jdot[:nw]).reshape(*Jw.shape)
+    Jwb_s, Jwb_d = sp.Matrix(jval[nw:]).reshape(*Jw.shape), sp.Matrix(jdot[nw:]).reshape(*Jw.shape)
     w = _defs(pro, "_w", list(Jw_s * xdv))
     a = _defs(pro, "_a", list(Jv * xddv + (Jv * xdv).jacobian(x) * xdv))
     al = _defs(pro, "_al", list(Jw_s * xddv + Jw_d * xdv))
     g = sp.Matrix(mech.gravity)
     I = sp.Matrix(body.inertia)
-    wb = _defs(pro, "_wb", list(R.T * w))
-    alb = _defs(pro, "_alb", list(R.T * al))
+    wb = _defs(pro, "_wb", list(Jwb_s * xdv))
+    alb = _defs(pro, "_alb", list(Jwb_s * xddv + Jwb_d * xdv))
     Nb = _defs(pro, "_Nb", list(I * alb + wb.cross(I * wb)))
     W = sp.Matrix.vstack(body.mass * (a - g), R * Nb)
     A = sp.zeros(6, B.shape[1])
@@ -180,8 +183,9 @@ def twist_inverse_system(mech: Mechanism, dyn: Dynamics, closed_form: dict, inde
             if val.free_symbols & set(x):
                 raise ValueError(f"leg {leg + 1}: the closed form of {q[k]} is not a function of the leg vector")
             cf[q[k]] = val
-        ed = _defs(pro, f"_ed{leg}_", list(v + w.cross(r)))
-        edd = _defs(pro, f"_edd{leg}_", list(a + al.cross(r) + w.cross(w.cross(r))))
+        wr = _defs(pro, f"_wr{leg}_", list(w.cross(r)))
+        ed = _defs(pro, f"_ed{leg}_", list(v + wr))
+        edd = _defs(pro, f"_edd{leg}_", list(a + al.cross(r) + w.cross(wr)))
         # sines, cosines and values of the leg coordinates as intermediates (sin(atan2(a, b)) = a / sqrt(a^2 + b^2))
         trig = {}
         for k in cols:
