@@ -85,7 +85,7 @@ def _count(system, low):
                by_type=ops)
     names = [s for s, _ in system["prologue"]]
     speeds = {s for _, syms in system["inputs"][1:3] for s in syms}
-    groups = [("platform twist and its rate", r"_(R|v|w|a|al|wb|alb)\d+|_jw.*"),
+    groups = [("platform twist and its rate", r"_(R|v|w|a|al|wb|alb|K)\d+|_jw.*"),
               ("leg tips: position, velocity, acceleration", r"_(r|d|wr|ed|edd)\d+_\d+"),
               ("leg rates and accelerations", r"_(s|c).*|_(l|Ji|jb|g)\d*_\d+|.+_dd?"),
               ("leg dynamics (Kane, body frames)", r"_(k|tau)\d+_.*")]

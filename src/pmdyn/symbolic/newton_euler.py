@@ -29,12 +29,12 @@ from __future__ import annotations
 import sympy as sp
 
 from ..description.mechanism import Mechanism
-from ..description.rotations import vee
+from ..description.rotations import skew, vee
 from .inverse import jets
 from .lagrange import Dynamics, simplify_entry
 
 # part of the cache key of code generated from twist_inverse_system: bump when its output changes
-NE_VERSION = "pmdyn-ne-3"
+NE_VERSION = "pmdyn-ne-6"
 
 
 def _split(eta, x, y):
@@ -57,8 +57,8 @@ def _defs(prologue, name, values):
     out = []
     for k, v in enumerate(values):
         v = sp.sympify(v)
-        if v.is_number or v.is_Symbol:
-            out.append(v)
+        if v.is_number or v.is_Symbol or (v.is_Mul and len(v.args) == 2 and v.args[0] == -1 and v.args[1].is_Symbol):
+            out.append(v)      # a negated symbol is folded into its uses (a - b, not a + (-b))
             continue
         s = sp.Symbol(f"{name}{k}", real=True)
         prologue.append((s, v))
@@ -160,6 +160,8 @@ def twist_inverse_system(mech: Mechanism, dyn: Dynamics, closed_form: dict, inde
     alb = _defs(pro, "_alb", list(Jwb_s * xddv + Jwb_d * xdv))
     Nb = _defs(pro, "_Nb", list(I * alb + wb.cross(I * wb)))
     W = sp.Matrix.vstack(body.mass * (a - g), R * Nb)
+    # the acceleration of a platform point r from the centre of mass is a + K r, K = [alpha]x + [omega]x^2
+    K = _defs(pro, "_K", list(skew(al) + w * w.T - (w.T * w)[0] * sp.eye(3))).reshape(3, 3)
     A = sp.zeros(6, B.shape[1])
     dets, leg_vectors = [], {}
     for leg, (rows, cols) in enumerate(blocks):
@@ -183,9 +185,8 @@ def twist_inverse_system(mech: Mechanism, dyn: Dynamics, closed_form: dict, inde
             if val.free_symbols & set(x):
                 raise ValueError(f"leg {leg + 1}: the closed form of {q[k]} is not a function of the leg vector")
             cf[q[k]] = val
-        wr = _defs(pro, f"_wr{leg}_", list(w.cross(r)))
-        ed = _defs(pro, f"_ed{leg}_", list(v + wr))
-        edd = _defs(pro, f"_edd{leg}_", list(a + al.cross(r) + w.cross(wr)))
+        ed = _defs(pro, f"_ed{leg}_", list(v + w.cross(r)))
+        edd = _defs(pro, f"_edd{leg}_", list(a + K * r))
         # sines, cosines and values of the leg coordinates as intermediates (sin(atan2(a, b)) = a / sqrt(a^2 + b^2))
         trig = {}
         for k in cols:
