@@ -83,6 +83,67 @@ def shared_derivations():
         model.derive = original
 
 
+def _build_srspm_ecs():
+    from pmdyn.formulations.inverse_ne import TwistInverse
+    from pmdyn.formulations.srspm import ExtendedTask
+
+    ExtendedTask()
+    TwistInverse(ExtendedTask(fast=False))
+
+
+def _build_srspm_configuration():
+    from pmdyn.formulations.srspm_classical import configuration_model
+
+    configuration_model()
+
+
+def _build_six_rss():
+    from pmdyn.formulations.six_rss import SixRSSTask
+    from pmdyn.mechanisms.six_rss import SixRSSParameters
+
+    task = SixRSSTask(SixRSSParameters.thesis())
+    SixRSSTask(task.params, fast=False, coupler="companion")
+
+
+#: the expensive generated models (minutes each on a cold cache), the test modules that need them, and the
+#: share of the work each pytest-xdist worker generates first (about equal halves for two workers)
+PREBUILD = [
+    ("the SRSPM's ECS kernels and twist inverse dynamics", _build_srspm_ecs, None),
+    ("the SRSPM's configuration-space kernels", _build_srspm_configuration, ("test_srspm_classical",)),
+    ("the 6-RSS kernels (consistent and companion coupler)", _build_six_rss, ("test_six_rss",)),
+]
+PREBUILD_SHARE = {2: [[2], [0, 1]]}
+
+
+@pytest.fixture(scope="session", autouse=True)
+def balanced_generation(request, shared_derivations):
+    """On a cold kernel cache, each pytest-xdist worker first generates its share of the expensive models.
+
+    The cache (pmdyn.codegen.cache) already makes a kernel be generated once, by whichever worker asks first,
+    while the other waits on its lock; but which worker asks first is up to the scheduler, and in practice one
+    worker generated nearly all of them in sequence (465 of 537 s of generation on a cold run) while the other
+    ran out of tests. Here worker k generates its share (PREBUILD_SHARE) before its first test, so the two
+    halves are generated side by side; a warm cache makes this a few cache look-ups. Only models needed by the
+    collected tests are built, and only under xdist (a serial run generates lazily, as before). A failure here
+    is left to the tests that need the model to report."""
+    worker = os.environ.get("PYTEST_XDIST_WORKER", "")
+    count = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+    if not worker.startswith("gw") or count not in PREBUILD_SHARE:
+        return
+    modules = {Path(str(item.fspath)).stem for item in request.session.items}
+    if not modules & {"test_reduced", "test_srspm_extended", "test_six_rss", "test_srspm_classical",
+                      "test_inverse_twist", "test_control", "test_hardening"}:
+        return                      # e.g. the browser check: nothing to generate
+    for index in PREBUILD_SHARE[count][int(worker[2:]) % count]:
+        _, build, needed_by = PREBUILD[index]
+        if needed_by is not None and not modules & set(needed_by):
+            continue
+        try:
+            build()
+        except Exception:           # noqa: BLE001 - only an optimisation; the tests report the failure
+            pass
+
+
 def chromium_executable() -> str | None:
     """Debian's chromium (never a browser downloaded by `playwright install`)."""
     candidates = [os.environ.get("PMDYN_CHROMIUM"), "/usr/bin/chromium", shutil.which("chromium")]
