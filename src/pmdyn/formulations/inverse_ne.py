@@ -7,12 +7,17 @@ Appendix B): the operations of the generated code after one joint common-subexpr
 singularity values among the outputs, plus the multiplications and additions of the 6 x 6 solve
 (:func:`pmdyn.codegen.reduced.solve_flops`).
 
-A Chapter 1 cell::
+A Chapter 1 cell (Table 1.1's row; ``THESIS_TOTALS`` and ``glue`` as in that chapter)::
 
     from pmdyn.formulations.inverse_ne import inverse_ops
-    ops = inverse_ops()          # {"total": ..., "mul": ..., "add": ..., "fn": ..., "parts": {...}, ...}
+    ne = inverse_ops()     # generated once into the kernel cache (about a minute), then read from it
+    row = ne["table_row"]  # kin_mul, kin_add, dyn_mul, dyn_add (+ fn, 0): the columns of Table 1.1
+    assert row["kin_mul"] + row["kin_add"] + row["dyn_mul"] + row["dyn_add"] + row["fn"] == ne["total"]
+    for part, n in ne["parts"].items():          # where the operations go
+        print(f"{part:<55} {n:5d}")
 
-(generated once and then read from the kernel cache, like the kernels).
+The split by kind of a single part can move a few operations between kinds (each cumulative lowering is its
+own CSE); the totals, ``table_row`` and ``mul``/``add`` of the whole are exact.
 """
 
 from __future__ import annotations
@@ -89,20 +94,36 @@ def _count(system, low):
               ("leg tips: position, velocity, acceleration", r"_(r|d|wr|ed|edd)\d+_\d+"),
               ("leg rates and accelerations", r"_(s|c).*|_(l|Ji|jb|g)\d*_\d+|.+_dd?"),
               ("leg dynamics (Kane, body frames)", r"_(k|tau)\d+_.*")]
-    chosen, parts, prev = [], {}, 0
+    def kinds(low_):
+        o = _ops_by_type(low_)
+        return dict(mul=sum(o.get(k, 0) for k in MUL_KINDS), add=sum(o.get(k, 0) for k in ADD_KINDS),
+                    fn=sum(v for k, v in o.items() if k not in MUL_KINDS + ADD_KINDS), total=low_["cse_ops"])
+
+    chosen, parts, split, prev = [], {}, {}, dict(mul=0, add=0, fn=0, total=0)
+
+    def step(label, now):
+        split[label] = {k: now[k] - prev[k] for k in now}
+        parts[label] = split[label]["total"]
+        return now
+
     for label, pattern in groups:
         for s in names:
             if s not in chosen and s not in speeds and re.fullmatch(pattern, s.name):
                 chosen.append(s)
-        n = _lower(system, [("y", sp.Matrix(chosen), False)])["cse_ops"]
-        parts[label] = n - prev
-        prev = n
-    n = _lower(system, _outputs(system)[:3])["cse_ops"]
-    parts["platform wrench, tip forces and the balance A f = W"] = n - prev
-    parts["IK guards"] = low["cse_ops"] - n
+        prev = step(label, kinds(_lower(system, [("y", sp.Matrix(chosen), False)])))
+    prev = step("platform wrench, tip forces and the balance A f = W", kinds(_lower(system, _outputs(system)[:3])))
+    step("IK guards", kinds(low))
     parts["6 x 6 solve"] = out["solve"]
+    split["6 x 6 solve"] = dict(mul=solve["mul"], add=solve["add"], fn=0, total=out["solve"])
     assert sum(parts.values()) == total
     out["parts"] = parts
+    out["parts_by_kind"] = split
+    # Table 1.1's split: the kinematics (pose -> twist, leg tips, leg rates; with the IK's guards) and the dynamics
+    kin = [label for label, _ in groups[:3]] + ["IK guards"]
+    dyn = [label for label in split if label not in kin]
+    out["table_row"] = dict(kin_mul=sum(split[k]["mul"] for k in kin), kin_add=sum(split[k]["add"] for k in kin),
+                            dyn_mul=sum(split[k]["mul"] for k in dyn), dyn_add=sum(split[k]["add"] for k in dyn),
+                            fn=sum(split[k]["fn"] for k in split))
     return out
 
 
@@ -132,7 +153,10 @@ def inverse_ops(task: ExtendedTask | None = None, legs="kane"):
     ``mul`` (multiplications, divisions, powers, with the solve's), ``add`` (additions, subtractions, negations,
     with the solve's), ``fn`` (other function calls), ``by_type`` (the generated code's counts by kind) and
     ``parts``: what each step adds (platform twist and its rate; the legs' tip kinematics; their rates; their
-    dynamics; the platform wrench, tip forces and balance; the IK guards; the solve), summing to ``total``.
+    dynamics; the platform wrench, tip forces and balance; the IK guards; the solve), summing to ``total``;
+    ``parts_by_kind``: the same by kind (mul, add, fn, total); and ``table_row``: Table 1.1's columns, ``kin_mul``,
+    ``kin_add`` (the first three parts and the guards) and ``dyn_mul``, ``dyn_add`` (the rest), with ``fn`` the
+    function calls outside them (0 here: the square roots of the IK count as powers, as in today's count).
     Read from the on-disk cache after the first call (which generates, about a minute).
     """
     meta, _ = _generated(ExtendedTask(fast=False) if task is None else task, legs)

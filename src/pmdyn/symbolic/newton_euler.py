@@ -34,7 +34,7 @@ from .inverse import jets
 from .lagrange import Dynamics, simplify_entry
 
 # part of the cache key of code generated from twist_inverse_system: bump when its output changes
-NE_VERSION = "pmdyn-ne-6"
+NE_VERSION = "pmdyn-ne-7"
 
 
 def _split(eta, x, y):
