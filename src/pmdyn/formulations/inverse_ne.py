@@ -37,6 +37,9 @@ from ..symbolic.newton_euler import NE_VERSION, twist_inverse_system
 from .srspm import ExtendedTask
 
 MUL_KINDS = ("MUL", "DIV", "POW")
+#: the parameters a hand-derived count would take as zero: every product of inertia, the z offsets of the joints
+SIMPLIFIED = tuple(f"I_{b}_{k}" for b in ("p", "rod", "cyl") for k in ("xy", "xz", "yz")) + tuple(
+    f"{ab}{i}_z" for ab in "ab" for i in range(1, 7))
 ADD_KINDS = ("ADD", "SUB", "NEG")
 
 
@@ -127,17 +130,31 @@ def _count(system, low):
     return out
 
 
-def _generated(task: ExtendedTask, legs="kane"):
+def _zeroed(system, zero):
+    """The system with the parameters named in ``zero`` set to 0 (what-if counts only: the generated code keeps
+    every parameter a symbol)."""
+    if not zero:
+        return system
+    rep = {p: sp.Integer(0) for p in system["inputs"][3][1] if p.name in set(zero)}
+    out = dict(system)
+    out["prologue"] = [(s, sp.sympify(e).xreplace(rep)) for s, e in system["prologue"]]
+    for k in ("A", "W", "dets", "QT", "guards"):
+        out[k] = system[k].xreplace(rep)
+    return out
+
+
+def _generated(task: ExtendedTask, legs="kane", zero=()):
     """(meta, Python source) of the generated twist-organised inverse dynamics, from the on-disk cache
     (:mod:`pmdyn.codegen.cache`; generated on first use: the derivation, two lowerings and the count's breakdown)."""
-    key = hashlib.sha256("|".join([NE_VERSION, GENERATOR_VERSION, task.model.key, legs]).encode()).hexdigest()
+    zero = tuple(sorted(zero))
+    key = hashlib.sha256("|".join([NE_VERSION, GENERATOR_VERSION, task.model.key, legs, *zero]).encode()).hexdigest()
 
     def build(tmp: Path):
-        system = twist_system(task, legs=legs)
+        system = _zeroed(twist_system(task, legs=legs), zero)
         low = _lower(system, _outputs(system, qx=True))
         (tmp / "inverse.py").write_text(low["py_src"])
         count = _count(system, _lower(system, _outputs(system)))
-        return dict(name="srspm-inverse-twist", generator=NE_VERSION, legs=legs, ops=count,
+        return dict(name="srspm-inverse-twist", generator=NE_VERSION, legs=legs, zero=list(zero), ops=count,
                     blocks=[b.to_json() for b in low["blocks"]])
 
     def loader(entry, meta):
@@ -146,7 +163,7 @@ def _generated(task: ExtendedTask, legs="kane"):
     return cache.load(key, build, loader, "the twist-organised inverse dynamics")
 
 
-def inverse_ops(task: ExtendedTask | None = None, legs="kane"):
+def inverse_ops(task: ExtendedTask | None = None, legs="kane", zero=()):
     """The operation count of the twist-organised inverse dynamics of the SRSPM, counted like today's.
 
     Returns a dict: ``total`` (generated operations after CSE + the 6 x 6 solve), ``generated``, ``solve``,
@@ -158,8 +175,12 @@ def inverse_ops(task: ExtendedTask | None = None, legs="kane"):
     ``kin_add`` (the first three parts and the guards) and ``dyn_mul``, ``dyn_add`` (the rest), with ``fn`` the
     function calls outside them (0 here: the square roots of the IK count as powers, as in today's count).
     Read from the on-disk cache after the first call (which generates, about a minute).
+
+    ``zero``: names of parameters set to zero, for a what-if count of what the generality of the description
+    costs (e.g. :data:`SIMPLIFIED`: the products of inertia and the joints' z offsets, which hand-derived counts
+    such as Khalil and Guegan's take as zero); the generated code never does this.
     """
-    meta, _ = _generated(ExtendedTask(fast=False) if task is None else task, legs)
+    meta, _ = _generated(ExtendedTask(fast=False) if task is None else task, legs, zero)
     return meta["ops"]
 
 
@@ -189,4 +210,4 @@ class TwistInverse:
         return f, b["Qx"].dense(flat)[:, 0]
 
 
-__all__ = ["inverse_ops", "twist_system", "TwistInverse"]
+__all__ = ["inverse_ops", "twist_system", "TwistInverse", "SIMPLIFIED"]
