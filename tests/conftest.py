@@ -84,10 +84,15 @@ def shared_derivations():
 
 
 def _build_srspm_ecs():
-    from pmdyn.formulations.inverse_ne import TwistInverse
     from pmdyn.formulations.srspm import ExtendedTask
 
     ExtendedTask()
+
+
+def _build_twist_inverse():
+    from pmdyn.formulations.inverse_ne import TwistInverse
+    from pmdyn.formulations.srspm import ExtendedTask
+
     TwistInverse(ExtendedTask(fast=False))
 
 
@@ -108,11 +113,12 @@ def _build_six_rss():
 #: the expensive generated models (minutes each on a cold cache), the test modules that need them, and the
 #: share of the work each pytest-xdist worker generates first (about equal halves for two workers)
 PREBUILD = [
-    ("the SRSPM's ECS kernels and twist inverse dynamics", _build_srspm_ecs, None),
+    ("the SRSPM's ECS kernels", _build_srspm_ecs, None),
+    ("the SRSPM's twist-organised inverse dynamics", _build_twist_inverse, ("test_inverse_twist",)),
     ("the SRSPM's configuration-space kernels", _build_srspm_configuration, ("test_srspm_classical",)),
     ("the 6-RSS kernels (consistent and companion coupler)", _build_six_rss, ("test_six_rss",)),
 ]
-PREBUILD_SHARE = {2: [[2], [0, 1]]}
+PREBUILD_SHARE = {2: [[3], [0, 1, 2]]}
 
 
 @pytest.fixture(scope="session", autouse=True)
