@@ -11,11 +11,14 @@ motion, the organisation of Newton-Euler algorithms such as Khalil and Guegan's:
    position and rotation; its wrench about the centre of mass, ``F = m (a - g)``,
    ``N = R (I alpha_b + omega_b x I omega_b)``;
 2. per leg, the tip ``e(x)`` of the constraint ``eta = f(y) - e(x)`` (a point of the platform,
-   ``e = p + r`` with ``r = R s``), its velocity ``v + omega x r`` and acceleration
-   ``a + alpha x r + omega x (omega x r)``; the leg vector replaces the pose in the closed-form IK, and
-   the leg's rates are ``yd = J_y^-1 ed`` and ``ydd = J_y^-1 (edd - Jd_y yd)`` with ``J_y = df/dy``;
-3. per leg, its share ``tau_y = M_yy ydd + h_y + G_y`` of the extended-space dynamics (the same derivation)
-   and the force at its tip, ``phi = J_y^-T tau_y``; the inputs act through ``w = J_y^-T B_y``;
+   ``e = p + r`` with ``r = R s``), its velocity ``v + omega x r`` and acceleration ``a + K r``
+   (``K = [alpha]x + [omega]x^2``, once for the platform); the leg vector replaces the pose in the closed-form
+   IK (whose sines and cosines become intermediates), and the leg's rates are ``yd = J_y^-1 ed`` and
+   ``ydd = J_y^-1 edd - J_y^-1 Jd_y yd`` with ``J_y = df/dy`` (``J_y^-1 = D^-1 J_y^T`` where the Gram matrix D
+   of its columns simplifies to a diagonal one, as for a U-joint and a prismatic joint along the leg);
+3. per leg, its share ``tau_y = M_yy ydd + h_y + G_y`` of the extended-space dynamics, by default in Kane's
+   form body by body in the body frames (``legs="kane"``; ``"lagrange"`` takes the derived M, h, G), and the
+   force at its tip, ``phi = J_y^-T tau_y``; the inputs act through ``w = J_y^-T B_y``;
 4. the balance of the platform: ``A u = W``, ``A = sum [w; r x w]``,
    ``W = [F; N] + sum [phi; r x phi]`` (6 x 6, solved at run time like ``H u = r``).
 
@@ -118,6 +121,7 @@ def twist_inverse_system(mech: Mechanism, dyn: Dynamics, closed_form: dict, inde
     input_matrix : constant Matrix B (n x n_u), Q = B u; the pose rows must be zero
     accel_symbols : the symbols of qdd, one per coordinate
     platform : the name of the body moved by x alone
+    legs : "kane" (the legs' dynamics body by body, in body frames) or "lagrange" (``dyn.M``, ``dyn.h``, ``dyn.G``)
 
     Returns ``(prologue, A, W, dets, QT, leg_vectors)``: ordered definitions, in x, xd, xdd and the parameters (the leg
     rates and accelerations among them, as the symbols ``qd[k]``, ``accel_symbols[k]``); the 6 x n_u matrix A
