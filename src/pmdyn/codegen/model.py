@@ -48,7 +48,7 @@ class Model:
         m = mechanism
         q, qd, u, p = m.coordinates, m.speeds(), m.inputs, m.parameters
         self.kernel = generate(self.key, f"{m.name}-dynamics", [("q", q), ("qd", qd), ("u", u), ("p", p)],
-                               self._dynamics_outputs, backend)
+                               self.dynamics_outputs, backend)
         self.energy_kernel = generate(self.key, f"{m.name}-energy", [("q", q), ("qd", qd), ("p", p)],
                                       lambda: [("T", sp.Matrix([self.dynamics.T]), False),
                                                ("V", sp.Matrix([self.dynamics.V]), False)], backend)
@@ -67,11 +67,15 @@ class Model:
         """The symbolic derivation (computed on first use)."""
         return derive(self.mechanism, angular=self.angular)
 
-    def _dynamics_outputs(self):
+    def dynamics_outputs(self):
+        """The dynamics kernel's outputs [("M", M, True), ("h", h, False), ("G", ...), ("Q", ...), ("gamma", ...)]
+        (symbolic; J_eta is in the constraint kernel)."""
         # J_eta lives in the constraint kernel only: the dynamics kernel is evaluated where J is already known
         d = self.dynamics
         return [("M", d.M, True), ("h", d.h, False), ("G", d.G, False), ("Q", d.Q, False),
                 ("gamma", d.gamma, False)]
+
+    _dynamics_outputs = dynamics_outputs
 
     def parameters(self, values):
         """The run-time parameter vector from a mapping {symbol or name: value}."""

@@ -16,93 +16,95 @@ from __future__ import annotations
 import numpy as np
 
 from ..codegen.model import Model
-from ..errors import ParameterError
 from ..mechanisms import six_rss
 from ..mechanisms.six_rss import SixRSSParameters, extended_mechanism, parameter_values
-from . import srspm as _srspm
+from . import extended as _ext
 from .constrained import COND_LIMIT, Projection
-from .srspm import ExtendedTask
+from .extended import ActuatorSpace, Specification, TaskSpace, register
 
 POSE = slice(0, 6)
 PHI = slice(6, 12)
 PSI = slice(12, 18)
 THETA = slice(18, 24)
 
-_MODELS = {}
+
+def _configuration(params, x):
+    theta, phi, psi = six_rss.ik(params, x)
+    return np.concatenate([x, phi, psi, theta])
+
+
+#: The 6-RSS as a specification of the generic ECS formulations (:mod:`pmdyn.formulations.extended`); the
+#: description option ``coupler`` ("consistent" or "companion", :func:`pmdyn.mechanisms.six_rss.extended_mechanism`).
+SPEC = register(Specification(
+    name="six-rss", title="6-RSS parallel manipulator (rotary cranks, spherical couplers)",
+    mechanism=lambda coupler="consistent": extended_mechanism(coupler=coupler),
+    task=("x", "y", "z", "c1", "c2", "c3"), actuated=tuple(f"theta_{i}" for i in range(1, 7)),
+    inverse_kinematics=six_rss.inverse_kinematics, parameters=SixRSSParameters, parameter_values=parameter_values,
+    configuration=_configuration, inputs="torques", input_unit="N m"))
 
 
 def extended_model(backend=None, coupler="consistent") -> Model:
     """The generated 6-RSS ECS model (kernels loaded once per process, backend and coupler model)."""
-    key = (backend or "default", coupler)
-    if key not in _MODELS:
-        _MODELS[key] = Model(extended_mechanism(coupler=coupler), backend=backend)
-    return _MODELS[key]
+    return _ext.extended_model(SPEC, backend, coupler=coupler)
 
 
 def task_inverse_system(model: Model, projection: Projection):
     """The symbolic task-space inverse dynamics H tau = r of the 6-RSS
-    (:func:`pmdyn.formulations.srspm.task_inverse_system` with the 6-RSS IK)."""
-    return _srspm.task_inverse_system(model, projection, six_rss.inverse_kinematics)
+    (:func:`pmdyn.formulations.extended.task_inverse_system` with the 6-RSS IK)."""
+    return _ext.task_inverse_system(model, projection, six_rss.inverse_kinematics)
 
 
 def reduced_task_kernel(model: Model, projection: Projection, cond_limit=COND_LIMIT):
-    """The compiled ECS -> task-space right-hand side of the 6-RSS (:func:`pmdyn.formulations.srspm.reduced_task_kernel`
+    """The compiled ECS -> task-space right-hand side of the 6-RSS (:func:`pmdyn.formulations.extended.task_kernel`
     with the 6-RSS IK, whose guards need no run-time limits). None without a C backend."""
-    return _srspm.reduced_task_kernel(model, projection, cond_limit, six_rss.inverse_kinematics, limits=())
+    return _ext.task_kernel(model, projection, six_rss.inverse_kinematics, (), cond_limit)
 
 
-class SixRSSTask(ExtendedTask):
-    """6-RSS ECS mapped to task space: the state is (x, xdot), x = (x, y, z, c1, c2, c3).
+class SixRSSTask(TaskSpace):
+    """6-RSS ECS mapped to task space: the state is (x, xdot), x = (x, y, z, c1, c2, c3)
+    (:class:`~pmdyn.formulations.extended.TaskSpace` on :data:`SPEC`).
 
     The inputs (:attr:`torques`, alias :attr:`forces`) are the six motor torques (N m) about the crank axes.
     :meth:`inverse_dynamics` returns (tau, Q_x); :meth:`legs` gives the crank angles theta.
     ``coupler="companion"`` selects the companion's inconsistent coupler angular velocity (for comparison only,
-    :func:`pmdyn.mechanisms.six_rss.extended_mechanism`)."""
+    :func:`pmdyn.mechanisms.six_rss.extended_mechanism`). ``compiled=False`` (older spelling ``fast=False``)
+    selects the numpy path.
+
+    Example
+    -------
+    >>> from pmdyn.formulations.six_rss import SixRSSTask
+    >>> tau, _ = SixRSSTask().inverse_dynamics([0, 0, 0.3, 0, 0, 0], [0] * 6, [0] * 6)
+    >>> tau.shape
+    (6,)
+    """
 
     name = "six-rss-task"
-    indep = list(range(6))
 
-    def __init__(self, params: SixRSSParameters | None = None, backend=None, cond_limit=COND_LIMIT, fast=True,
-                 coupler="consistent"):
-        # the generic body of ExtendedTask.__init__ on the 6-RSS model (the SRSPM one builds the SRSPM)
-        self.params = params if params is not None else SixRSSParameters.thesis()
-        self.model = extended_model(backend, coupler)
-        self.p = self.model.parameters(parameter_values(self.params))
-        bJ = self.model.constraint_kernel.block("J")
-        self.projection = Projection(24, self.indep, bJ.rows, bJ.cols, 18)
-        self.cond_limit = cond_limit
-        self._forces = np.zeros(6)
-        self.fast = reduced_task_kernel(self.model, self.projection, cond_limit) if fast else None
-        if self.fast is not None:
-            self.fast.set_parameters(self.p, np.zeros(0))
-            self.fast.u[:] = self._forces
-            self._forces = self.fast.u
+    def __init__(self, params: SixRSSParameters | None = None, backend=None, cond_limit=COND_LIMIT, fast=None,
+                 coupler="consistent", compiled=True):
+        super().__init__(SPEC, params, backend, cond_limit, compiled=compiled if fast is None else fast,
+                         coupler=coupler)
 
-    @property
-    def torques(self):
-        """The six motor torques (N m) applied by :meth:`rhs`."""
-        return self._forces
-
-    @torques.setter
-    def torques(self, value):
-        value = np.asarray(value, dtype=float)
-        if value.shape != (6,) or not np.isfinite(value).all():
-            raise ParameterError(f"torques must be 6 finite motor torques (N m), got {value!r}")
-        self._forces[:] = value
-
-    def configuration(self, x, t=None):
-        theta, phi, psi = six_rss.ik(self.params, x)
-        return np.concatenate([x, phi, psi, theta])
-
-    def legs(self, q):
-        """The crank angles theta_1..6 (rad)."""
-        return q[THETA]
+    torques = TaskSpace.inputs
 
     def crank_rates(self, x, xdot):
         """(theta, thetadot) at the task state (x, xdot)."""
-        y = self._inverse_arguments(x, xdot, np.zeros(6), None)[0]
-        q, qd, _ = self.expand(y)
-        return q[THETA], qd[THETA]
+        return self.actuator_rates(x, xdot)
+
+
+class SixRSSActuator(ActuatorSpace):
+    """6-RSS ECS mapped to actuator space: the state is (theta, thetadot), the crank angles
+    (:class:`~pmdyn.formulations.extended.ActuatorSpace` on :data:`SPEC`)."""
+
+    name = "six-rss-actuator"
+
+    def __init__(self, params: SixRSSParameters | None = None, backend=None, cond_limit=COND_LIMIT, tol=1e-13,
+                 max_iter=25, coupler="consistent"):
+        super().__init__(SPEC, params, backend, cond_limit, tol=tol, max_iter=max_iter, coupler=coupler)
+
+
+FORMULATIONS = {"ecs-task": SixRSSTask, "ecs-actuator": SixRSSActuator}
+SPEC.formulations.update(FORMULATIONS)
 
 
 def heave_profile(t, z_i=0.3, z_f=0.4, t_f=None, a_max=0.8 * 9.8):

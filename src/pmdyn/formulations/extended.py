@@ -1,0 +1,706 @@
+"""The extended-configuration-space (ECS) dynamics of any parallel manipulator, mapped to independent coordinates.
+
+A mechanism enters through a :class:`Specification`: its extended description (coordinates, bodies,
+constraints, inputs), which of its coordinates are the task coordinates and which are actuated, the symbolic
+closed-form inverse kinematics of the other coordinates with its guards, and its parameter values and run-time
+limits. Every size (coordinates, constraints, task and actuator dimensions, inputs) comes from the description.
+
+* :class:`TaskSpace` (thesis Sec. 5.2): state (x, xdot), x the task coordinates. The other coordinates come
+  from the closed-form IK at every call, the velocities from qdot = S xdot with S = [I; -J_eta,y^-1 J_eta,x]
+  (Eq. 5.6), J_eta,y block diagonal when the legs decouple (:class:`~pmdyn.formulations.constrained.BlockSolver`).
+  With a C compiler its right-hand side and inverse dynamics are one generated C function each
+  (:func:`task_kernel`, :mod:`pmdyn.codegen.reduced`); its numpy path is the reference the tests compare with.
+* :class:`ActuatorSpace` (thesis Sec. 5.3): state (theta, thetadot), the actuated coordinates. The others come
+  from Newton-Raphson root tracking on the constraints, warm-started from the last call.
+* :class:`ActuatorKinematics`: the actuated coordinates, their first and second time derivatives and
+  J = d theta / dx at a task state, generated from the closed-form IK by forward-mode jets
+  (:func:`pmdyn.symbolic.inverse.jets`): the actuator-space kinematics of the controllers.
+
+The specifications of the shipped mechanisms are registered by name (:func:`models`, :func:`specification`);
+:func:`register` adds another.
+
+Example
+-------
+>>> from pmdyn.formulations.extended import models, specification
+>>> sorted(models())
+['six-rss', 'srspm']
+>>> spec = specification("six-rss")
+>>> spec.task, spec.actuated[:2]
+(('x', 'y', 'z', 'c1', 'c2', 'c3'), ('theta_1', 'theta_2'))
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+import sympy as sp
+
+from .. import validation as check
+from ..codegen.kernel import generate
+from ..codegen.model import Model
+from ..codegen.reduced import BLOCK_SINGULAR, FORCE_MAP_SINGULAR, GUARD, NOT_SPD, ReducedKernel, generate_reduced
+from ..description.mechanism import Mechanism
+from ..errors import KinematicsError, ParameterError, SingularityError
+from ..kinematics.tracking import newton
+from ..symbolic.inverse import INVERSE_VERSION, inverse_dynamics_system, jets
+from .constrained import COND_LIMIT, Formulation, Projection, solve_spd
+
+__all__ = ["Specification", "register", "specification", "models", "extended_model", "task_inverse_system",
+           "task_kernel", "TaskSpace", "ActuatorSpace", "ActuatorKinematics", "FORMULATIONS"]
+
+#: part of the cache key of the generated actuator kinematics: bump when its output changes
+KINEMATICS_VERSION = "pmdyn-actuator-kinematics-1"
+
+
+def _no_limits():
+    return ()
+
+
+def _no_limit_values(params):
+    return np.zeros(0)
+
+
+@dataclass(frozen=True, eq=False)
+class Specification:
+    """What the generic extended-space formulations need of one mechanism.
+
+    Parameters
+    ----------
+    name : str
+        The model's name (``pmdyn simulate --model NAME``), e.g. ``"srspm"``.
+    title : str
+        One line for listings, e.g. ``"semi-regular Stewart platform (6-UPS)"``.
+    mechanism : callable
+        ``mechanism(**options) -> Mechanism``: the extended description (all coordinates, the constraints,
+        the inputs and the generalised forces they apply).
+    task, actuated : tuple of str
+        Names of the task coordinates (the independent coordinates of :class:`TaskSpace`) and of the actuated
+        coordinates (those of :class:`ActuatorSpace`), as in the description.
+    inverse_kinematics : callable
+        ``inverse_kinematics() -> (values, guards)``: every coordinate that is not a task coordinate as a
+        sympy expression in the task coordinates and the parameters, and a list of ``(leg, reason,
+        expression)`` positive exactly where the map is valid.
+    parameters : type
+        The parameter class; ``parameters.thesis()`` gives the default set.
+    parameter_values : callable
+        ``parameter_values(params) -> {symbol name: value}`` for every parameter symbol of the description.
+    limits, limit_values : callable
+        The run-time limit symbols of the guards (``limits() -> tuple of Symbols``) and their values
+        (``limit_values(params) -> array``); default none.
+    configuration : callable, optional
+        ``configuration(params, x) -> q``: a numeric closed-form IK of all coordinates (to word its errors
+        in the mechanism's terms); default: the generated closed form of ``inverse_kinematics``.
+    columns : tuple of str, optional
+        Output column names of (task coordinates..., actuated coordinates...); default their names.
+    inputs, input_unit : str
+        What the inputs are called and their unit, e.g. ``"forces"``, ``"N"`` or ``"torques"``, ``"N m"``.
+    pose : bool
+        The task coordinates are a platform pose (x, y, z, c1, c2, c3): arguments are checked as poses.
+    """
+
+    name: str
+    title: str
+    mechanism: Callable[..., Mechanism]
+    task: tuple
+    actuated: tuple
+    inverse_kinematics: Callable[[], tuple]
+    parameters: type
+    parameter_values: Callable[[object], dict]
+    limits: Callable[[], tuple] = _no_limits
+    limit_values: Callable[[object], np.ndarray] = _no_limit_values
+    configuration: Callable | None = None
+    columns: tuple | None = None
+    inputs: str = "forces"
+    input_unit: str = "N"
+    pose: bool = True
+    formulations: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        object.__setattr__(self, "task", tuple(self.task))
+        object.__setattr__(self, "actuated", tuple(self.actuated))
+        if self.columns is not None and len(self.columns) != len(self.task) + len(self.actuated):
+            raise ParameterError(f"model {self.name!r}: {len(self.columns)} column names for "
+                                 f"{len(self.task)} task and {len(self.actuated)} actuated coordinates")
+
+    @property
+    def task_columns(self):
+        """Output names of the task coordinates."""
+        return tuple(self.columns[:len(self.task)]) if self.columns else self.task
+
+    @property
+    def actuator_columns(self):
+        """Output names of the actuated coordinates."""
+        return tuple(self.columns[len(self.task):]) if self.columns else self.actuated
+
+    def default_parameters(self):
+        """The mechanism's default parameter set (``parameters.thesis()``)."""
+        return self.parameters.thesis()
+
+    def check_parameters(self, params):
+        """``params`` or the default set; raises :class:`~pmdyn.errors.ParameterError` for a wrong type."""
+        if params is None:
+            return self.default_parameters()
+        if not isinstance(params, self.parameters):
+            raise ParameterError(f"params of model {self.name!r} must be {self.parameters.__name__} (or None for "
+                                 f"the default), got {type(params).__name__}")
+        return params
+
+    def indices(self, mechanism: Mechanism):
+        """(task indices, actuated indices) of the coordinates in ``mechanism``."""
+        names = [c.name for c in mechanism.coordinates]
+        missing = [c for c in self.task + self.actuated if c not in names]
+        if missing:
+            raise ParameterError(f"model {self.name!r}: no coordinate(s) {missing} in {mechanism.name!r}")
+        return [names.index(c) for c in self.task], [names.index(c) for c in self.actuated]
+
+
+# ---- registry -------------------------------------------------------------------------------------------
+_BUILTIN = {"srspm": "pmdyn.formulations.srspm", "six-rss": "pmdyn.formulations.six_rss"}
+_REGISTRY: dict = {}
+
+
+def register(spec: Specification, replace=False):
+    """Add a mechanism's specification to the registry (:func:`models`); returns it.
+
+    >>> from pmdyn.formulations.extended import register, specification
+    >>> register(specification("srspm")) is specification("srspm")
+    True
+    """
+    if not isinstance(spec, Specification):
+        raise ParameterError(f"register needs a Specification, got {type(spec).__name__}")
+    known = _REGISTRY.get(spec.name)
+    if known is not None and known is not spec and not replace:
+        raise ParameterError(f"a model named {spec.name!r} is registered already (replace=True overrides it)")
+    _REGISTRY[spec.name] = spec
+    return spec
+
+
+def specification(model) -> Specification:
+    """The :class:`Specification` of a model name (see :func:`models`), or ``model`` itself if it is one.
+
+    >>> from pmdyn.formulations.extended import specification
+    >>> specification("srspm").actuated
+    ('l_1', 'l_2', 'l_3', 'l_4', 'l_5', 'l_6')
+    """
+    if isinstance(model, Specification):
+        return model
+    if model in _BUILTIN and model not in _REGISTRY:
+        importlib.import_module(_BUILTIN[model])           # registers itself
+    if model not in _REGISTRY:
+        check.choice(model, "model", sorted(set(_BUILTIN) | set(_REGISTRY)))
+    return _REGISTRY[model]
+
+
+def models() -> dict:
+    """Every registered model: {name: :class:`Specification`} (the shipped ones loaded on first call).
+
+    >>> from pmdyn.formulations.extended import models
+    >>> models()["srspm"].title
+    'semi-regular Stewart platform manipulator (6-UPS)'
+    """
+    for name in _BUILTIN:
+        specification(name)
+    return dict(sorted(_REGISTRY.items()))
+
+
+_MODELS = {}
+
+
+def extended_model(spec, backend=None, **options) -> Model:
+    """The generated model of a specification's description (kernels loaded once per process, backend and
+    description ``options``, e.g. the 6-RSS's ``coupler``)."""
+    spec = specification(spec)
+    key = (spec.name, backend or "default", tuple(sorted(options.items())))
+    if key not in _MODELS:
+        _MODELS[key] = Model(spec.mechanism(**options), backend=backend)
+    return _MODELS[key]
+
+
+# ---- the symbolic inverse dynamics and the compiled right-hand side -------------------------------------
+def _blocks(projection: Projection):
+    solver = projection.solver
+    if not solver.batched:
+        return [(list(map(int, r)), list(map(int, projection.dep[c]))) for r, c in solver.blocks]
+    block_cols = projection.dep[solver.block_cols]
+    return [(list(map(int, r)), list(map(int, c))) for r, c in zip(solver.block_rows, block_cols)]
+
+
+def task_inverse_system(model: Model, projection: Projection, inverse_kinematics):
+    """The symbolic inverse dynamics H u = r of the ECS mapped to task space (:mod:`pmdyn.symbolic.inverse`):
+    (prologue, H, r, dets, tau, xd symbols, xdd symbols), from the model's derivation and the closed-form IK
+    (``inverse_kinematics()`` returns (values, guards), :class:`Specification`)."""
+    mech = model.mechanism
+    B = sp.Matrix(mech.forces).jacobian(sp.Matrix(mech.inputs))
+    if B.free_symbols:
+        raise ValueError("the inverse dynamics needs forces linear in the inputs with constant coefficients")
+    values, _ = inverse_kinematics()
+    qdd = [sp.Symbol(f"{c.name}_dd", real=True) for c in mech.coordinates]
+    indep = list(map(int, projection.indep))
+    prologue, H, r, dets, tau = inverse_dynamics_system(model.dynamics, values, indep, _blocks(projection), B, qdd)
+    speeds = mech.speeds()
+    return prologue, H, r, dets, tau, [speeds[i] for i in indep], [qdd[i] for i in indep]
+
+
+_REDUCED = {}
+
+
+def task_kernel(model: Model, projection: Projection, inverse_kinematics, limits=(), cond_limit=COND_LIMIT):
+    """The compiled ECS -> task-space right-hand side and inverse dynamics of the model
+    (:mod:`pmdyn.codegen.reduced`): the symbolic closed-form IK, the model's constraint Jacobian and dynamics
+    and the per-leg block reduction in one C function, with the inverse dynamics of
+    :func:`task_inverse_system`. ``limits``: the run-time symbols of the IK's guards. None without a C backend.
+    Each call returns its own buffers (parameters, inputs) on the one loaded library."""
+    limits = tuple(limits)
+    key = (model.key, model.kernel.kind, cond_limit)
+    if key not in _REDUCED:
+        mech = model.mechanism
+        values, guards = inverse_kinematics()
+        index = {c: i for i, c in enumerate(mech.coordinates)}
+        mapping = [(index[c], e) for c, e in values.items()]
+        solver = projection.solver
+        indep = list(map(int, projection.indep))
+        if not solver.batched:
+            raise ValueError(f"{mech.name}: the compiled path needs equal square blocks of J_y (one per leg)")
+
+        def inverse():
+            prologue, H, r, dets, _, xd, xdd = task_inverse_system(model, projection, inverse_kinematics)
+            return prologue, H, r, dets, xd, xdd
+
+        _REDUCED[key] = generate_reduced(
+            f"{mech.name}-task-rhs", model.key, mapping, [(f"leg {i} {why}", e) for i, why, e in guards],
+            [mech.coordinates[i] for i in indep], mech.parameters, limits, q_symbols=mech.coordinates,
+            qd_symbols=mech.speeds(), u_symbols=mech.inputs, jacobian=lambda: model.dynamics.J,
+            dynamics=model.dynamics_outputs, n=mech.n, indep=indep, backend=model.kernel.kind,
+            block_rows=solver.block_rows, block_cols=projection.dep[solver.block_cols], inverse=inverse,
+            inverse_version=INVERSE_VERSION, cond_limit=cond_limit)
+    kern = _REDUCED[key]
+    return None if kern is None else ReducedKernel(kern.entry, kern.meta)
+
+
+# ---- generated closed forms: the coordinates and the actuator kinematics at a task state -----------------
+def _resolve(defs, exprs):
+    """The expressions with the ordered definitions substituted (the kernel generator CSEs them again)."""
+    sub = {}
+    for s, e in defs:
+        sub[s] = e.xreplace(sub)
+    return [sp.sympify(e).xreplace(sub) for e in exprs]
+
+
+class ActuatorKinematics:
+    """The actuated coordinates of a mechanism at a task state, generated from its closed-form IK.
+
+    ``(theta, thetadot, thetaddot, J) = kin(x, xdot, xddot)`` with J = d theta / dx: the values, first and second
+    time derivatives come from forward-mode jets along the closed form's expression graph
+    (:func:`pmdyn.symbolic.inverse.jets`), J from its derivative; ``xddot=None`` gives thetaddot = Jdot xdot.
+    Also :meth:`coordinates`: every coordinate q at the task coordinates x. One generated kernel each
+    (compiled C where available), evaluated with the run-time parameters and limits.
+
+    A guard of the IK that fails raises :class:`~pmdyn.errors.KinematicsError` naming the leg and the reason.
+
+    Example
+    -------
+    >>> from pmdyn.formulations.extended import ActuatorKinematics
+    >>> kin = ActuatorKinematics("srspm")
+    >>> th, thd, thdd, J = kin([0, 0, 1.1, 0, 0, 0], [0, 0, 0.1, 0, 0, 0])
+    >>> th.shape, J.shape, bool(abs(thd @ thd - 0.06) < 1e-3)
+    ((6,), (6, 6), True)
+    """
+
+    def __init__(self, spec, params=None, backend=None, model: Model | None = None, p=None):
+        self.spec = spec = specification(spec)
+        self.params = spec.check_parameters(params)
+        self.model = model if model is not None else extended_model(spec, backend)
+        mech = self.model.mechanism
+        self.task_index, self.actuated_index = spec.indices(mech)
+        self.p = self.model.parameters(spec.parameter_values(self.params)) if p is None else p
+        self.lim = np.asarray(spec.limit_values(self.params), dtype=float)
+        q = mech.coordinates
+        x = [q[i] for i in self.task_index]
+        xd = [sp.Symbol(f"{s.name}_d", real=True) for s in x]
+        xdd = [sp.Symbol(f"{s.name}_dd", real=True) for s in x]
+        lim = tuple(spec.limits())
+        self._guards = None
+
+        def outputs_kinematics():
+            values, guards = spec.inverse_kinematics()
+            task = set(x)
+            closed = {c: (c if c in task else values[c]) for c in (q[i] for i in self.actuated_index)}
+            exprs = [closed[q[i]] for i in self.actuated_index]
+            defs, vals, firsts, seconds = jets(exprs, x, xd, xdd)
+            vals, firsts, seconds = (_resolve(defs, e) for e in (vals, firsts, seconds))
+            J = sp.Matrix(exprs).jacobian(sp.Matrix(x))
+            g = sp.Matrix([e for _, _, e in guards])
+            return [("a", sp.Matrix(vals), False), ("ad", sp.Matrix(firsts), False),
+                    ("add", sp.Matrix(seconds), False), ("J", J, False), ("guards", g, False)]
+
+        def outputs_coordinates():
+            values, guards = spec.inverse_kinematics()
+            full = sp.Matrix([values.get(c, c) for c in q])
+            return [("q", full, False), ("guards", sp.Matrix([e for _, _, e in guards]), False)]
+
+        key = hashlib.sha256(f"{KINEMATICS_VERSION}|{self.model.key}|{spec.task}|{spec.actuated}".encode()).hexdigest()
+        kind = self.model.kernel.kind
+        self._kin = generate(key, f"{mech.name}-actuator-kinematics",
+                             [("x", x), ("xd", xd), ("xdd", xdd), ("lim", lim), ("p", mech.parameters)],
+                             outputs_kinematics, kind)
+        self._cf = generate(key, f"{mech.name}-closed-form", [("x", x), ("lim", lim), ("p", mech.parameters)],
+                            outputs_coordinates, kind)
+        b = self._kin.blocks
+        self._b = [b[k] for k in ("a", "ad", "add", "J", "guards")]
+        self._cb = [self._cf.blocks[k] for k in ("q", "guards")]
+        self.n_task, self.n_act = len(self.task_index), len(self.actuated_index)
+        self._zero = np.zeros(self.n_task)
+
+    def _guard_labels(self):
+        if self._guards is None:
+            self._guards = [(i, why) for i, why, _ in self.spec.inverse_kinematics()[1]]
+        return self._guards
+
+    def _check(self, g, x):
+        if not (g > 0).all():
+            k = int(np.argmax(~(g > 0)))
+            leg, why = self._guard_labels()[k]
+            if self.spec.configuration is not None:
+                self.spec.configuration(self.params, np.asarray(x, float))   # the mechanism's own wording
+            raise KinematicsError(f"{self.spec.name}: closed-form inverse kinematics fails at leg {leg} ({why}) "
+                                  f"at x = {np.array2string(np.asarray(x, float), precision=6)}")
+
+    def __call__(self, x, xdot, xddot=None):
+        flat = self._kin(x, xdot, self._zero if xddot is None else xddot, self.lim, self.p)
+        a, ad, add, J, g = (blk.dense(flat) for blk in self._b)
+        self._check(g[:, 0], x)
+        return a[:, 0], ad[:, 0], add[:, 0], J
+
+    def coordinates(self, x):
+        """Every coordinate q (the description's order) at the task coordinates x."""
+        flat = self._cf(x, self.lim, self.p)
+        q, g = (blk.dense(flat) for blk in self._cb)
+        self._check(g[:, 0], x)
+        return q[:, 0]
+
+
+# ---- the formulations -----------------------------------------------------------------------------------
+class _Where:
+    """Where an evaluation happens, formatted only if an error message needs it."""
+
+    __slots__ = ("t", "q", "index")
+
+    def __init__(self, t, q, index=slice(0, 6)):
+        self.t, self.q, self.index = t, q, index
+
+    def __format__(self, spec):
+        pose = np.array2string(np.asarray(self.q)[self.index], precision=5)
+        return f" at t = {self.t:.6g} s (pose {pose})" if self.t is not None else f" at pose {pose}"
+
+    def __str__(self):
+        return format(self, "")
+
+
+class Extended(Formulation):
+    """What the ECS formulations share: the model of a :class:`Specification`, its parameters, the projection
+    onto the independent coordinates ``indep`` and the inputs applied by :meth:`rhs`."""
+
+    #: "task" or "actuated": which coordinates are independent
+    independent = "task"
+
+    def __init__(self, spec, params=None, backend=None, cond_limit=COND_LIMIT, **options):
+        self.spec = spec = specification(spec)
+        self.params = spec.check_parameters(params)
+        self.model = extended_model(spec, backend, **options)
+        mech = self.model.mechanism
+        self.task_index, self.actuated_index = spec.indices(mech)
+        self.indep = self.task_index if self.independent == "task" else self.actuated_index
+        self.n_indep, self.n_inputs = len(self.indep), len(mech.inputs)
+        self.p = self.model.parameters(spec.parameter_values(self.params))
+        bJ = self.model.constraint_kernel.block("J")
+        self.projection = Projection(mech.n, self.indep, bJ.rows, bJ.cols, mech.k)
+        self.cond_limit = cond_limit
+        self._forces = np.zeros(self.n_inputs)
+        self._kinematics = None
+
+    def _where(self, t, q):
+        return _Where(t, q, self.task_index)
+
+    @property
+    def inputs(self):
+        """The inputs (actuator forces or torques, :attr:`Specification.inputs`) applied by :meth:`rhs`."""
+        return self._forces
+
+    @inputs.setter
+    def inputs(self, value):
+        value = np.asarray(value, dtype=float)
+        if value.shape != (self.n_inputs,) or not np.isfinite(value).all():
+            raise ParameterError(f"{self.spec.inputs} must be {self.n_inputs} finite actuator {self.spec.inputs} "
+                                 f"({self.spec.input_unit}), got {value!r}")
+        self._forces[:] = value        # in place: the compiled path reads this buffer directly
+
+    forces = inputs
+
+    @property
+    def kinematics(self) -> ActuatorKinematics:
+        """The generated actuator kinematics at a task state (:class:`ActuatorKinematics`)."""
+        if self._kinematics is None:
+            self._kinematics = ActuatorKinematics(self.spec, self.params, model=self.model, p=self.p)
+        return self._kinematics
+
+    def check_task(self, x, name, order=0):
+        """A task-coordinate vector (order 0), its rate (1) or acceleration (2) as a float array."""
+        if self.spec.pose and len(self.task_index) == 6:
+            return check.pose(x, name, order)
+        labels = self.spec.task_columns
+        labels = labels if order == 0 else tuple(f"d{'2' if order == 2 else ''}{v}/dt{'2' if order == 2 else ''}"
+                                                 for v in labels)
+        return check.vector(x, name, len(self.task_index), labels=labels, error=check.PoseError)
+
+    def _initial_arguments(self, x0, xdot0):
+        return self.check_task(x0, "x0"), None if xdot0 is None else self.check_task(xdot0, "xdot0", 1)
+
+    # full extended state from the independent state ------------------------------------------------
+    def configuration(self, y, t=None):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def expand(self, y, t=None):
+        """(q_e, qd_e, (S, solve)) at the state y = (independent coordinates, their rates)."""
+        n = self.n_indep
+        q = self.configuration(y[:n], t)
+        _, J = self.model.constraints(q, self.p)
+        factored = self.projection.factor(J, self._where(t, q), self.cond_limit)
+        return q, factored[0] @ y[n:], factored
+
+    def _accelerations(self, t, y, forces=None):
+        """Independent accelerations and the full (q, qd, qdd, terms) at state y (unchecked: see
+        :meth:`accelerations`)."""
+        q, qd, factored = self.expand(y, t)
+        u = self._forces if forces is None else forces
+        T = self.model.evaluate(q, qd, self.p, u)
+        where = self._where(t, q)
+        Mx, bx, S, c = self.projection.reduce(T.M, T.h, T.G, T.J, T.gamma, T.Q, where, self.cond_limit, factored)
+        xdd = solve_spd(Mx, bx, where)
+        return xdd, q, qd, S @ xdd + c, T
+
+    def checks(self, t, y):
+        """Thesis Sec. 4.2 checks at one state: (e1, e2, e3, E) = (max|eta|, max|J qd|, max|J qdd + gamma|, T + V)."""
+        _, q, qd, qdd, T = self.accelerations(t, y)
+        eta, _ = self.model.constraints(q, self.p)
+        e1 = np.max(np.abs(eta))
+        e2 = np.max(np.abs(T.J @ qd))
+        e3 = np.max(np.abs(T.J @ qdd + T.gamma))
+        kin, pot = self.model.energy(q, qd, self.p)
+        return e1, e2, e3, kin + pot
+
+    def energy(self, y, t=None):
+        """Total mechanical energy T + V (J) at the state y."""
+        q, qd, _ = self.expand(y, t)
+        kin, pot = self.model.energy(q, qd, self.p)
+        return kin + pot
+
+    def pose(self, q):
+        """The task coordinates of the full coordinates q."""
+        return q[self.task_index]
+
+    task = pose
+
+    def legs(self, q):
+        """The actuated coordinates of the full coordinates q."""
+        return q[self.actuated_index]
+
+    actuators = legs
+
+    def _input_matrix(self):
+        # B with Q = B u: constant for the models the inverse dynamics supports
+        if not hasattr(self, "_B"):
+            mech = self.model.mechanism
+            self._B = np.array(sp.Matrix(mech.forces).jacobian(sp.Matrix(mech.inputs)), dtype=float)
+        return self._B
+
+    input_matrix = _input_matrix
+
+    def _closed_form(self, x):
+        """Every coordinate at the task coordinates x: the specification's numeric IK, else the generated one."""
+        if self.spec.configuration is not None:
+            return self.spec.configuration(self.params, x)
+        return self.kinematics.coordinates(x)
+
+
+class TaskSpace(Extended):
+    """ECS mapped to task space: the state is (x, xdot), x the task coordinates of the specification.
+
+    With the C backend, :meth:`rhs` and :meth:`inverse_dynamics` run as one compiled call each (the generated
+    IK, kernels and block reduction, :func:`task_kernel`); :meth:`accelerations` is the numpy path, which the
+    tests compare with it and which words the errors. ``compiled=False`` selects the numpy path throughout.
+
+    Example
+    -------
+    >>> from pmdyn.formulations.extended import TaskSpace
+    >>> form = TaskSpace("six-rss")
+    >>> y0 = form.initial_state([0, 0, 0.3, 0, 0, 0])
+    >>> form.rhs(0.0, y0).shape
+    (12,)
+    """
+
+    name = "ecs-task"
+    independent = "task"
+
+    def __init__(self, spec, params=None, backend=None, cond_limit=COND_LIMIT, compiled=True, **options):
+        super().__init__(spec, params, backend, cond_limit, **options)
+        if check.flag(compiled, "compiled") and self.projection.solver.batched:
+            self.fast = task_kernel(self.model, self.projection, self.spec.inverse_kinematics, self.spec.limits(),
+                                    cond_limit)
+        else:
+            self.fast = None
+        if self.fast is not None:
+            self.fast.set_parameters(self.p, np.asarray(self.spec.limit_values(self.params), dtype=float))
+            self.fast.u[:] = self._forces
+            self._forces = self.fast.u
+
+    @property
+    def compiled(self):
+        """Whether :meth:`rhs` and :meth:`inverse_dynamics` run the compiled kernel (:attr:`fast`)."""
+        return self.fast is not None
+
+    def _fail(self, code, t, y):
+        """Word the failure of the compiled path: the numpy path raises the precise error at the same state."""
+        self._accelerations(t, y)
+        what = {GUARD: "closed-form IK guard", BLOCK_SINGULAR: "J_y block singular", NOT_SPD: "M_x not SPD",
+                FORCE_MAP_SINGULAR: "actuator map singular"}.get(code, f"code {code}")
+        err = KinematicsError if code == GUARD else SingularityError
+        raise err(f"compiled ECS->task right-hand side failed ({what}){_Where(t, y, slice(0, self.n_indep))}, but the "
+                  f"numpy path did not: info = {self.fast.info.tolist()}")
+
+    def rhs_unchecked(self, t, y):
+        fast = self.fast
+        if fast is None:
+            return super().rhs_unchecked(t, y)
+        fast.y[:] = y                     # inlined ReducedKernel.rhs: this is the integrator's inner loop
+        code = fast._call_rhs(*fast._a_rhs)
+        if code:
+            self._fail(code, t, y)
+        return fast.out.copy()
+
+    def inverse_dynamics(self, x, xdot, xddot, t=None):
+        """The inputs (actuator forces or torques) that give the task accelerations xddot at (x, xdot): the
+        computed-torque control law's model term. Returns (u, Q_x) with Q_x = S^T (M qdd + h + G) the task-space
+        generalised force."""
+        y, xddot, t = self._inverse_arguments(x, xdot, xddot, t)
+        return self._inverse_result(*self.inverse_unchecked(y, xddot, t), t)
+
+    def inverse_unchecked(self, y, xddot, t=None):
+        """:meth:`inverse_dynamics` at the state y = (x, xdot) without the argument and result checks (the
+        controller's inner loop, :class:`pmdyn.control.tracking.ComputedTorque`)."""
+        if self.fast is not None and self.fast.has_inverse:
+            code, out = self.fast.inverse(y, xddot)
+            if code == 0:
+                n = self.n_indep
+                return out[n:n + self.n_inputs].copy(), out[:n].copy()
+            self._fail(code, t, y)
+        return self._inverse_numpy(y, xddot, t)
+
+    def inverse_dynamics_reference(self, x, xdot, xddot, t=None):
+        """The numpy path of :meth:`inverse_dynamics`."""
+        y, xddot, t = self._inverse_arguments(x, xdot, xddot, t)
+        return self._inverse_result(*self._inverse_numpy(y, xddot, t), t)
+
+    def _inverse_arguments(self, x, xdot, xddot, t):
+        x, xdot, xddot = self.check_task(x, "x"), self.check_task(xdot, "xdot", 1), self.check_task(xddot, "xddot", 2)
+        t = None if t is None else check.number(t, "t", unit="s")
+        return np.concatenate([x, xdot]), xddot, t
+
+    @staticmethod
+    def _inverse_result(u, Qx, t):
+        return check.finite(u, "inverse dynamics (inputs)", t), check.finite(Qx, "inverse dynamics (Q_x)", t)
+
+    def _inverse_numpy(self, y, xddot, t):
+        q, qd, factored = self.expand(y, t)
+        T = self.model.evaluate(q, qd, self.p)
+        Qx = self.projection.inverse(T.M, T.h, T.G, T.J, T.gamma, xddot, self._where(t, q), self.cond_limit,
+                                     factored)
+        A = factored[0].T @ self._input_matrix()
+        return np.linalg.solve(A, Qx), Qx
+
+    def configuration(self, x, t=None):
+        return self._closed_form(x)
+
+    def initial_state(self, x0, xdot0=None):
+        """The state (x0, xdot0) (xdot0 = 0 by default), checked."""
+        x0, xdot0 = self._initial_arguments(x0, xdot0)
+        return np.concatenate([x0, np.zeros(self.n_indep) if xdot0 is None else xdot0])
+
+    def actuator_rates(self, x, xdot):
+        """(theta, thetadot) of the actuated coordinates at the task state (x, xdot)."""
+        y = self._inverse_arguments(x, xdot, np.zeros(self.n_indep), None)[0]
+        q, qd, _ = self.expand(y)
+        return q[self.actuated_index], qd[self.actuated_index]
+
+
+class ActuatorSpace(Extended):
+    """ECS mapped to actuator space: the state is (theta, thetadot), the actuated coordinates. The dependent
+    coordinates are tracked by Newton-Raphson from the last solution (thesis Method 3); :meth:`initial_state`
+    starts the tracker on the closed-form IK branch of a task pose.
+
+    Example
+    -------
+    >>> from pmdyn.formulations.extended import ActuatorSpace
+    >>> form = ActuatorSpace("srspm")
+    >>> y0 = form.initial_state([0, 0, 1.1, 0, 0, 0])
+    >>> bool(abs(form.pose(form.configuration(y0[:6]))[2] - 1.1) < 1e-12)
+    True
+    """
+
+    name = "ecs-actuator"
+    independent = "actuated"
+
+    def __init__(self, spec, params=None, backend=None, cond_limit=COND_LIMIT, tol=1e-13, max_iter=25, **options):
+        super().__init__(spec, params, backend, cond_limit, **options)
+        self.tol, self.max_iter = tol, max_iter
+        self._guess = None
+        self.dep = self.projection.dep
+
+    def initial_state(self, x0, xdot0=None):
+        """Actuated coordinates and rates at the task pose x0 (closed-form IK), and the tracker started at
+        that branch."""
+        x0, xdot0 = self._initial_arguments(x0, xdot0)
+        q = np.asarray(self._closed_form(x0), dtype=float)
+        self._guess = q[self.dep]
+        ldot = np.zeros(self.n_indep)
+        if xdot0 is not None:
+            _, J = self.model.constraints(q, self.p)
+            task = Projection(self.model.n, self.task_index, *self._pattern(), self.model.k)
+            S, _ = task.basis(J, np.zeros(self.model.k))
+            ldot = (S @ xdot0)[self.actuated_index]
+        return np.concatenate([q[self.actuated_index], ldot])
+
+    def _pattern(self):
+        b = self.model.constraint_kernel.block("J")
+        return b.rows, b.cols
+
+    def configuration(self, l, t=None):
+        if self._guess is None:
+            raise RuntimeError("call initial_state() first: the tracker needs the branch to follow")
+        q = np.empty(self.model.n)
+        q[self.actuated_index] = l
+
+        def residual(yd):
+            q[self.dep] = yd
+            eta, J = self.model.constraints(q, self.p)
+            return eta, J[:, self.dep]
+
+        ctx = f" at t = {t:.6g} s" if t is not None else ""
+        yd, _, _ = newton(residual, self._guess, tol=self.tol, max_iter=self.max_iter,
+                          cond_limit=self.cond_limit, context=ctx)
+        self._guess = yd
+        q[self.dep] = yd
+        return q.copy()
+
+    def jacobian_det(self, l, t=None):
+        """det(J_eta,y) at the actuated coordinates l: the quantity the thesis reports at the singular pose."""
+        q = self.configuration(l, t)
+        _, J = self.model.constraints(q, self.p)
+        return float(np.linalg.det(J[:, self.dep]))
+
+
+#: the generic formulations by name
+FORMULATIONS = {"ecs-task": TaskSpace, "ecs-actuator": ActuatorSpace}
