@@ -20,7 +20,7 @@ EPS = sys.float_info.epsilon
 #: Tolerances must leave room above the rounding of one step: 100 eps relative (scipy's DOP853 floor too).
 TOLERANCE_FLOOR = 100.0 * EPS
 
-__all__ = ["pose", "vector", "number", "count", "choice", "tolerances", "finite", "flag", "EPS", "TOLERANCE_FLOOR"]
+__all__ = ["pose", "task", "vector", "number", "count", "choice", "tolerances", "finite", "flag", "EPS", "TOLERANCE_FLOOR"]
 
 
 def _fmt(value):
@@ -63,6 +63,21 @@ def pose(value, name, order=0):
     """A platform pose (``order`` 0: x, y, z in m and the Cayley parameters c1, c2, c3), its rate (1) or
     acceleration (2) as a float array of shape (6,); raises :class:`~pmdyn.errors.PoseError`."""
     return vector(value, name, 6, labels=_POSE_LABELS[order], error=PoseError)
+
+
+def task(value, name, labels, order=0):
+    """Task coordinates (``order`` 0, named ``labels``), their rates (1) or accelerations (2) as a float array of
+    shape ``(len(labels),)``; a platform pose (labels x, y, z, c1, c2, c3) is checked by :func:`pose`. Raises
+    :class:`~pmdyn.errors.PoseError`.
+
+    >>> task([1, 2], "x0", ("s", "phi")).tolist()
+    [1.0, 2.0]
+    """
+    labels = tuple(labels)
+    if labels == POSE_LABELS:
+        return pose(value, name, order)
+    named = labels if order == 0 else tuple(f"d{v}/dt" if order == 1 else f"d2{v}/dt2" for v in labels)
+    return vector(value, name, len(labels), labels=named, error=PoseError)
 
 
 def _labels(labels):

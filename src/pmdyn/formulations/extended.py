@@ -449,12 +449,7 @@ class Extended(Formulation):
 
     def check_task(self, x, name, order=0):
         """A task-coordinate vector (order 0), its rate (1) or acceleration (2) as a float array."""
-        if self.spec.pose and len(self.task_index) == 6:
-            return check.pose(x, name, order)
-        labels = self.spec.task_columns
-        labels = labels if order == 0 else tuple(f"d{'2' if order == 2 else ''}{v}/dt{'2' if order == 2 else ''}"
-                                                 for v in labels)
-        return check.vector(x, name, len(self.task_index), labels=labels, error=check.PoseError)
+        return check.task(x, name, self.spec.task_columns, order)
 
     def _initial_arguments(self, x0, xdot0):
         return self.check_task(x0, "x0"), None if xdot0 is None else self.check_task(xdot0, "xdot0", 1)

@@ -1,9 +1,19 @@
-"""The ``simulate`` API: one call from an initial pose to a trajectory of the SRSPM in any formulation."""
+"""The ``simulate`` API: one call from an initial pose to a trajectory of any registered mechanism
+(:func:`pmdyn.formulations.extended.models`: the SRSPM, the 6-RSS, ...) in any of its formulations.
+
+Example
+-------
+>>> from pmdyn.simulation import simulate
+>>> traj = simulate([0, 0, 0.3, 0, 0, 0], model="six-rss", t_end=0.05, samples=5)
+>>> traj.columns[:7], traj.legs.shape
+(('x', 'y', 'z', 'c1', 'c2', 'c3', 'theta_1'), (6, 6))
+>>> bool(traj.pose[-1, 2] < 0.3)
+True
+"""
 
 from __future__ import annotations
 
 import csv
-import inspect
 import io
 import time
 from dataclasses import dataclass, field
@@ -14,10 +24,11 @@ from .. import validation as check
 from ..errors import Interrupted, ParameterError, SimulationError
 from ..files import write_atomic
 from ..formulations import srspm as _extended
+from ..formulations.extended import specification
 from ..formulations.srspm_classical import CLASSICAL
-from ..mechanisms.srspm_parameters import SRSPMParameters
 from .integrators import integrate
 
+#: The SRSPM's CSV columns; another model's are ``["t", *traj.columns, "energy"]`` (:attr:`Trajectory.header`).
 CSV_HEADER = ["t", "x", "y", "z", "c1", "c2", "c3", "l1", "l2", "l3", "l4", "l5", "l6", "energy"]
 #: First line of the CSV of a run that did not reach t_end (stopped or interrupted): a comment line, which
 #: :func:`read_csv` and readers told about comments (pandas' ``read_csv(..., comment="#")``) skip.
@@ -26,19 +37,34 @@ PARTIAL_MARK = "# partial:"
 MAX_SAMPLES = 10**7
 METHODS = ("rkf45", "dop853", "rk4")
 # every SRSPM formulation by name: the extended space mapped to task / actuator space (Ch. 5) and the
-# classical configuration-, actuator- and task-space models (Ch. 2, 4)
+# classical configuration-, actuator- and task-space models (Ch. 2, 4); another model's are its
+# specification's (:func:`formulations`)
 FORMULATIONS = {**_extended.FORMULATIONS, **CLASSICAL}
+
+
+def formulations(model="srspm") -> dict:
+    """The formulations of a model by name (``{"ecs-task": class, ...}``; the SRSPM's: :data:`FORMULATIONS`).
+
+    >>> sorted(formulations("six-rss"))
+    ['ecs-actuator', 'ecs-task']
+    """
+    spec = specification(model)
+    if spec.formulations:
+        return dict(spec.formulations)
+    from ..formulations.extended import FORMULATIONS as generic
+    return dict(generic)
 
 
 @dataclass
 class Trajectory:
     """A simulated motion sampled at the output times.
 
-    Attributes: ``t`` (K,) s; ``pose`` (K, 6) platform centre (m) and Cayley parameters; ``legs`` (K, 6)
-    leg lengths (m); ``energy`` (K,) total mechanical energy (J); ``state`` (K, 12) the integrated state
-    of the formulation; ``checks`` (K, 3) the thesis's e1, e2, e3 (if requested); ``status`` "ok",
-    "stopped" (e.g. a singular configuration) or "interrupted" (Ctrl-C) with ``message``; integration
-    statistics.
+    Attributes: ``t`` (K,) s; ``pose`` (K, n_x) the task coordinates (for a platform: its centre in m and
+    Cayley parameters); ``legs`` (K, n_a) the actuated coordinates (the SRSPM's leg lengths in m, the 6-RSS's
+    crank angles in rad; alias ``actuators``); ``energy`` (K,) total mechanical energy (J); ``state`` the
+    integrated state of the formulation; ``checks`` (K, 3) the thesis's e1, e2, e3 (if requested); ``status``
+    "ok", "stopped" (e.g. a singular configuration) or "interrupted" (Ctrl-C) with ``message``; integration
+    statistics; ``model`` and ``columns``, the names of the task and actuated coordinates in the CSV.
     """
 
     t: np.ndarray
@@ -56,6 +82,18 @@ class Trajectory:
     seconds: float = 0.0
     checks: np.ndarray | None = None
     settings: dict = field(default_factory=dict)
+    model: str = "srspm"
+    columns: tuple = tuple(CSV_HEADER[1:-1])
+
+    @property
+    def header(self):
+        """The CSV columns: ``["t", *columns, "energy"]``."""
+        return ["t", *self.columns, "energy"]
+
+    @property
+    def actuators(self):
+        """The actuated coordinates (K, n_a), same as ``legs``."""
+        return self.legs
 
     @property
     def delta_energy_percent(self):
@@ -70,12 +108,12 @@ class Trajectory:
             fh.write(f"{PARTIAL_MARK} {self.status} at t = {t_last:.6g} s ({len(self.t)} of "
                      f"{self.settings.get('samples', len(self.t) - 1) + 1} samples): {why}\r\n")
         w = csv.writer(fh, lineterminator="\r\n")
-        w.writerow(CSV_HEADER)
+        w.writerow(self.header)
         for row in np.column_stack([self.t, self.pose, self.legs, self.energy]):
             w.writerow([repr(float(v)) for v in row])
 
     def to_csv(self, path):
-        """Write the columns :data:`CSV_HEADER` to ``path`` atomically (a failed write keeps the previous
+        """Write the columns :attr:`header` to ``path`` atomically (a failed write keeps the previous
         file). A run that did not reach t_end gets a first line ``# partial: <status> at t = ... s ...``."""
         write_atomic(path, self.write_csv, newline="")
 
@@ -90,24 +128,38 @@ def read_csv(path):
     return {name: data[:, i] for i, name in enumerate(names)}
 
 
-def make_formulation(name="ecs-task", params=None, backend=None, compiled=True):
-    """The formulation object (its right-hand side, initial state, checks) of the given name.
+def make_formulation(name="ecs-task", params=None, backend=None, compiled=True, model="srspm"):
+    """The formulation object (its right-hand side, initial state, checks) of the given name and model.
 
     ``compiled=False`` selects the numpy path of a formulation that also has a compiled right-hand side
-    (``ecs-task``); the others have only one path."""
-    check.choice(name, "formulation", FORMULATIONS)
-    if params is not None and not isinstance(params, SRSPMParameters):
-        raise ParameterError(f"params must be SRSPMParameters (or None for the thesis's), got {type(params).__name__}")
-    cls = FORMULATIONS[name]
-    if "fast" in inspect.signature(cls.__init__).parameters:
-        return cls(params, backend=backend, fast=compiled)
+    (``ecs-task``); the others have only one path.
+
+    >>> from pmdyn.simulation import make_formulation
+    >>> make_formulation("ecs-task", model="six-rss").n_indep
+    6
+    """
+    spec = specification(model)
+    table = formulations(spec)
+    check.choice(name, "formulation", table)
+    params = spec.check_parameters(params)
+    cls = table[name]
+    if getattr(cls, "compiled", None) is not None:          # a TaskSpace: it has a compiled path
+        return cls(params, backend=backend, compiled=compiled)
     return cls(params, backend=backend)
+
+
+def _sizes(form):
+    """(number of task coordinates, number of actuated coordinates) of a formulation."""
+    if hasattr(form, "task_index"):
+        return len(form.task_index), len(form.actuated_index)
+    return 6, 6                                       # the SRSPM's classical formulations
 
 
 def _sample(form, t, Y, x0, checks):
     """Pose, legs, energy (and checks) at each output row."""
     K = len(t)
-    pose, legs, energy = np.zeros((K, 6)), np.zeros((K, 6)), np.zeros(K)
+    n_x, n_a = _sizes(form)
+    pose, legs, energy = np.zeros((K, n_x)), np.zeros((K, n_a)), np.zeros(K)
     chk = np.zeros((K, 3)) if checks else None
     if hasattr(form, "_guess"):
         form.initial_state(x0)                        # restart the tracker on the initial branch
@@ -125,21 +177,37 @@ def _sample(form, t, Y, x0, checks):
     return K, pose, legs, energy, chk
 
 
-def simulate(x0, xdot0=None, *, formulation="ecs-task", t_end=1.0, samples=100, method="rkf45",
-             rtol=1e-6, atol=1e-6, h0=None, params: SRSPMParameters | None = None, checks=False,
-             backend=None, dt=None, compiled=True) -> Trajectory:
-    """Simulate the unforced SRSPM from pose x0 (m, Cayley parameters) with rates xdot0.
+def simulate(x0, xdot0=None, *, model="srspm", formulation="ecs-task", t_end=1.0, samples=100, method="rkf45",
+             rtol=1e-6, atol=1e-6, h0=None, params=None, checks=False, backend=None, dt=None,
+             compiled=True) -> Trajectory:
+    """Simulate a mechanism without inputs from task coordinates x0 (for a platform: its centre in m and
+    Cayley parameters) with rates xdot0.
 
     Parameters
     ----------
-    formulation : "ecs-task" (extended space mapped to task space), "ecs-actuator", "configuration",
-        "actuator" or "task" (see :data:`FORMULATIONS`)
+    x0, xdot0 : the initial task coordinates and their rates (default at rest)
+    model : a registered model name ("srspm", "six-rss", ..., :func:`pmdyn.formulations.extended.models`) or a
+        :class:`~pmdyn.formulations.extended.Specification`
+    formulation : "ecs-task" (extended space mapped to task space), "ecs-actuator" and, for the SRSPM,
+        "configuration", "actuator" or "task" (see :func:`formulations`)
     t_end : float, s; samples : number of output intervals (outputs at k t_end / samples, plus t = 0)
     method : "rkf45" (GSL semantics, the thesis's C++ solver), "dop853" (high accuracy) or "rk4" (needs dt)
     rtol, atol : tolerances of the adaptive methods; h0 : initial step of rkf45 (s)
+    params : the model's parameter set (default: its thesis values)
     checks : also compute e1, e2, e3 at every output
     compiled : use the compiled right-hand side where the formulation has one (``ecs-task`` with a C
         compiler); False selects its numpy path (same results to rounding, for comparisons)
+
+    Returns
+    -------
+    Trajectory
+
+    Examples
+    --------
+    >>> import pmdyn
+    >>> traj = pmdyn.simulate([0, 0, 1.1, 0, 0, 0], t_end=0.1, samples=10)
+    >>> traj.pose.shape, traj.header[7]
+    ((11, 6), 'l1')
 
     Raises
     ------
@@ -151,12 +219,14 @@ def simulate(x0, xdot0=None, *, formulation="ecs-task", t_end=1.0, samples=100, 
         size, step budget); :class:`~pmdyn.errors.Interrupted` (also a KeyboardInterrupt) on Ctrl-C.
     """
     check.choice(method, "method", METHODS)
-    check.choice(formulation, "formulation", FORMULATIONS)
+    spec = specification(model)
+    check.choice(formulation, "formulation", formulations(spec))
+    params = spec.check_parameters(params)
     t_end = check.number(t_end, "t_end", low=0.0, low_open=True, unit="s")
     samples = check.count(samples, "samples", maximum=MAX_SAMPLES)
-    x0 = check.pose(x0, "x0")
+    x0 = check.task(x0, "x0", spec.task_columns)
     if xdot0 is not None:
-        xdot0 = check.pose(xdot0, "xdot0", 1)
+        xdot0 = check.task(xdot0, "xdot0", spec.task_columns, 1)
     checks, compiled = check.flag(checks, "checks"), check.flag(compiled, "compiled")
     if method == "rk4":
         if dt is None:
@@ -174,7 +244,7 @@ def simulate(x0, xdot0=None, *, formulation="ecs-task", t_end=1.0, samples=100, 
         if h0 is not None:
             h0 = check.number(h0, "h0", low=0.0, low_open=True, unit="s")
         rtol, atol = check.tolerances(rtol, atol, float(np.max(np.abs(x0))))   # the state's scale: the pose's
-    form = make_formulation(formulation, params, backend, compiled)
+    form = make_formulation(formulation, params, backend, compiled, spec)
     y0 = form.initial_state(x0, xdot0)
     t_eval = np.linspace(0.0, t_end, samples + 1)
     opts = {}
@@ -205,7 +275,8 @@ def simulate(x0, xdot0=None, *, formulation="ecs-task", t_end=1.0, samples=100, 
             if rows else "interrupted while sampling the outputs"
         failure = Interrupted(message)
     traj = Trajectory(sol.t[:rows], pose, legs, energy, sol.y[:rows], formulation, method, status, message,
-                      sol.nfev, sol.nsteps, sol.nrejected, seconds, chk, settings)
+                      sol.nfev, sol.nsteps, sol.nrejected, seconds, chk, settings, spec.name,
+                      spec.task_columns + spec.actuator_columns)
     if failure is not None:
         kind = Interrupted if status == "interrupted" else type(failure) if isinstance(failure, SimulationError) \
             else SimulationError
