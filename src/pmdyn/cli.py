@@ -2,6 +2,8 @@
 
     pmdyn simulate --model srspm --formulation ecs-task --x0 0 0 1.1 0 0 0 --t-end 1 --samples 100 \\
                    --method rkf45 --rtol 1e-6 --atol 1e-6 --output traj.csv
+    pmdyn simulate --model six-rss --x0 0 0 0.3 0 0 0 --t-end 0.5 --output six-rss.csv
+    pmdyn models                       # the registered mechanisms, their coordinates and formulations
     pmdyn params --reading companion --output srspm.json
 
 Exit status: 0 on success; 1 when a simulation stopped early (e.g. at a singular configuration: the trajectory
@@ -27,21 +29,27 @@ def _parser():
     ap = argparse.ArgumentParser(prog="pmdyn", description="Lagrangian dynamics of parallel manipulators")
     sub = ap.add_subparsers(dest="command", required=True)
     s = sub.add_parser("simulate", help="simulate a free motion and write the trajectory as CSV")
-    s.add_argument("--model", default="srspm", choices=["srspm"])
-    from .simulation.simulate import FORMULATIONS
-    s.add_argument("--formulation", default="ecs-task", choices=sorted(FORMULATIONS))
-    s.add_argument("--x0", nargs=6, type=float, required=True, metavar=("X", "Y", "Z", "C1", "C2", "C3"),
-                   help="initial pose: platform centre (m) and Cayley parameters")
-    s.add_argument("--xdot0", nargs=6, type=float, default=None, metavar="V",
-                   help="initial pose rates (m/s, 1/s); default at rest")
+    from .formulations.extended import models
+    from .simulation.simulate import formulations
+    known = models()
+    s.add_argument("--model", default="srspm", choices=sorted(known))
+    names = sorted({f for spec in known.values() for f in formulations(spec)})
+    s.add_argument("--formulation", default="ecs-task", choices=names,
+                   help="formulation (see 'pmdyn models' for those of each model)")
+    s.add_argument("--x0", nargs="+", type=float, required=True, metavar="X",
+                   help="initial task coordinates (a platform: centre in m and Cayley parameters, 6 numbers)")
+    s.add_argument("--xdot0", nargs="+", type=float, default=None, metavar="V",
+                   help="initial task-coordinate rates (m/s, 1/s); default at rest")
     s.add_argument("--t-end", type=float, default=1.0, help="end time (s)")
     s.add_argument("--samples", type=int, default=100, help="number of output intervals")
     s.add_argument("--method", default="rkf45", choices=["rkf45", "dop853", "rk4"])
     s.add_argument("--rtol", type=float, default=1e-6)
     s.add_argument("--atol", type=float, default=1e-6)
     s.add_argument("--dt", type=float, default=None, help="fixed step of rk4 (s)")
-    s.add_argument("--params", default=None, help="SRSPM parameters as JSON (default: the thesis's, companion reading)")
+    s.add_argument("--params", default=None, help="the model's parameters as JSON, for models that read them "
+                   "(the SRSPM; default: the thesis's, companion reading)")
     s.add_argument("--output", "-o", required=True, help="CSV file to write ('-': standard output)")
+    sub.add_parser("models", help="list the registered mechanisms (names for --model)")
     p = sub.add_parser("params", help="write the SRSPM parameters as JSON")
     p.add_argument("--reading", default="companion",
                    choices=["companion", "table-labels", "steel-plate", "consistent-plate"])
@@ -81,13 +89,27 @@ def _write_partial(traj, path):
 
 
 def _simulate(args):
-    from .mechanisms.srspm_parameters import SRSPMParameters
-    from .simulation.simulate import simulate
+    from .formulations.extended import specification
+    from .simulation.simulate import formulations, simulate
 
     check_output(args.output, "--output")              # before any work: a long run must not be lost
-    params = SRSPMParameters.from_json(args.params) if args.params else None
+    spec = specification(args.model)
+    table = formulations(spec)
+    if args.formulation not in table:
+        raise ParameterError(f"model {spec.name!r} has no formulation {args.formulation!r}; it has "
+                             f"{', '.join(sorted(table))}")
+    for name, value in (("--x0", args.x0), ("--xdot0", args.xdot0)):
+        if value is not None and len(value) != len(spec.task):
+            raise ParameterError(f"{name} needs {len(spec.task)} numbers for model {spec.name!r} "
+                                 f"({' '.join(spec.task_columns)}), got {len(value)}")
+    params = None
+    if args.params:
+        if not hasattr(spec.parameters, "from_json"):
+            raise ParameterError(f"model {spec.name!r} does not read --params ({spec.parameters.__name__} has no JSON "
+                                 "form)")
+        params = spec.parameters.from_json(args.params)
     try:
-        traj = simulate(args.x0, args.xdot0, formulation=args.formulation, t_end=args.t_end,
+        traj = simulate(args.x0, args.xdot0, model=spec, formulation=args.formulation, t_end=args.t_end,
                         samples=args.samples, method=args.method, rtol=args.rtol, atol=args.atol,
                         params=params, dt=args.dt)
     except Interrupted as exc:                         # one line: where it stopped and what was kept
@@ -111,6 +133,18 @@ def _simulate(args):
     return EXIT_OK
 
 
+def _models(args):
+    from .formulations.extended import models
+    from .simulation.simulate import formulations
+
+    for name, spec in models().items():
+        print(f"{name}: {spec.title}")
+        print(f"    task coordinates: {' '.join(spec.task_columns)}")
+        print(f"    actuated coordinates: {' '.join(spec.actuator_columns)} (inputs: {spec.inputs}, {spec.input_unit})")
+        print(f"    formulations: {' '.join(sorted(formulations(spec)))}")
+    return EXIT_OK
+
+
 def _params(args):
     from .mechanisms.srspm_parameters import SRSPMParameters
 
@@ -129,7 +163,7 @@ def main(argv=None):
     try:
         args = _parser().parse_args(argv)
         try:
-            return _simulate(args) if args.command == "simulate" else _params(args)
+            return {"simulate": _simulate, "models": _models, "params": _params}[args.command](args)
         except (ParameterError, PmdynError, OSError, ValueError) as exc:
             _say(f"error: {exc}")
             return EXIT_USAGE
