@@ -1,14 +1,28 @@
-"""Computed-torque trajectory tracking of the SRSPM (thesis Chapter 7, conventions §7).
+"""Computed-torque trajectory tracking of a parallel manipulator (thesis Chapter 7, conventions §7).
 
-The plant is the ECS model mapped to task space (:class:`pmdyn.formulations.srspm.ExtendedTask`). The control
-law is the companion code's, in **actuator space**: with the leg lengths ``theta = l(x)``,
+The plant is the ECS model mapped to task space (:class:`pmdyn.formulations.extended.TaskSpace`: the SRSPM's
+:class:`~pmdyn.formulations.srspm.ExtendedTask`, the 6-RSS's :class:`~pmdyn.formulations.six_rss.SixRSSTask`, or
+any other specification's). The control law is the companion code's, in **actuator space**: with the actuated
+coordinates ``theta = theta(x)`` (the SRSPM's leg lengths, the 6-RSS's crank angles),
 
     e = theta_d - theta,   tau' = thetadd_d + Kp e + Kv edot,   u = M_theta tau' + C_theta thetadot + G_theta.
 
-Here ``u`` is computed without forming ``M_theta``: since ``thetadd = J xdd + Jdot xdot`` (``J = dl/dx``), the
-task acceleration that gives ``thetadd = tau'`` is ``xdd* = J^-1 (tau' - Jdot xdot)``, and the forces are the
-model's inverse dynamics at ``(x, xdot, xdd*)`` (:meth:`ExtendedTask.inverse_dynamics`). With a perfect model
-the closed loop is then exactly ``e'' + Kv e' + Kp e = 0`` (:func:`error_ode_solution`).
+Here ``u`` is computed without forming ``M_theta``: since ``thetadd = J xdd + Jdot xdot`` (``J = dtheta/dx``),
+the task acceleration that gives ``thetadd = tau'`` is ``xdd* = J^-1 (tau' - Jdot xdot)``, and the inputs are the
+model's inverse dynamics at ``(x, xdot, xdd*)`` (:meth:`TaskSpace.inverse_dynamics`). With a perfect model the
+closed loop is then exactly ``e'' + Kv e' + Kp e = 0`` (:func:`error_ode_solution`). The actuator-space
+kinematics (theta, its rates and J at a task state) are generated from the mechanism's description and
+closed-form IK (:class:`pmdyn.formulations.extended.ActuatorKinematics`), the same code for every mechanism.
+
+Example
+-------
+>>> import numpy as np
+>>> from pmdyn.control import ComputedTorque, circle, simulate_tracking
+>>> from pmdyn.formulations.srspm import ExtendedTask
+>>> ref = circle()
+>>> res = simulate_tracking(ComputedTorque(ExtendedTask(), ref), *ref(0.0)[:2], t_end=0.1, samples=11)
+>>> bool(res.error.max() < 1e-7)
+True
 
 Reference trajectories keep the platform parallel to the base (Cayley parameters zero) and return
 ``(x_d, xd_d, xdd_d)``, 6-vectors in m, m/s, m/s^2.
@@ -25,9 +39,9 @@ import numpy as np
 from .. import validation as check
 from ..errors import ParameterError, SingularityError
 from ..formulations.constrained import COND_LIMIT
-from ..formulations.srspm import ExtendedTask
+from ..formulations.extended import TaskSpace
 from ..kinematics.rotations import cayley, cayley_rate_world
-from ..kinematics.srspm import MIN_LEG_LENGTH, ik, leg_jacobian
+from ..kinematics.srspm import MIN_LEG_LENGTH, leg_jacobian
 from ..simulation.integrators import integrate
 
 __all__ = ["ReferenceTrajectory", "circle", "lissajous", "rectangle", "ComputedTorque", "TrackingResult",
@@ -136,7 +150,9 @@ def _cross(a, b):
 
 # ---- leg kinematics of one pose (the controller's inner loop) -------------------------------------------
 def leg_kinematics(params, x, xdot, xddot=None):
-    """Leg lengths and their rates at one pose: ``(l, ldot, lddot, J)`` with ``J = dl/dx`` (6, 6).
+    """The SRSPM's leg lengths and their rates at one pose: ``(l, ldot, lddot, J)`` with ``J = dl/dx`` (6, 6),
+    written out by hand. The controller uses the generated, mechanism-independent
+    :class:`~pmdyn.formulations.extended.ActuatorKinematics` instead (the tests compare the two).
 
     The leg-length rows of :func:`~pmdyn.kinematics.srspm.ik`, :func:`~pmdyn.kinematics.srspm.ik_velocity`,
     :func:`~pmdyn.kinematics.srspm.ik_acceleration` and :func:`~pmdyn.kinematics.srspm.leg_jacobian` in one
@@ -176,45 +192,57 @@ class ComputedTorque:
 
     Parameters
     ----------
-    task : ExtendedTask
-        The model used by the controller (here also the plant of :func:`simulate_tracking`).
+    task : TaskSpace
+        The model used by the controller (here also the plant of :func:`simulate_tracking`): any mechanism's
+        :class:`~pmdyn.formulations.extended.TaskSpace` (the SRSPM's ExtendedTask, the 6-RSS's SixRSSTask, ...).
     trajectory : ReferenceTrajectory
     kp, kv : float
-        Scalar gains (1/s^2, 1/s): ``Kp = kp I6``, ``Kv = kv I6``.
+        Scalar gains (1/s^2, 1/s): ``Kp = kp I``, ``Kv = kv I``.
     cond_limit : float
-        Condition number of ``J = dl/dx`` above which it is treated as singular.
+        Condition number of ``J = dtheta/dx`` above which it is treated as singular.
+
+    Examples
+    --------
+    >>> from pmdyn.control import ComputedTorque, circle
+    >>> from pmdyn.formulations.six_rss import SixRSSTask
+    >>> ctl = ComputedTorque(SixRSSTask(), circle(radius=0.05, height=0.35))
+    >>> x, xd, _ = ctl.trajectory(0.0)
+    >>> ctl.forces(0.0, x, xd).shape
+    (6,)
     """
 
     def __init__(self, task, trajectory, kp=KP, kv=KV, cond_limit=COND_LIMIT):
-        if not isinstance(task, ExtendedTask):
-            raise ParameterError(f"task must be an ExtendedTask, got {type(task).__name__}")
+        if not isinstance(task, TaskSpace):
+            raise ParameterError(f"task must be a TaskSpace (e.g. an ExtendedTask), got {type(task).__name__}")
         kp, kv = float(kp), float(kv)
         if not (kp > 0 and kv > 0 and math.isfinite(kp) and math.isfinite(kv)):
             raise ParameterError(f"gains must be positive and finite, got kp = {kp!r}, kv = {kv!r}")
         self.task, self.trajectory, self.kp, self.kv, self.cond_limit = task, trajectory, kp, kv, cond_limit
         self.params = task.params
+        self.kinematics = task.kinematics
 
     def desired(self, t):
         """(theta_d, thetad_d, thetadd_d) and x_d at time t, from the IK of the desired pose."""
         xd, xdd, xddd = self.trajectory(t)
-        l, ld, ldd, _ = leg_kinematics(self.params, xd, xdd, xddd)
+        l, ld, ldd, _ = self.kinematics(xd, xdd, xddd)
         return l, ld, ldd, xd
 
     def actuator_state(self, x, xdot):
         """(theta, thetadot, J) at the pose x and its rate."""
-        l, ld, _, J = leg_kinematics(self.params, x, xdot)
+        l, ld, _, J = self.kinematics(x, xdot)
         return l, ld, J
 
     def forces(self, t, x, xdot):
-        """The six leg forces (N) of the control law at time t and state (x, xdot)."""
+        """The inputs (the SRSPM's leg forces in N, the 6-RSS's motor torques in N m) of the control law at time
+        t and state (x, xdot)."""
         t = check.number(t, "t", unit="s")
-        x, xdot = check.pose(x, "x"), check.pose(xdot, "xdot", 1)
+        x, xdot = self.task.check_task(x, "x"), self.task.check_task(xdot, "xdot", 1)
         return check.finite(self.forces_unchecked(t, x, xdot), "forces", t)
 
     def forces_unchecked(self, t, x, xdot):
         """:meth:`forces` without the argument checks (x, xdot float arrays): the closed loop's inner call."""
         th_d, thd_d, thdd_d, _ = self.desired(t)
-        th, thd, Jd_xd, J = leg_kinematics(self.params, x, xdot)
+        th, thd, Jd_xd, J = self.kinematics(x, xdot)
         tau = thdd_d + self.kp * (th_d - th) + self.kv * (thd_d - thd)
         try:
             Jinv = np.linalg.inv(J)
@@ -223,7 +251,7 @@ class ComputedTorque:
             cond = np.inf
         if not cond < self.cond_limit:
             raise SingularityError(
-                f"computed torque at t = {t:.6g} s: the leg Jacobian dl/dx is singular (1-norm condition number "
+                f"computed torque at t = {t:.6g} s: the actuator Jacobian dtheta/dx is singular (1-norm condition number "
                 f"{cond:.3g} >= {self.cond_limit:.3g}) at pose x = {np.array2string(x, precision=5)}",
                 matrix="dl/dx", cond=cond, time=t, state=np.concatenate([x, xdot]))
         xdd = Jinv @ (tau - Jd_xd)
@@ -278,15 +306,16 @@ def simulate_tracking(controller, x0, xdot0=None, t_end=None, samples=315, metho
     if hold is not None:
         hold = check.number(hold, "hold", low=0.0, low_open=True, unit="s")
     y = task.initial_state(x0, xdot0)
+    n = task.n_indep
     t_out = np.linspace(0.0, t_end, int(samples))
-    Y = np.empty((len(t_out), 12))
-    U = np.empty((len(t_out), 6))
+    Y = np.empty((len(t_out), 2 * n))
+    U = np.empty((len(t_out), task.n_inputs))
     Y[0] = y
     nfev = 0
     opts = {"rtol": rtol, "atol": atol} if method != "rk4" else {}
 
     def closed(t, yy):
-        task.forces = controller.forces_unchecked(t, yy[:6], yy[6:])
+        task.inputs = controller.forces_unchecked(t, yy[:n], yy[n:])
         return task.rhs_unchecked(t, yy)
 
     def held(t, yy):
@@ -294,7 +323,7 @@ def simulate_tracking(controller, x0, xdot0=None, t_end=None, samples=315, metho
 
     start = time.perf_counter()
     if hold is None:
-        U[0] = controller.forces(0.0, y[:6], y[6:])
+        U[0] = controller.forces(0.0, y[:n], y[n:])
         for a, b in _pieces(t_end, ref.breakpoints):
             mask = (t_out > a) & (t_out <= b)
             te = np.concatenate([t_out[mask], [b]]) if not mask.any() or t_out[mask][-1] < b else t_out[mask]
@@ -306,12 +335,12 @@ def simulate_tracking(controller, x0, xdot0=None, t_end=None, samples=315, metho
         dt = float(hold)
         if not dt > 0:
             raise ParameterError(f"hold must be a positive sampling time (s) or None, got {hold!r}")
-        n = int(math.ceil(t_end / dt - 1e-9))
-        U[0] = controller.forces(0.0, y[:6], y[6:])
-        for k in range(n):
+        steps = int(math.ceil(t_end / dt - 1e-9))
+        U[0] = controller.forces(0.0, y[:n], y[n:])
+        for k in range(steps):
             a, b = k * dt, min((k + 1) * dt, t_end)
-            u = controller.forces(a, y[:6], y[6:])
-            task.forces = u
+            u = controller.forces(a, y[:n], y[n:])
+            task.inputs = u
             mask = (t_out > a + 1e-12) & (t_out <= b + 1e-12)
             te = np.concatenate([np.minimum(t_out[mask], b), [b]])
             sol = integrate(held, (a, b), y, method=method, t_eval=te, **opts)
@@ -323,11 +352,12 @@ def simulate_tracking(controller, x0, xdot0=None, t_end=None, samples=315, metho
 
     if hold is None:
         for i in range(1, len(t_out)):
-            U[i] = controller.forces(t_out[i], Y[i, :6], Y[i, 6:])
-    pose = Y[:, :6]
-    legs = ik(controller.params, pose)[0]
+            U[i] = controller.forces(t_out[i], Y[i, :n], Y[i, n:])
+    pose = Y[:, :n]
+    kin, rest = controller.kinematics, np.zeros(n)
+    legs = np.array([kin(x, rest)[0] for x in pose])
     desired = ref.path(t_out)
-    th_d = ik(controller.params, desired)[0]
-    return TrackingResult(t=t_out, pose=pose, velocity=Y[:, 6:], legs=legs, desired=desired,
+    th_d = np.array([kin(x, rest)[0] for x in desired])
+    return TrackingResult(t=t_out, pose=pose, velocity=Y[:, n:], legs=legs, desired=desired,
                           error=np.linalg.norm(desired[:, :3] - pose[:, :3], axis=1), actuator_error=th_d - legs,
                           forces=U, wall_time=wall, nfev=nfev, hold=hold, trajectory=ref.name)

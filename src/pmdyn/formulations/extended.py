@@ -145,8 +145,8 @@ class Specification:
         if params is None:
             return self.default_parameters()
         if not isinstance(params, self.parameters):
-            raise ParameterError(f"params of model {self.name!r} must be {self.parameters.__name__} (or None for "
-                                 f"the default), got {type(params).__name__}")
+            raise ParameterError(f"params must be {self.parameters.__name__} (the parameters of model {self.name!r}, "
+                                 f"or None for its default), got {type(params).__name__}")
         return params
 
     def indices(self, mechanism: Mechanism):
