@@ -1,0 +1,149 @@
+"""The generic extended-space formulation (pmdyn.formulations.extended) and every layer above it on any
+registered mechanism: simulate / Trajectory / CSV, the CLI, the controllers' generated actuator kinematics."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from pmdyn import cli
+from pmdyn.control import ComputedTorque, circle, error_ode_solution, simulate_tracking
+from pmdyn.control.tracking import leg_kinematics
+from pmdyn.errors import KinematicsError, ParameterError
+from pmdyn.formulations.extended import (ActuatorKinematics, ActuatorSpace, Specification, TaskSpace, models,
+                                         register, specification)
+from pmdyn.formulations.six_rss import SixRSSTask
+from pmdyn.formulations.srspm import SPEC as SRSPM, ExtendedTask
+from pmdyn.kinematics.srspm import ik
+from pmdyn.mechanisms import six_rss
+from pmdyn.simulation import make_formulation, read_csv, simulate
+
+SIX_RSS_HOME = np.array([0, 0, 0.3, 0, 0, 0.0])
+
+
+@pytest.fixture(scope="module")
+def six():
+    return SixRSSTask()
+
+
+def test_registry_lists_both_mechanisms_with_sizes_from_the_description():
+    known = models()
+    assert {"srspm", "six-rss"} <= set(known)
+    for spec in known.values():
+        form = TaskSpace(spec)
+        mech = form.model.mechanism
+        assert form.n_indep == len(spec.task) and form.n_inputs == len(mech.inputs)
+        assert form.projection.n == mech.n and len(form.projection.dep) == mech.k
+    with pytest.raises(ParameterError, match="model"):
+        specification("no-such-model")
+    with pytest.raises(ParameterError, match="registered already"):
+        register(dataclasses.replace(SRSPM))
+    with pytest.raises(ParameterError, match="params must be SixRSSParameters"):
+        TaskSpace("six-rss", params=SRSPM.default_parameters())
+
+
+def test_generic_task_space_is_the_srspm_formulation():
+    a, b = ExtendedTask(compiled=False), TaskSpace("srspm", compiled=False)
+    y = a.initial_state([0.02, -0.01, 1.05, 0.01, 0.02, -0.03], [0.1, 0, -0.2, 0.05, 0, 0.01])
+    np.testing.assert_array_equal(a.rhs(0.0, y), b.rhs(0.0, y))
+    assert ExtendedTask(fast=False).fast is None and not ExtendedTask(compiled=False).compiled
+
+
+def test_generated_closed_form_matches_the_numeric_ik():
+    # a specification without a numeric IK uses the closed form generated from its symbolic IK
+    bare = dataclasses.replace(SRSPM, name="srspm-generated-ik", configuration=None)
+    form, ref = TaskSpace(bare, compiled=False), ExtendedTask(compiled=False)
+    x = np.array([0.05, -0.02, 1.1, 0.02, -0.01, 0.03])
+    np.testing.assert_allclose(form.configuration(x), ref.configuration(x), rtol=0, atol=1e-14)
+    y = np.concatenate([x, [0.1, 0.2, -0.1, 0.01, 0.02, 0.0]])
+    np.testing.assert_allclose(form.rhs(0.0, y), ref.rhs(0.0, y), rtol=1e-12, atol=1e-12)
+    stroked = TaskSpace(bare, dataclasses.replace(ref.params, stroke=(0.5, 1.0)), compiled=False)
+    with pytest.raises(KinematicsError, match="leg 1 .stroke_max."):
+        stroked.configuration(np.array([0, 0, 1.5, 0, 0, 0.0]))
+
+
+def test_srspm_actuator_kinematics_match_the_hand_written_ones():
+    kin = ExtendedTask().kinematics
+    p = kin.params
+    rng = np.random.default_rng(3)
+    for _ in range(4):
+        x = np.array([0, 0, 1.0, 0, 0, 0]) + rng.uniform(-0.2, 0.2, 6)
+        v, a = rng.normal(size=6), rng.normal(size=6)
+        for got, want in zip(kin(x, v, a), leg_kinematics(p, x, v, a)):
+            np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(kin(x, v)[2], leg_kinematics(p, x, v)[2], rtol=1e-12, atol=1e-12)
+
+
+def test_six_rss_actuator_kinematics_match_the_projection_and_finite_differences(six):
+    kin = six.kinematics
+    rng = np.random.default_rng(5)
+    x = SIX_RSS_HOME + rng.uniform(-0.02, 0.02, 6)
+    v, a = rng.normal(size=6) * 0.1, rng.normal(size=6) * 0.1
+    th, thd, thdd, J = kin(x, v, a)
+    th_ref, thd_ref = six.actuator_rates(x, v)
+    np.testing.assert_allclose(th, six_rss.ik(six.params, x)[0], atol=1e-14)
+    np.testing.assert_allclose(th, th_ref, atol=1e-14)
+    np.testing.assert_allclose(thd, thd_ref, atol=1e-12)
+    np.testing.assert_allclose(J @ v, thd, atol=1e-13)
+    h = 1e-5                                     # thdd = d/dt thd along x(t) = x + v t + a t^2 / 2
+    fd = (kin(x + v * h + a * h * h / 2, v + a * h)[1] - kin(x - v * h + a * h * h / 2, v - a * h)[1]) / (2 * h)
+    np.testing.assert_allclose(thdd, fd, atol=1e-7)
+    with pytest.raises(KinematicsError):
+        kin(np.array([0, 0, 3.0, 0, 0, 0]), np.zeros(6))
+
+
+def test_six_rss_through_simulate_csv_and_the_cli(tmp_path, capsys):
+    traj = simulate(SIX_RSS_HOME, model="six-rss", t_end=0.1, samples=4, checks=True)
+    assert traj.model == "six-rss" and traj.header[7:13] == [f"theta_{i}" for i in range(1, 7)]
+    assert traj.checks.max() < 1e-9 and abs(traj.delta_energy_percent).max() < 1e-4
+    path = tmp_path / "six.csv"
+    traj.to_csv(path)
+    cols = read_csv(path)
+    assert list(cols) == traj.header
+    np.testing.assert_array_equal(cols["theta_3"], traj.legs[:, 2])
+    act = simulate(SIX_RSS_HOME, model="six-rss", formulation="ecs-actuator", t_end=0.1, samples=4)
+    np.testing.assert_allclose(act.pose, traj.pose, atol=1e-5)      # two formulations, tolerances 1e-6
+    out = tmp_path / "cli.csv"
+    assert cli.main(["simulate", "--model", "six-rss", "--x0", "0", "0", "0.3", "0", "0", "0", "--t-end", "0.1",
+                     "--samples", "4", "-o", str(out)]) == cli.EXIT_OK
+    np.testing.assert_allclose(read_csv(out)["z"], traj.pose[:, 2], rtol=1e-12)
+    assert cli.main(["simulate", "--model", "six-rss", "--formulation", "task", "--x0", "0", "0", "0.3", "0", "0",
+                     "0", "-o", str(out)]) == cli.EXIT_USAGE
+    assert cli.main(["simulate", "--model", "six-rss", "--x0", "0", "0", "0.3", "-o", str(out)]) == cli.EXIT_USAGE
+    assert "--x0 needs 6 numbers" in capsys.readouterr().err
+    assert cli.main(["models"]) == cli.EXIT_OK
+    listing = capsys.readouterr().out
+    assert "six-rss:" in listing and "theta_1" in listing and "srspm:" in listing and "l1" in listing
+
+
+def test_srspm_csv_columns_are_unchanged():
+    from pmdyn.simulation import CSV_HEADER
+    traj = simulate([0, 0, 1.1, 0, 0, 0], t_end=0.01, samples=1)
+    assert traj.header == CSV_HEADER and traj.model == "srspm"
+    assert make_formulation("ecs-task", model="six-rss").spec.name == "six-rss"
+
+
+def test_computed_torque_tracks_the_six_rss_through_the_same_code(six):
+    ref = circle(radius=0.05, height=0.35, period=1.0)
+    ctl = ComputedTorque(six, ref)
+    x0, xd0, _ = ref(0.0)
+    res = simulate_tracking(ctl, x0, xd0, t_end=0.5, samples=11)
+    assert res.error.max() < 1e-8 and np.abs(res.actuator_error).max() < 1e-8
+    # from an offset start the crank-angle error follows the linear error ODE (exact feedback linearisation)
+    x1 = x0.copy()
+    x1[2] -= 0.01
+    res = simulate_tracking(ctl, x1, np.zeros(6), t_end=0.3, samples=16)
+    th_d0, thd_d0, _, _ = ctl.desired(0.0)
+    e0 = th_d0 - six_rss.ik(six.params, x1)[0]
+    np.testing.assert_allclose(res.actuator_error, error_ode_solution(res.t, e0, thd_d0), rtol=0, atol=1e-7)
+    assert res.forces.shape == (16, 6) and math.isfinite(res.forces.sum())
+
+
+def test_actuator_space_six_rss_starts_on_the_ik_branch():
+    form = ActuatorSpace("six-rss")
+    y0 = form.initial_state(SIX_RSS_HOME, [0, 0, 0.1, 0, 0, 0])
+    np.testing.assert_allclose(y0[:6], six_rss.ik(form.params, SIX_RSS_HOME)[0], atol=1e-14)
+    q = form.configuration(y0[:6])
+    np.testing.assert_allclose(form.pose(q), SIX_RSS_HOME, atol=1e-12)
+    assert isinstance(Specification, type) and ik is not None
