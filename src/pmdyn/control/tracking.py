@@ -38,11 +38,11 @@ import numpy as np
 
 from .. import validation as check
 from ..errors import ParameterError, SingularityError
-from ..formulations.constrained import COND_LIMIT
+from ..numerics import COND_LIMIT, condition_number
 from ..formulations.extended import TaskSpace
 from ..kinematics.rotations import cayley, cayley_rate_world
 from ..kinematics.srspm import MIN_LEG_LENGTH, leg_jacobian
-from ..simulation.integrators import integrate
+from ..ode import integrate
 
 __all__ = ["ReferenceTrajectory", "circle", "lissajous", "rectangle", "ComputedTorque", "TrackingResult",
            "simulate_tracking", "error_ode_solution", "leg_kinematics", "KP", "KV"]
@@ -246,7 +246,7 @@ class ComputedTorque:
         tau = thdd_d + self.kp * (th_d - th) + self.kv * (thd_d - thd)
         try:
             Jinv = np.linalg.inv(J)
-            cond = np.abs(J).sum(axis=0).max() * np.abs(Jinv).sum(axis=0).max()
+            cond = condition_number(J, Jinv)
         except np.linalg.LinAlgError:
             cond = np.inf
         if not cond < self.cond_limit:

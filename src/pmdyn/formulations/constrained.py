@@ -19,12 +19,11 @@ import numpy as np
 
 from .. import validation as check
 from ..errors import SingularityError
-
-COND_LIMIT = 1e12   # a matrix whose 1-norm condition number exceeds this is treated as singular
+from ..numerics import COND_LIMIT, condition_number
 
 
 def _check_cond(name, A, Ainv, limit, context=""):
-    cond = np.linalg.norm(A, 1) * np.linalg.norm(Ainv, 1)
+    cond = condition_number(A, Ainv)
     if not np.isfinite(cond) or cond > limit:
         det = float(np.linalg.det(A))
         raise SingularityError(f"{name} is singular{context}: condition number {cond:.3g} > {limit:.1g}, "
@@ -112,7 +111,7 @@ class BlockSolver:
         except np.linalg.LinAlgError:
             raise SingularityError(f"{name} is exactly singular{context}", matrix=name, cond=np.inf,
                                    det=0.0) from None
-        conds = np.abs(B).sum(axis=1).max(axis=1) * np.abs(Binv).sum(axis=1).max(axis=1)
+        conds = condition_number(B, Binv)
         worst = int(np.argmax(conds))
         if not np.isfinite(conds[worst]) or conds[worst] > cond_limit:
             det = float(np.linalg.det(B[worst]))

@@ -18,8 +18,8 @@ Example
 >>> form = ExtendedTask()
 >>> y0 = form.initial_state([0, 0, 1.1, 0, 0, 0])
 >>> acc = form.rhs(0.0, y0)[6:]
->>> bool(acc[2] < 0), bool(abs(acc[0]) < 1e-9)        # free fall from rest: straight down
-(True, True)
+>>> round(float(acc[2]), 1)             # free fall from rest: the platform accelerates down (m/s^2)
+-10.0
 """
 from __future__ import annotations
 

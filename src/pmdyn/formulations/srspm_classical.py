@@ -76,6 +76,7 @@ from ..mechanisms.srspm_configuration import (LENGTHS, check_platform_frame, con
 from ..mechanisms.srspm import parameter_values
 from ..mechanisms.srspm_parameters import SRSPMParameters
 from ..symbolic.lagrange import Dynamics, _time_derivative_times, derive
+from ..numerics import condition_number
 from .constrained import COND_LIMIT, Formulation, Projection, multipliers, solve_spd
 
 __all__ = ["CLASSICAL", "Actuator", "Configuration", "ConfigurationModel", "Task", "configuration_model",
@@ -340,7 +341,7 @@ class _Classical(Formulation):
         _, J = self.model.constraints(q, self.p)
         Jp = J[:, PASSIVE]
         try:
-            cond = float(np.linalg.norm(Jp, 1) * np.linalg.norm(np.linalg.inv(Jp), 1))
+            cond = condition_number(Jp)
         except np.linalg.LinAlgError:
             cond = math.inf
         return float(np.linalg.det(Jp)), cond
@@ -495,7 +496,7 @@ class Actuator(_Classical):
             Jp = self._last_J[:, PASSIVE]
             det = float(np.linalg.det(Jp))
             try:
-                cond = float(np.linalg.norm(Jp, 1) * np.linalg.norm(np.linalg.inv(Jp), 1))
+                cond = condition_number(Jp)
             except np.linalg.LinAlgError:
                 cond = math.inf
             if err.matrix != "J_eta,phi":

@@ -30,8 +30,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import KinematicsError, SimulationError, SingularityError
-from ..mechanisms.srspm import parameter_values
-from ..simulation import integrators
+from .. import ode as integrators
+from ..codegen.model import Model
+from ..mechanisms.srspm import extended_mechanism, parameter_values
+from ..numerics import condition_number
 from .srspm import ik
 from .tracking import COND_LIMIT, newton
 
@@ -103,6 +105,16 @@ class Tracked:
 # ---------------------------------------------------------------------------------------------------------
 # shared helpers
 
+_MODEL = []
+
+
+def _extended_model():
+    """The generated SRSPM ECS model (one per process; the same cache entry the formulations load)."""
+    if not _MODEL:
+        _MODEL.append(Model(extended_mechanism()))
+    return _MODEL[0]
+
+
 class ConstraintKernel:
     """eta and J_eta of the extended-space model at (y, l), with the parameter vector of ``params``.
 
@@ -111,10 +123,8 @@ class ConstraintKernel:
     """
 
     def __init__(self, params):
-        from ..formulations.srspm import extended_model   # formulations imports kinematics: import late
-
         self.params = params
-        self.model = extended_model()
+        self.model = _extended_model()
         self.p = self.model.parameters(parameter_values(params))
         self.q = np.zeros(24)
 
@@ -176,12 +186,6 @@ def _guess(params, x0):
     return np.concatenate([x0, phi, psi])
 
 
-def condition_number(J):
-    """1-norm condition number of a square matrix (inf if it is exactly singular)."""
-    try:
-        return float(np.linalg.norm(J, 1) * np.linalg.norm(np.linalg.inv(J), 1))
-    except np.linalg.LinAlgError:
-        return np.inf
 
 
 def _sample(kern, k, t, y, tol, max_iter, cond_limit):
@@ -432,7 +436,7 @@ def track_integrate(params, times, legs, ldot, x0, method="rkf45", rtol=1e-6, at
         Leg-length rates at the samples (m/s).
     method : {"euler", "rk4", "rkf45", "dop853"}
         Explicit Euler or classical RK4 with ``substeps`` equal steps per sample interval, or the adaptive
-        :func:`pmdyn.simulation.integrators.rkf45` (GSL semantics) / ``dop853`` with ``rtol``, ``atol``.
+        :func:`pmdyn.ode.rkf45` (GSL semantics) / ``dop853`` with ``rtol``, ``atol``.
     cond_limit : float
         Largest 1-norm condition number of J_eta,y accepted at a right-hand-side evaluation.
     tol, max_iter : Newton's settings for the first sample.
@@ -478,7 +482,7 @@ def track_integrate(params, times, legs, ldot, x0, method="rkf45", rtol=1e-6, at
             except np.linalg.LinAlgError:
                 raise SingularityError(f"J_eta,y is exactly singular at t = {t:.6g} s, integrating to{where}",
                                        matrix="J_eta,y", cond=np.inf, det=0.0, time=float(t)) from None
-            cond = np.linalg.norm(Jy, 1) * np.linalg.norm(Jinv, 1)
+            cond = condition_number(Jy, Jinv)
             if cond > cond_limit:
                 raise SingularityError(f"J_eta,y is singular at t = {t:.6g} s, integrating to{where}: condition "
                                        f"number {cond:.3g} > {cond_limit:.1g}", matrix="J_eta,y",

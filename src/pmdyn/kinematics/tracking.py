@@ -9,8 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import KinematicsError, SingularityError
-
-COND_LIMIT = 1e12
+from ..numerics import COND_LIMIT, condition_number
 ILL_CONDITIONED = 1e4   # failing to converge with a condition number above this is reported as a singularity
 # (a regular SRSPM pose has condition numbers of about 1e2; Newton stalls near a singular pose long before 1e12)
 
@@ -33,7 +32,7 @@ def newton(residual, y0, *, tol=1e-13, max_iter=25, cond_limit=COND_LIMIT, conte
         except np.linalg.LinAlgError:
             raise SingularityError(f"constraint Jacobian is exactly singular{context}", matrix="J_eta",
                                    cond=np.inf, det=0.0) from None
-        cond = np.linalg.norm(J, 1) * np.linalg.norm(Jinv, 1)
+        cond = condition_number(J, Jinv)
         if cond > cond_limit:
             det = float(np.linalg.det(J))
             raise SingularityError(f"constraint Jacobian is singular{context}: condition number {cond:.3g} > "
@@ -45,7 +44,7 @@ def newton(residual, y0, *, tol=1e-13, max_iter=25, cond_limit=COND_LIMIT, conte
         if np.max(np.abs(step)) <= 1e-15 * max(1.0, np.max(np.abs(y))):
             eta, _ = residual(y)
             return y, it + 1, float(np.max(np.abs(eta)))
-    cond = float(np.linalg.norm(J, 1) * np.linalg.norm(np.linalg.inv(J), 1))
+    cond = condition_number(J)
     det = float(np.linalg.det(J))
     msg = (f"Newton-Raphson root tracking did not converge in {max_iter} iterations{context} "
            f"(max|eta| = {err:.3g} > {tol:.1g}); the constraint Jacobian has condition number {cond:.3g}, "

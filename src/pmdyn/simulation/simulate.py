@@ -26,7 +26,7 @@ from ..files import write_atomic
 from ..formulations import srspm as _extended
 from ..formulations.extended import specification
 from ..formulations.srspm_classical import CLASSICAL
-from .integrators import integrate
+from ..ode import integrate
 
 #: The SRSPM's CSV columns; another model's are ``["t", *traj.columns, "energy"]`` (:attr:`Trajectory.header`).
 CSV_HEADER = ["t", "x", "y", "z", "c1", "c2", "c3", "l1", "l2", "l3", "l4", "l5", "l6", "energy"]
