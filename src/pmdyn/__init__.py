@@ -18,10 +18,39 @@ its differences from the thesis text.
 
 __version__ = "0.1.0"
 
+# The user-facing names, loaded on first use (``import pmdyn`` stays light): ``pmdyn.simulate``,
+# ``pmdyn.ExtendedTask``, ``pmdyn.models()``, ...
+_EXPORTS = {
+    "simulate": "pmdyn.simulation.simulate", "Trajectory": "pmdyn.simulation.simulate",
+    "read_csv": "pmdyn.simulation.simulate", "make_formulation": "pmdyn.simulation.simulate",
+    "Specification": "pmdyn.formulations.extended", "TaskSpace": "pmdyn.formulations.extended",
+    "ActuatorSpace": "pmdyn.formulations.extended", "ActuatorKinematics": "pmdyn.formulations.extended",
+    "models": "pmdyn.formulations.extended", "specification": "pmdyn.formulations.extended",
+    "register": "pmdyn.formulations.extended",
+    "ExtendedTask": "pmdyn.formulations.srspm", "ExtendedActuator": "pmdyn.formulations.srspm",
+    "SixRSSTask": "pmdyn.formulations.six_rss", "SixRSSActuator": "pmdyn.formulations.six_rss",
+    "SRSPMParameters": "pmdyn.mechanisms.srspm_parameters", "SixRSSParameters": "pmdyn.mechanisms.six_rss",
+    "ComputedTorque": "pmdyn.control.tracking", "simulate_tracking": "pmdyn.control.tracking",
+    "forward_kinematics": "pmdyn.kinematics.srspm_fk",
+}
+__all__ = ["__version__", *_EXPORTS]
 
 
-def simulate(*args, **kwargs):
-    """Simulate the SRSPM; see :func:`pmdyn.simulation.simulate.simulate`."""
-    from .simulation.simulate import simulate as _simulate
+def __getattr__(name):
+    """The names of :data:`__all__`, imported on first use.
 
-    return _simulate(*args, **kwargs)
+    >>> import pmdyn
+    >>> pmdyn.SRSPMParameters.__name__, sorted(pmdyn.models())[:2]
+    ('SRSPMParameters', ['six-rss', 'srspm'])
+    """
+    if name in _EXPORTS:
+        import importlib
+
+        value = getattr(importlib.import_module(_EXPORTS[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'pmdyn' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_EXPORTS))

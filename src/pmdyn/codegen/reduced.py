@@ -377,6 +377,9 @@ class ReducedKernel:
         self._a_rhs = [b.ctypes.data for b in (self.y, self.out, self.ctx)]
         self._a_inv = [b.ctypes.data for b in (self.y, self.xdd, self.out, self.ctx)]
         self._call_rhs, self._call_inv = self._rhs, self._inv
+        #: the foreign right-hand side and its argument addresses (y, out, ctx): ``call_rhs(*rhs_arguments)``
+        #: is :meth:`rhs` without the copies, for an integrator's inner loop
+        self.call_rhs, self.rhs_arguments = self._rhs, self._a_rhs
 
     def set_parameters(self, p, lim):
         self.p[:] = p

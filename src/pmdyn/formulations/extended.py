@@ -571,7 +571,7 @@ class TaskSpace(Extended):
         if fast is None:
             return super().rhs_unchecked(t, y)
         fast.y[:] = y                     # inlined ReducedKernel.rhs: this is the integrator's inner loop
-        code = fast._call_rhs(*fast._a_rhs)
+        code = fast.call_rhs(*fast.rhs_arguments)
         if code:
             self._fail(code, t, y)
         return fast.out.copy()

@@ -75,7 +75,7 @@ from ..mechanisms.srspm_configuration import (LENGTHS, check_platform_frame, con
                                               platform_in_tips, platform_pose_numeric)
 from ..mechanisms.srspm import parameter_values
 from ..mechanisms.srspm_parameters import SRSPMParameters
-from ..symbolic.lagrange import Dynamics, _time_derivative_times, derive
+from ..symbolic.lagrange import Dynamics, derive, time_derivative_times
 from ..numerics import condition_number
 from .constrained import COND_LIMIT, Formulation, Projection, multipliers, solve_spd
 
@@ -111,7 +111,7 @@ def derive_composed(mech: Mechanism, poses, intermediates, simplify=True, timing
     ad = tuple(sp.Symbol(f"{s.name}_d", real=True) for s in a)
     A = a_q.jacobian(list(q))                          # da/dq
     ad_q = A * qdv                                     # adot
-    abias_q = _time_derivative_times(ad_q, q, qd)      # (dA/dt) qdot
+    abias_q = time_derivative_times(ad_q, q, qd)      # (dA/dt) qdot
     rep_a = dict(zip(a, a_q))
     rep_a.update(zip(ad, ad_q))
     tim["intermediates"] = time.perf_counter() - t0
@@ -140,7 +140,7 @@ def derive_composed(mech: Mechanism, poses, intermediates, simplify=True, timing
         z, zd_sym = sub.coordinates, sub.speeds()
         z_a = sp.Matrix(list(pos_a) + list(rot_a))     # the pose entries as polynomials of the tips
         Ba = z_a.jacobian(list(a))
-        zbias_a = _time_derivative_times(Ba * sp.Matrix(ad), a, ad)
+        zbias_a = time_derivative_times(Ba * sp.Matrix(ad), a, ad)
         Ba_q = Ba.xreplace(rep_a)
         B = Ba_q * A                                   # dz/dq
         zd = Ba_q * ad_q                               # zdot = B qdot
@@ -151,8 +151,8 @@ def derive_composed(mech: Mechanism, poses, intermediates, simplify=True, timing
         Jv_z, Jw_z = ds.Jv[body.name], ds.Jw[body.name]
         # the chain rule: Jacobians and velocity biases of the body in q
         Jv_b, Jw_b = Jv_z.xreplace(rep) * B, Jw_z.xreplace(rep) * B
-        a_bias = Jv_z.xreplace(rep) * zbias + _time_derivative_times(Jv_z * zdv, z, zd_sym).xreplace(rep)
-        al_bias = Jw_z.xreplace(rep) * zbias + _time_derivative_times(Jw_z * zdv, z, zd_sym).xreplace(rep)
+        a_bias = Jv_z.xreplace(rep) * zbias + time_derivative_times(Jv_z * zdv, z, zd_sym).xreplace(rep)
+        al_bias = Jw_z.xreplace(rep) * zbias + time_derivative_times(Jw_z * zdv, z, zd_sym).xreplace(rep)
         w = Jw_z.xreplace(rep) * zd
         m, I = body.mass, sp.Matrix(body.inertia)
         # the engine's body formulas (pmdyn.symbolic.lagrange.derive) with these Jacobians

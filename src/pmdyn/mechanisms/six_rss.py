@@ -34,7 +34,7 @@ import sympy as sp
 
 from ..description import Body, Mechanism, cayley, inertia_symbols, inertia_values, rot_x, rot_y, rot_z
 from ..errors import ParameterError
-from .srspm_parameters import _CAD_PLATFORM_INERTIA, _CAD_PLATFORM_MASS, _solid_cylinder, semi_regular_vertices
+from .srspm_parameters import CAD_PLATFORM_INERTIA, CAD_PLATFORM_MASS, semi_regular_vertices, solid_cylinder
 
 LEGS = range(1, 7)
 POSE = ("x", "y", "z", "c1", "c2", "c3")
@@ -104,13 +104,13 @@ class SixRSSParameters:
         g = dict(_THESIS_GEOMETRY)
         g["gamma_b"] = 2 * g["gamma_t"]
         L, r = 0.82, 0.7
-        m_l, I_l = _solid_cylinder(_STEEL_RHO, _ROD_RADIUS, L)
-        m_r, I_r = _solid_cylinder(_STEEL_RHO, _ROD_RADIUS, r)
+        m_l, I_l = solid_cylinder(_STEEL_RHO, _ROD_RADIUS, L)
+        m_r, I_r = solid_cylinder(_STEEL_RHO, _ROD_RADIUS, r)
         return cls(base_points=semi_regular_vertices(g["r_b"], g["gamma_b"]),
                    platform_points=semi_regular_vertices(g["r_t"], g["gamma_t"]),
                    crank_length=L, coupler_length=r, crank_mass=m_l, crank_inertia=I_l, crank_com=L / 2,
                    coupler_mass=m_r, coupler_inertia=I_r, coupler_com=r / 2,
-                   platform_mass=_CAD_PLATFORM_MASS + payload, platform_inertia=np.diag(_CAD_PLATFORM_INERTIA),
+                   platform_mass=CAD_PLATFORM_MASS + payload, platform_inertia=np.diag(CAD_PLATFORM_INERTIA),
                    gravity=gravity, geometry=g)
 
 

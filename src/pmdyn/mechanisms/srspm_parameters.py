@@ -66,8 +66,8 @@ _L_CYL = 0.5                 # m, l_b
 _PLATE_THICKNESS = 0.01      # m, [C1]/[C11] steel plate
 # Platform values hard-coded in the companion code ("from the CAD model"); there is no formula to
 # compute them from, so they are the only typed-in mechanical numbers here.
-_CAD_PLATFORM_MASS = 0.20339
-_CAD_PLATFORM_INERTIA = (1.17172, 1.17172, 2.343101)
+CAD_PLATFORM_MASS = _CAD_PLATFORM_MASS = 0.20339
+CAD_PLATFORM_INERTIA = _CAD_PLATFORM_INERTIA = (1.17172, 1.17172, 2.343101)
 # Thesis Table A.1 geometry.
 _THESIS_GEOMETRY = dict(r_b=1.0, r_t=0.5803, gamma_b=0.2985, gamma_t=0.6573)
 
@@ -106,11 +106,14 @@ def semi_regular_vertices(r, gamma):
     return v @ _rz(np.pi / 3.0 - gamma).T
 
 
-def _solid_cylinder(rho, radius, length):
+def solid_cylinder(rho, radius, length):
     """Mass (kg) and inertia about the COM (kg m^2, z along the axis) of a solid cylinder."""
     m = rho * np.pi * radius**2 * length
     ixx = m * (3.0 * radius**2 + length**2) / 12.0
     return m, np.diag([ixx, ixx, m * radius**2 / 2.0])
+
+
+_solid_cylinder = solid_cylinder
 
 
 def _tube(rho, r_outer, r_inner, length):
@@ -368,7 +371,7 @@ class SRSPMParameters:
         """
         geometry = _THESIS_GEOMETRY
         rho = _STEEL_RHO_C1 if reading == "steel-plate" else _STEEL_RHO
-        m_a, i_a = _solid_cylinder(rho, _R_INNER, _L_ROD)
+        m_a, i_a = solid_cylinder(rho, _R_INNER, _L_ROD)
         m_b, i_b = _tube(rho, _R_OUTER, _R_INNER, _L_CYL)
         r_t = geometry["r_t"]
         if reading == "companion":

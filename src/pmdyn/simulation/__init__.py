@@ -1,8 +1,9 @@
-"""pmdyn.simulation: integrators, the ``simulate`` API and trajectories."""
+"""pmdyn.simulation: the ``simulate`` API and trajectories of any registered mechanism (the integrators are
+:mod:`pmdyn.ode`, re-exported here)."""
 
 from . import integrators  # noqa: F401  (the older path of pmdyn.ode)
 from ..ode import Solution, dop853, integrate, rk4, rkf45
-from .simulate import CSV_HEADER, Trajectory, make_formulation, read_csv, simulate
+from .simulate import CSV_HEADER, Trajectory, formulations, make_formulation, read_csv, simulate
 
-__all__ = ["CSV_HEADER", "Solution", "Trajectory", "dop853", "integrate", "make_formulation", "read_csv", "rk4",
+__all__ = ["CSV_HEADER", "Solution", "Trajectory", "dop853", "integrate", "formulations", "make_formulation", "read_csv", "rk4",
            "rkf45", "simulate"]

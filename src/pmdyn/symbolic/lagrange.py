@@ -107,9 +107,12 @@ def angular_jacobian(body: Body, q, method="rotation"):
     return sp.Matrix.hstack(*cols) if cols else sp.zeros(3, 0)
 
 
-def _time_derivative_times(vec, q, qd):
+def time_derivative_times(vec, q, qd):
     """(d vec / dt) for vec = vec(q, qd) linear in qd: (d vec/dq) qd. Here used for (dJ/dt) qd = d(J qd)/dq qd."""
     return sp.Matrix(vec).jacobian(list(q)) * sp.Matrix(qd)
+
+
+_time_derivative_times = time_derivative_times
 
 
 def acceleration_bias(exprs, q, qd):

@@ -33,7 +33,7 @@ import numpy as np
 
 from pmdyn.errors import ParameterError
 
-from .meshcat_scene import _meshcat, initial_local_transforms, scene_commands
+from .meshcat_scene import initial_local_transforms, load_meshcat, scene_commands
 
 __all__ = ["write_bundle", "export_html", "read_commands", "embed", "html_src", "BUNDLE_NAME", "bundle_source"]
 
@@ -45,7 +45,7 @@ _SCENE_DATA_ID = "pmdyn-scene"
 
 def bundle_source():
     """Path of meshcat's viewer bundle inside the installed meshcat package."""
-    mc = _meshcat()
+    mc = load_meshcat()
     return Path(mc.__file__).resolve().parent / "viewer" / "dist" / "main.min.js"
 
 
@@ -104,7 +104,7 @@ def _compact_animation(lowered):
 
 
 def _commands(scene, animation_or_pose, repetitions):
-    mc = _meshcat()
+    mc = load_meshcat()
     animation = None
     if animation_or_pose is None:
         local = {}

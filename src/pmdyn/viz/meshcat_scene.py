@@ -33,7 +33,8 @@ ROOT = "meshcat"
 _Y_TO_Z = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
 
 
-def _meshcat():
+def load_meshcat():
+    """The meshcat package with the submodules the scenes use (imported quietly on first use)."""
     with warnings.catch_warnings():          # zmq's DeprecationWarning at import (toolchain notes)
         warnings.simplefilter("ignore", DeprecationWarning)
         import meshcat
@@ -43,6 +44,9 @@ def _meshcat():
         import meshcat.path
         import meshcat.visualizer
     return meshcat
+
+
+_meshcat = load_meshcat
 
 
 def meshcat_path(scene, name=None):

@@ -23,7 +23,7 @@ import numpy as np
 from pmdyn.errors import ParameterError
 
 __all__ = ["Box", "Sphere", "Cylinder", "Prism", "Triad", "SceneObject", "Scene", "homogeneous",
-           "link_transform", "link_rotation", "quaternion_from_matrix", "matrix_from_quaternion"]
+           "link_transform", "link_rotation", "ry_rx", "quaternion_from_matrix", "matrix_from_quaternion"]
 
 
 # ---------------------------------------------------------------------------------------- geometry
@@ -103,16 +103,20 @@ def link_rotation(u):
     u = np.asarray(u, dtype=float)
     phi = np.arctan2(u[..., 0], u[..., 2])
     psi = np.arctan2(-u[..., 1], np.hypot(u[..., 0], u[..., 2]))
-    return _ry_rx(phi, psi)
+    return ry_rx(phi, psi)
 
 
-def _ry_rx(phi, psi):
+def ry_rx(phi, psi):
+    """R_y(phi) R_x(psi) for arrays of angles: shape ``phi.shape + (3, 3)`` (a leg frame, z along the leg)."""
     cf, sf, cs, ss = np.cos(phi), np.sin(phi), np.cos(psi), np.sin(psi)
     R = np.empty(np.shape(phi) + (3, 3))
     R[..., 0, 0], R[..., 0, 1], R[..., 0, 2] = cf, sf * ss, sf * cs
     R[..., 1, 0], R[..., 1, 1], R[..., 1, 2] = 0.0, cs, -ss
     R[..., 2, 0], R[..., 2, 1], R[..., 2, 2] = -sf, cf * ss, cf * cs
     return R
+
+
+_ry_rx = ry_rx
 
 
 def link_transform(p_start, p_end, *, rotation=None):

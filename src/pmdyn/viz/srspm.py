@@ -27,7 +27,7 @@ from pmdyn.errors import ParameterError
 from pmdyn.kinematics.rotations import cayley
 from pmdyn.kinematics.srspm import ik
 
-from .scene import (Box, Cylinder, Prism, Scene, SceneObject, Sphere, Triad, _ry_rx, homogeneous)
+from .scene import (Box, Cylinder, Prism, Scene, SceneObject, Sphere, Triad, homogeneous, ry_rx)
 
 __all__ = ["srspm_scene", "srspm_frames", "HOME_POSE", "COLORS"]
 
@@ -124,7 +124,7 @@ def srspm_frames(params, pose, legs=None):
         if legs.shape != theta.shape or not np.isfinite(legs).all():
             raise ParameterError(f"legs must be finite with shape {theta.shape} (that of the poses), got {legs.shape}")
         theta = legs
-    R_leg = _ry_rx(phi, psi)                             # (..., 6, 3, 3)
+    R_leg = ry_rx(phi, psi)                             # (..., 6, 3, 3)
     u = R_leg[..., :, 2]                                 # (..., 6, 3) leg directions
     b = params.base_points
     T_cyl = homogeneous(R_leg, np.broadcast_to(b, u.shape))
