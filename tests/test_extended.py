@@ -147,3 +147,23 @@ def test_actuator_space_six_rss_starts_on_the_ik_branch():
     q = form.configuration(y0[:6])
     np.testing.assert_allclose(form.pose(q), SIX_RSS_HOME, atol=1e-12)
     assert isinstance(Specification, type) and ik is not None
+
+
+@pytest.mark.parametrize("model, x0", [("six-rss", SIX_RSS_HOME), ("srspm", np.array([0, 0, 1.1, 0, 0, 0.0]))])
+def test_scene_of_each_mechanism_is_placed_by_its_description(model, x0):
+    from pmdyn import viz
+    scene = viz.mechanism_scene(model)
+    frames = viz.mechanism_frames(model, np.stack([x0, x0 + [0, 0, 0.02, 0, 0, 0]]))
+    assert set(frames) <= set(scene.names) and frames["platform"].shape == (2, 4, 4)
+    np.testing.assert_allclose(frames["platform"][:, :3, 3], [x0[:3], x0[:3] + [0, 0, 0.02]], atol=1e-15)
+    form = TaskSpace(model, compiled=False)
+    mech = form.model.mechanism
+    q = form.configuration(x0)
+    # every body's frame is its description's rotation and centre of mass at the IK coordinates
+    body = mech.bodies[1]
+    subs = dict(zip(mech.coordinates, q))
+    subs.update({s: v for s, v in zip(mech.parameters, form.p)})
+    np.testing.assert_allclose(frames[body.name][0, :3, 3], np.array(body.position.evalf(subs=subs), float)[:, 0],
+                               atol=1e-12)
+    anim = viz.animate(scene, [0.0, 0.1], frames)
+    assert anim is not None

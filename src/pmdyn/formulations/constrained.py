@@ -197,6 +197,20 @@ def solve_spd(Mx, bx, context=""):
     return np.linalg.solve(L.T, np.linalg.solve(L, bx))
 
 
+def consistency(model, p, q, qd, qdd, terms):
+    """The thesis's Sec. 4.2 checks at one state of a model: ``(e1, e2, e3, E)`` = (max|eta|, max|J qd|,
+    max|J qdd + gamma|, T + V), with ``terms`` the model's coefficients at (q, qd) (J, gamma).
+
+    The one implementation behind every formulation's ``checks``.
+    """
+    eta, _ = model.constraints(q, p)
+    e1 = np.max(np.abs(eta)) if eta.size else np.float64(0.0)
+    e2 = np.max(np.abs(terms.J @ qd)) if eta.size else np.float64(0.0)
+    e3 = np.max(np.abs(terms.J @ qdd + terms.gamma)) if eta.size else np.float64(0.0)
+    kin, pot = model.energy(q, qd, p)
+    return e1, e2, e3, kin + pot
+
+
 class Formulation:
     """The public entries a formulation shares, with their argument checks (:mod:`pmdyn.validation`).
 

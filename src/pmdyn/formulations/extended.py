@@ -47,7 +47,7 @@ from ..description.mechanism import Mechanism
 from ..errors import KinematicsError, ParameterError, SingularityError
 from ..kinematics.tracking import newton
 from ..symbolic.inverse import INVERSE_VERSION, inverse_dynamics_system, jets
-from .constrained import COND_LIMIT, Formulation, Projection, solve_spd
+from .constrained import COND_LIMIT, Formulation, Projection, consistency, solve_spd
 
 __all__ = ["Specification", "register", "specification", "models", "extended_model", "task_inverse_system",
            "task_kernel", "TaskSpace", "ActuatorSpace", "ActuatorKinematics", "FORMULATIONS"]
@@ -480,18 +480,7 @@ class Extended(Formulation):
     def checks(self, t, y):
         """Thesis Sec. 4.2 checks at one state: (e1, e2, e3, E) = (max|eta|, max|J qd|, max|J qdd + gamma|, T + V)."""
         _, q, qd, qdd, T = self.accelerations(t, y)
-        eta, _ = self.model.constraints(q, self.p)
-        e1 = np.max(np.abs(eta))
-        e2 = np.max(np.abs(T.J @ qd))
-        e3 = np.max(np.abs(T.J @ qdd + T.gamma))
-        kin, pot = self.model.energy(q, qd, self.p)
-        return e1, e2, e3, kin + pot
-
-    def energy(self, y, t=None):
-        """Total mechanical energy T + V (J) at the state y."""
-        q, qd, _ = self.expand(y, t)
-        kin, pot = self.model.energy(q, qd, self.p)
-        return kin + pot
+        return consistency(self.model, self.p, q, qd, qdd, T)
 
     def pose(self, q):
         """The task coordinates of the full coordinates q."""

@@ -77,7 +77,7 @@ from ..mechanisms.srspm import parameter_values
 from ..mechanisms.srspm_parameters import SRSPMParameters
 from ..symbolic.lagrange import Dynamics, derive, time_derivative_times
 from ..numerics import condition_number
-from .constrained import COND_LIMIT, Formulation, Projection, multipliers, solve_spd
+from .constrained import COND_LIMIT, Formulation, Projection, consistency, multipliers, solve_spd
 
 __all__ = ["CLASSICAL", "Actuator", "Configuration", "ConfigurationModel", "Task", "configuration_model",
            "derive_composed", "derive_configuration"]
@@ -351,12 +351,8 @@ class _Classical(Formulation):
         """Thesis Sec. 4.2 checks at one state: (e1, e2, e3, E) = (max|eta|, max|J qd|, max|J qdd + gamma|, T + V)
         on the 12 constraints of the configuration space."""
         _, q, qd, qdd, T = self.accelerations(t, y)
-        eta, _ = self.model.constraints(q, self.p)
-        e1 = float(np.max(np.abs(eta)))
-        e2 = float(np.max(np.abs(T.J @ qd)))
-        e3 = float(np.max(np.abs(T.J @ qdd + T.gamma)))
-        kin, pot = self.model.energy(q, qd, self.p)
-        return e1, e2, e3, kin + pot
+        e1, e2, e3, energy = consistency(self.model, self.p, q, qd, qdd, T)
+        return float(e1), float(e2), float(e3), energy
 
     def energy(self, q, qd):
         """Total mechanical energy T + V (J)."""

@@ -3,6 +3,8 @@
 * :mod:`pmdyn.viz.scene`          -- a renderer-independent scene: named objects, geometry, parent-relative poses,
   :func:`link_transform` for a link between two points
 * :mod:`pmdyn.viz.srspm`          -- the SRSPM's scene builder and its frames at a pose (:func:`srspm_frames`)
+* :mod:`pmdyn.viz.mechanism`      -- the scene of any registered mechanism, its bodies placed by its description
+  (:func:`mechanism_scene`, :func:`mechanism_frames`)
 * :mod:`pmdyn.viz.meshcat_scene`  -- meshcat commands, :func:`animate` (meshcat ``Animation``), :func:`show` (live viewer)
 * :mod:`pmdyn.viz.export`         -- :func:`export_html` (serverless page, one shared bundle), :func:`write_bundle`,
   :func:`embed` / :func:`html_src` (iframes in the book)
@@ -28,4 +30,15 @@ from .still import still_image
 
 __all__ = ["Scene", "SceneObject", "Box", "Sphere", "Cylinder", "Prism", "Triad", "homogeneous", "link_transform",
            "link_rotation", "srspm_scene", "srspm_frames", "HOME_POSE", "animate", "show", "LiveViewer",
-           "export_html", "write_bundle", "read_commands", "embed", "html_src", "BUNDLE_NAME", "still_image"]
+           "export_html", "write_bundle", "read_commands", "embed", "html_src", "BUNDLE_NAME", "still_image",
+           "mechanism_scene", "mechanism_frames", "BodyFrames", "register_visuals"]
+
+_LAZY = {"mechanism_scene", "mechanism_frames", "BodyFrames", "register_visuals"}
+
+
+def __getattr__(name):
+    if name in _LAZY:                                  # pmdyn.viz.mechanism loads the formulations: on first use
+        from . import mechanism
+
+        return getattr(mechanism, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
