@@ -1,0 +1,235 @@
+"""A realistic, sampled closed loop for any controller of :mod:`pmdyn.control` (beyond the thesis).
+
+The thesis's Chapter 7 runs the controller continuously on a plant that *is* its model. :func:`run_loop`
+closes the loop the way a controller board does:
+
+* **sampling with zero-order hold** at ``rate`` Hz (default 1 kHz): at ``t_k = k / rate`` the controller reads a
+  measurement and computes the inputs, which the plant receives unchanged until ``t_{k+1}``;
+* an optional **measurement delay** of ``delay`` samples (the controller at ``t_k`` sees the measurement of
+  ``t_{k-delay}``; before that, the first one);
+* **Gaussian noise** of standard deviation ``noise`` (m) on the measured actuated coordinates (the SRSPM's leg
+  lengths); the controller recovers the pose from them by Newton's forward kinematics on its model, warm-started
+  at its previous estimate, and the pose rate from the actuated rates (exact: a tachometer) through ``J^-1``;
+* **input saturation** at ``force_limit`` (N, each leg, symmetric): the plant receives ``clip(u, -F, F)``;
+* a **plant whose parameters differ** from the controller's model (:func:`perturb`: platform mass scale, a
+  payload at the platform centre, another reading of Table A.1).
+
+The plant is integrated over each hold interval by the classical fixed-step RK4 (``substeps`` per sample) on its
+generated ECS->task right-hand side. Every row of the result is one control step: the state and reference at
+``t_k`` and the inputs held from ``t_k`` to ``t_{k+1}``.
+
+Example
+-------
+>>> from pmdyn.control import OperationalSpace, circle, run_loop
+>>> from pmdyn.formulations.srspm import ExtendedTask
+>>> res = run_loop(OperationalSpace(ExtendedTask(), circle()), t_end=0.05)
+>>> res.t.shape, res.forces.shape
+((50,), (50, 6))
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import validation as check
+from ..errors import ParameterError
+from ..formulations.extended import TaskSpace
+from .tracking import ComputedTorque
+
+__all__ = ["perturb", "run_loop", "LoopResult", "SETTLE", "summary", "parse_plant"]
+
+#: s, the settling time after which the tracking errors are reported (about 9 time constants 1/sqrt(Kp))
+SETTLE = 0.2
+
+
+def perturb(params, platform_mass_scale=1.0, payload=0.0, reading=None, **fields):
+    """Plant parameters that differ from the controller's ``params``.
+
+    Parameters
+    ----------
+    params : parameters object (e.g. :class:`~pmdyn.mechanisms.srspm_parameters.SRSPMParameters`)
+    platform_mass_scale : float
+        Factor on the platform mass (e.g. 0.8 or 1.2 for -20 % / +20 %).
+    payload : float
+        A point mass (kg) added at the platform centre (the platform COM): added to the platform mass, inertia
+        unchanged.
+    reading : str or None
+        Start from another reading of the thesis's Table A.1 (``SRSPMParameters.thesis(reading)``, e.g.
+        ``"table-labels"``, which swaps the two leg bodies' masses) instead of ``params``.
+    **fields
+        Any other field of the parameters object, replaced as given.
+    """
+    if reading is not None:
+        params = type(params).thesis(reading, gravity=params.gravity)
+    scale, payload = float(platform_mass_scale), float(payload)
+    if not (scale > 0 and math.isfinite(scale)):
+        raise ParameterError(f"platform_mass_scale must be a positive number, got {platform_mass_scale!r}")
+    if not (payload >= 0 and math.isfinite(payload)):
+        raise ParameterError(f"payload must be a non-negative mass in kg, got {payload!r}")
+    if scale != 1.0 or payload != 0.0:
+        fields["platform_mass"] = params.platform_mass * scale + payload
+    return params.replace(**fields) if fields else params
+
+
+def parse_plant(text, params):
+    """Plant parameters from a JSON object (the CLI's ``--plant-params``): the keywords of :func:`perturb`."""
+    try:
+        spec = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ParameterError(f"--plant-params must be a JSON object, got {text!r} ({exc})") from None
+    if not isinstance(spec, dict):
+        raise ParameterError(f"--plant-params must be a JSON object, got {text!r}")
+    try:
+        return perturb(params, **spec)
+    except TypeError as exc:
+        raise ParameterError(f"--plant-params: {exc}") from None
+
+
+@dataclass
+class LoopResult:
+    """One sampled closed-loop run: one row per control step k at ``t[k] = k / rate``."""
+
+    t: np.ndarray            # (K,) s
+    pose: np.ndarray         # (K, n) actual pose at t_k
+    velocity: np.ndarray     # (K, n)
+    desired: np.ndarray      # (K, n) reference pose at t_k
+    demand: np.ndarray       # (K, m) the controller's output before saturation
+    forces: np.ndarray       # (K, m) the inputs the plant receives from t_k to t_{k+1} (saturated)
+    error: np.ndarray        # (K,) |p_d - p|, m
+    solve_s: np.ndarray      # (K,) controller compute time of the step, s
+    force_limit: float | None
+    rate: float
+    controller: str
+    trajectory: str
+    wall_time: float         # s, the whole run
+
+    @property
+    def saturated(self):
+        """(K,) bool: some input was clipped at this step."""
+        if self.force_limit is None:
+            return np.zeros(len(self.t), bool)
+        return (np.abs(self.demand) > self.force_limit * (1 + 1e-12)).any(axis=1)
+
+    def after(self, t0=SETTLE):
+        return self.t >= t0 - 1e-12
+
+
+def _rk4(f, t, y, h, n):
+    for _ in range(n):
+        k1 = f(t, y)
+        k2 = f(t + h / 2, y + h / 2 * k1)
+        k3 = f(t + h / 2, y + h / 2 * k2)
+        k4 = f(t + h, y + h * k3)
+        y = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        t += h
+    return y
+
+
+def _forward(kin, l_meas, guess, iterations=3):
+    """Newton forward kinematics on the model: the pose whose actuated coordinates are l_meas."""
+    x = guess.copy()
+    zero = np.zeros_like(x)
+    for _ in range(iterations):
+        l, _, _, J = kin(x, zero)
+        x = x + np.linalg.solve(J, l_meas - l)
+    return x
+
+
+def run_loop(controller, plant=None, rate=1000.0, delay=0, noise=0.0, seed=None, force_limit=None, t_end=None,
+             x0=None, substeps=2):
+    """Run ``controller`` in a sampled closed loop on ``plant`` (see the module docstring).
+
+    Parameters
+    ----------
+    controller : ComputedTorque, OperationalSpace or ModelPredictive
+        Anything with ``task`` (its model), ``trajectory`` and ``forces_unchecked(t, x, xdot)``.
+    plant : TaskSpace or None
+        The plant; None: the controller's own model (exact plant).
+    rate : float
+        Control rate, Hz.
+    delay : int
+        Measurement delay, samples.
+    noise : float
+        Standard deviation of the Gaussian noise on the measured actuated coordinates (m).
+    seed : int or None
+        Seed of the noise generator (numpy's default_rng).
+    force_limit : float or None
+        Input saturation (N), None for none.
+    t_end : float or None
+        Run time (s), default the reference's duration.
+    x0 : array or None
+        Initial pose, at rest (default: the reference's pose at t = 0).
+    substeps : int
+        RK4 steps per control period.
+    """
+    task = controller.task
+    plant = task if plant is None else plant
+    if not isinstance(plant, TaskSpace):
+        raise ParameterError(f"plant must be a TaskSpace, got {type(plant).__name__}")
+    ref = controller.trajectory
+    rate = check.number(rate, "rate", low=0.0, low_open=True, unit="Hz")
+    delay = check.count(delay, "delay", minimum=0)
+    noise = check.number(noise, "noise", low=0.0, unit="m")
+    substeps = check.count(substeps, "substeps", minimum=1)
+    if force_limit is not None:
+        force_limit = check.number(force_limit, "force_limit", low=0.0, low_open=True, unit="N")
+    t_end = check.number(ref.duration if t_end is None else t_end, "t_end", low=0.0, low_open=True, unit="s")
+    dt = 1.0 / rate
+    steps = max(1, int(math.floor(t_end * rate + 1e-9)))
+    n, m = plant.n_indep, plant.n_inputs
+    x_start = ref(0.0)[0] if x0 is None else task.check_task(x0, "x0")
+    y = plant.initial_state(x_start)
+    rng = np.random.default_rng(seed)
+    kin_p, kin_c = plant.kinematics, task.kinematics
+    T = np.arange(steps) * dt
+    Y = np.empty((steps, 2 * n))
+    D = np.empty((steps, m))
+    U = np.empty((steps, m))
+    S = np.empty(steps)
+    meas = []                          # measured (x, xdot) per step
+    estimate = x_start.copy()
+    f = plant.rhs_unchecked
+    start = time.perf_counter()
+    for k in range(steps):
+        t = T[k]
+        Y[k] = y
+        x, xd = y[:n], y[n:]
+        if noise > 0:
+            l, ld, _, _ = kin_p(x, xd)
+            estimate = _forward(kin_c, l + rng.normal(0.0, noise, len(l)), estimate)
+            J = kin_c(estimate, np.zeros(n))[3]
+            meas.append((estimate, np.linalg.solve(J, ld)))
+        else:
+            meas.append((x.copy(), xd.copy()))
+        xm, xdm = meas[max(0, k - delay)]
+        t0 = time.perf_counter()
+        u = controller.forces_unchecked(t, xm, xdm)
+        S[k] = time.perf_counter() - t0
+        D[k] = u
+        if force_limit is not None:
+            u = np.clip(u, -force_limit, force_limit)
+        U[k] = u
+        plant.inputs = u
+        y = _rk4(f, t, y, dt / substeps, substeps)
+    wall = time.perf_counter() - start
+    desired = ref.path(T)
+    return LoopResult(t=T, pose=Y[:, :n], velocity=Y[:, n:], desired=desired, demand=D, forces=U,
+                      error=np.linalg.norm(desired[:, :3] - Y[:, :3], axis=1), solve_s=S, force_limit=force_limit,
+                      rate=rate, controller=type(controller).__name__, trajectory=ref.name, wall_time=wall)
+
+
+def summary(res: LoopResult, settle=SETTLE):
+    """The table row of a run: RMS and max position error after ``settle`` (m), peak |force| (N), time in
+    saturation (s), median and p99 compute time per step (s)."""
+    mask = res.after(settle)
+    e = res.error[mask]
+    return {"rms_error": float(np.sqrt(np.mean(e ** 2))), "max_error": float(e.max()),
+            "peak_force": float(np.abs(res.forces).max()), "peak_demand": float(np.abs(res.demand).max()),
+            "saturated_s": float(res.saturated.sum() / res.rate),
+            "solve_median": float(np.median(res.solve_s)), "solve_p99": float(np.percentile(res.solve_s, 99))}
