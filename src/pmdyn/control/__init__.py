@@ -2,6 +2,15 @@
 
 * :mod:`pmdyn.control.tracking` -- reference trajectories (:func:`circle`, :func:`lissajous`, :func:`rectangle`),
   the computed-torque controller :class:`ComputedTorque` and the closed-loop run :func:`simulate_tracking`.
+
+Beyond the thesis (issue 15):
+
+* :mod:`pmdyn.control.operational` -- task-space (operational-space) computed torque :class:`OperationalSpace`.
+* :mod:`pmdyn.control.mpc` -- model-predictive control with OSQP, force limits as hard constraints
+  (:class:`ModelPredictive`).
+* :mod:`pmdyn.control.loop` -- the sampled closed loop :func:`run_loop` (zero-order hold, delay, noise,
+  saturation, a plant that differs from the model: :func:`perturb`).
+* :mod:`pmdyn.control.wrench` -- the thesis's wrench-transformation matrix H and conditioning maps.
 """
 
 from .tracking import (KP, KV, ComputedTorque, ReferenceTrajectory, TrackingResult, circle, error_ode_solution,
@@ -9,3 +18,11 @@ from .tracking import (KP, KV, ComputedTorque, ReferenceTrajectory, TrackingResu
 
 __all__ = ["ReferenceTrajectory", "circle", "lissajous", "rectangle", "ComputedTorque", "TrackingResult",
            "simulate_tracking", "error_ode_solution", "leg_kinematics", "KP", "KV"]
+
+# ---- beyond the thesis (issue 15) ----
+from .operational import OperationalSpace, input_map, task_model  # noqa: E402
+from .loop import FORCE_LIMIT, LoopResult, perturb, run_loop, summary  # noqa: E402
+from .mpc import ModelPredictive  # noqa: E402
+
+__all__ += ["OperationalSpace", "input_map", "task_model", "FORCE_LIMIT", "LoopResult", "perturb", "run_loop",
+            "summary", "ModelPredictive"]

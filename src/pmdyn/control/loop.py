@@ -42,10 +42,27 @@ from ..errors import ParameterError
 from ..formulations.extended import TaskSpace
 from .tracking import ComputedTorque
 
-__all__ = ["perturb", "run_loop", "LoopResult", "SETTLE", "summary", "parse_plant"]
+__all__ = ["perturb", "run_loop", "LoopResult", "SETTLE", "summary", "parse_plant", "NOMINAL_PEAK", "FORCE_LIMIT",
+           "nominal_peak"]
 
 #: s, the settling time after which the tracking errors are reported (about 9 time constants 1/sqrt(Kp))
 SETTLE = 0.2
+
+#: N, the peak |leg force| of nominal actuator-space computed torque on the 4 s square (the companion code's
+#: rectangle, 1 s per side) in this loop at 1 kHz with an exact plant, no delay, noise or limit, rounded to
+#: 0.01 N (:func:`nominal_peak` computes it; a test checks the two agree)
+NOMINAL_PEAK = 4652.99
+#: N, the default leg-force limit: 1.2 x :data:`NOMINAL_PEAK`, so that the 2 s square saturates
+FORCE_LIMIT = 1.2 * NOMINAL_PEAK
+
+
+def nominal_peak(task=None):
+    """The peak |leg force| (N) of nominal computed torque on the 4 s square (see :data:`NOMINAL_PEAK`)."""
+    from ..formulations.srspm import ExtendedTask
+    from .tracking import rectangle
+    task = ExtendedTask() if task is None else task
+    res = run_loop(ComputedTorque(task, rectangle(1.0)))
+    return float(np.abs(res.forces).max())
 
 
 def perturb(params, platform_mass_scale=1.0, payload=0.0, reading=None, **fields):
@@ -102,7 +119,8 @@ class LoopResult:
     demand: np.ndarray       # (K, m) the controller's output before saturation
     forces: np.ndarray       # (K, m) the inputs the plant receives from t_k to t_{k+1} (saturated)
     error: np.ndarray        # (K,) |p_d - p|, m
-    solve_s: np.ndarray      # (K,) controller compute time of the step, s
+    solve_s: np.ndarray      # (K,) controller compute time of the step (wall clock), s
+    cpu_s: np.ndarray        # (K,) the same in the thread's CPU time (preemption by other processes excluded), s
     force_limit: float | None
     rate: float
     controller: str
@@ -192,6 +210,7 @@ def run_loop(controller, plant=None, rate=1000.0, delay=0, noise=0.0, seed=None,
     D = np.empty((steps, m))
     U = np.empty((steps, m))
     S = np.empty(steps)
+    C = np.empty(steps)
     meas = []                          # measured (x, xdot) per step
     estimate = x_start.copy()
     f = plant.rhs_unchecked
@@ -208,9 +227,9 @@ def run_loop(controller, plant=None, rate=1000.0, delay=0, noise=0.0, seed=None,
         else:
             meas.append((x.copy(), xd.copy()))
         xm, xdm = meas[max(0, k - delay)]
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         u = controller.forces_unchecked(t, xm, xdm)
-        S[k] = time.perf_counter() - t0
+        S[k], C[k] = time.perf_counter() - t0, time.thread_time() - c0
         D[k] = u
         if force_limit is not None:
             u = np.clip(u, -force_limit, force_limit)
@@ -220,7 +239,7 @@ def run_loop(controller, plant=None, rate=1000.0, delay=0, noise=0.0, seed=None,
     wall = time.perf_counter() - start
     desired = ref.path(T)
     return LoopResult(t=T, pose=Y[:, :n], velocity=Y[:, n:], desired=desired, demand=D, forces=U,
-                      error=np.linalg.norm(desired[:, :3] - Y[:, :3], axis=1), solve_s=S, force_limit=force_limit,
+                      error=np.linalg.norm(desired[:, :3] - Y[:, :3], axis=1), solve_s=S, cpu_s=C, force_limit=force_limit,
                       rate=rate, controller=type(controller).__name__, trajectory=ref.name, wall_time=wall)
 
 
@@ -232,4 +251,5 @@ def summary(res: LoopResult, settle=SETTLE):
     return {"rms_error": float(np.sqrt(np.mean(e ** 2))), "max_error": float(e.max()),
             "peak_force": float(np.abs(res.forces).max()), "peak_demand": float(np.abs(res.demand).max()),
             "saturated_s": float(res.saturated.sum() / res.rate),
-            "solve_median": float(np.median(res.solve_s)), "solve_p99": float(np.percentile(res.solve_s, 99))}
+            "solve_median": float(np.median(res.solve_s)), "solve_p99": float(np.percentile(res.solve_s, 99)),
+            "cpu_median": float(np.median(res.cpu_s)), "cpu_p99": float(np.percentile(res.cpu_s, 99))}
