@@ -5,6 +5,7 @@
     pmdyn simulate --model six-rss --x0 0 0 0.3 0 0 0 --t-end 0.5 --output six-rss.csv
     pmdyn models                       # the registered mechanisms, their coordinates and formulations
     pmdyn params --reading companion --output srspm.json
+    pmdyn track --reference square2 --controller mpc --output run.csv   # sampled closed loop (pmdyn.tracking_cli)
 
 Exit status: 0 on success; 1 when a simulation stopped early (e.g. at a singular configuration: the trajectory
 so far is written, marked ``# partial:``); 2 on bad input or usage (nothing is computed); 130 when interrupted
@@ -55,6 +56,9 @@ def _parser():
                    choices=["companion", "table-labels", "steel-plate", "consistent-plate"])
     p.add_argument("--gravity", type=float, default=9.8)
     p.add_argument("--output", "-o", default="-", help="JSON file to write ('-', the default: standard output)")
+    # ---- issue 15: pmdyn track (pmdyn.tracking_cli) ----
+    from .tracking_cli import add_parser as _add_track
+    _add_track(sub)
     return ap
 
 
@@ -163,6 +167,9 @@ def main(argv=None):
     try:
         args = _parser().parse_args(argv)
         try:
+            if args.command == "track":                    # issue 15 (pmdyn.tracking_cli)
+                from .tracking_cli import run as _track
+                return _track(args, _say)
             return {"simulate": _simulate, "models": _models, "params": _params}[args.command](args)
         except (ParameterError, PmdynError, OSError, ValueError) as exc:
             _say(f"error: {exc}")

@@ -104,7 +104,7 @@ def parse_plant(text, params):
         raise ParameterError(f"--plant-params must be a JSON object, got {text!r}")
     try:
         return perturb(params, **spec)
-    except TypeError as exc:
+    except (TypeError, ParameterError) as exc:
         raise ParameterError(f"--plant-params: {exc}") from None
 
 
