@@ -149,7 +149,7 @@ def _rk4(f, t, y, h, n):
     return y
 
 
-def _forward(kin, l_meas, guess, iterations=3):
+def _forward(kin, l_meas, guess, iterations=2):
     """Newton forward kinematics on the model: the pose whose actuated coordinates are l_meas."""
     x = guess.copy()
     zero = np.zeros_like(x)

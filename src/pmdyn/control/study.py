@@ -1,0 +1,122 @@
+"""Runs of the three controllers under stated conditions, one at a time or as a sweep on any executor (issue 15).
+
+A *case* is a plain dict (picklable, so that it can be sent to another process or a cluster): ``reference``
+(``circle``, ``lissajous``, ``square4``, ``square2``), ``controller`` (``ctc``, ``osc``, ``mpc``) and the
+keywords of a condition (:data:`CONDITIONS`): ``rate`` (Hz), ``delay`` (samples), ``noise`` (m), ``seed``,
+``force_limit`` (N) and ``plant`` (the keywords of :func:`~pmdyn.control.loop.perturb`). :func:`run_case` runs
+one and returns its :func:`~pmdyn.control.loop.summary` (and the arrays with ``arrays=True``); :func:`sweep`
+maps it over many cases with a ``concurrent.futures`` executor (a process pool by default, or a
+``dask.distributed`` client's executor), with a progress bar.
+
+Example
+-------
+>>> from pmdyn.control.study import run_case
+>>> row = run_case({"reference": "circle", "controller": "osc", "t_end": 0.05})
+>>> sorted(row)[:3]
+['controller', 'cpu_median', 'cpu_p99']
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import os
+import sys
+
+import numpy as np
+
+from .loop import FORCE_LIMIT, run_loop, summary
+
+__all__ = ["CONDITIONS", "run_case", "sweep", "perturbed_cases"]
+
+#: the two conditions of the chapter's table
+CONDITIONS = {
+    "ideal": {"rate": 1000.0, "delay": 0, "noise": 0.0, "seed": 0, "force_limit": FORCE_LIMIT, "plant": None},
+    "realistic": {"rate": 1000.0, "delay": 1, "noise": 1e-5, "seed": 0, "force_limit": FORCE_LIMIT,
+                  "plant": {"reading": "table-labels", "platform_mass_scale": 1.2, "payload": 3.0}},
+}
+
+_MODELS = {}
+
+
+def _model(params_key=None):
+    from ..formulations.srspm import ExtendedTask
+    from ..mechanisms.srspm_parameters import SRSPMParameters
+    from .loop import perturb
+    key = repr(params_key)
+    if key not in _MODELS:
+        base = SRSPMParameters.thesis()
+        _MODELS[key] = ExtendedTask(base if params_key is None else perturb(base, **params_key))
+    return _MODELS[key]
+
+
+def run_case(case, arrays=False):
+    """Run one case (see the module docstring); returns the summary dict with the case's fields (and ``t``,
+    ``pose``, ``desired``, ``forces``, ``demand``, ``error`` arrays with ``arrays=True`` or a true ``arrays``
+    entry in the case)."""
+    from ..tracking_cli import controller, reference
+    case = dict(case)
+    arrays = bool(case.pop("arrays", arrays))
+    ref = reference(case.get("reference", "circle"))
+    limit = case.get("force_limit", FORCE_LIMIT)
+    ctl = controller(case.get("controller", "ctc"), _model(), ref, limit)
+    plant = case.get("plant")
+    res = run_loop(ctl, plant=None if plant is None else _model(plant), rate=case.get("rate", 1000.0),
+                   delay=case.get("delay", 0), noise=case.get("noise", 0.0), seed=case.get("seed"),
+                   force_limit=limit, t_end=case.get("t_end"))
+    row = {k: v for k, v in case.items() if k != "plant"}
+    row.update(summary(res, settle=min(0.2, res.t[-1] / 2)))
+    row["wall_s"] = res.wall_time
+    if hasattr(ctl, "violations"):
+        row["violation"] = max(ctl.violations)
+        row["osqp_median"] = float(np.median(ctl.solve_times))
+        row["osqp_p99"] = float(np.percentile(ctl.solve_times, 99))
+    if arrays:
+        row.update(t=res.t, pose=res.pose, desired=res.desired, forces=res.forces, demand=res.demand,
+                   error=res.error, saturated=res.saturated, solve_s=res.solve_s, cpu_s=res.cpu_s)
+    return row
+
+
+def perturbed_cases(n, seed=0, reference="circle", controller="osc", t_end=None, mass_spread=0.2, payload=(0, 5),
+                    noise=1e-5, delay=1):
+    """``n`` robustness cases: platform mass scale uniform in ``1 +- mass_spread``, a payload uniform in
+    ``payload`` (kg), the noise seeded per case; the numbers drawn from ``numpy.random.default_rng(seed)``."""
+    rng = np.random.default_rng(seed)
+    cases = []
+    for i in range(int(n)):
+        cases.append({"reference": reference, "controller": controller, "t_end": t_end, "delay": delay,
+                      "noise": noise, "seed": int(rng.integers(2 ** 31)), "force_limit": FORCE_LIMIT,
+                      "plant": {"platform_mass_scale": float(rng.uniform(1 - mass_spread, 1 + mass_spread)),
+                                "payload": float(rng.uniform(*payload))}})
+    return cases
+
+
+def _bar(done, total, stream):
+    width = 30
+    k = int(width * done / total)
+    stream.write(f"\rsweep [{'#' * k}{'.' * (width - k)}] {done}/{total}")
+    if done == total:
+        stream.write("\n")
+    stream.flush()
+
+
+def sweep(cases, executor=None, progress=True, workers=None):
+    """Run the cases on ``executor`` (any ``concurrent.futures.Executor``: ``None`` starts a process pool of
+    ``workers`` processes, default the CPU count; a ``dask.distributed.Client(...).get_executor()`` runs them on
+    a cluster). Returns the rows in the order of ``cases``; ``progress`` draws a bar on stderr."""
+    cases = list(cases)
+    own = executor is None
+    if own:
+        executor = cf.ProcessPoolExecutor(max_workers=workers or os.cpu_count())
+    try:
+        futures = {executor.submit(run_case, c): i for i, c in enumerate(cases)}
+        rows = [None] * len(cases)
+        done = 0
+        for fut in cf.as_completed(futures):
+            rows[futures[fut]] = fut.result()
+            done += 1
+            if progress:
+                _bar(done, len(cases), sys.stderr)
+        return rows
+    finally:
+        if own:
+            executor.shutdown()
