@@ -16,6 +16,9 @@ parts:
           - file: book/06b-six-rss          # the thesis's Sec. 6.3, a section of Chapter 6
       - file: book/07-trajectory-tracking-control
       - file: book/08-conclusion
+  - caption: Beyond the thesis
+    chapters:
+      - file: book/09-beyond-control      # issue 15: operational-space and predictive control, a real closed loop
   - caption: Appendices
     chapters:
       - file: book/b-compilers-and-engines

@@ -14,8 +14,9 @@ closes the loop the way a controller board does:
 * a **plant whose parameters differ** from the controller's model (:func:`perturb`: platform mass scale, a
   payload at the platform centre, another reading of Table A.1).
 
-The plant is integrated over each hold interval by the classical fixed-step RK4 (``substeps`` per sample) on its
-generated ECS->task right-hand side. Every row of the result is one control step: the state and reference at
+The plant is integrated over each hold interval by the classical fixed-step RK4 (``substeps`` per sample, one by
+default: the closed loop's fastest designed mode, ``sqrt(Kp) = 45 rad/s``, gives ``omega dt = 0.045`` at 1 kHz) on
+its generated ECS->task right-hand side. Every row of the result is one control step: the state and reference at
 ``t_k`` and the inputs held from ``t_k`` to ``t_{k+1}``.
 
 Example
@@ -160,7 +161,7 @@ def _forward(kin, l_meas, guess, iterations=2):
 
 
 def run_loop(controller, plant=None, rate=1000.0, delay=0, noise=0.0, seed=None, force_limit=None, t_end=None,
-             x0=None, substeps=2):
+             x0=None, substeps=1):
     """Run ``controller`` in a sampled closed loop on ``plant`` (see the module docstring).
 
     Parameters
