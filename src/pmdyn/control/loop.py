@@ -240,7 +240,8 @@ def run_loop(controller, plant=None, rate=1000.0, delay=0, noise=0.0, seed=None,
     wall = time.perf_counter() - start
     desired = ref.path(T)
     return LoopResult(t=T, pose=Y[:, :n], velocity=Y[:, n:], desired=desired, demand=D, forces=U,
-                      error=np.linalg.norm(desired[:, :3] - Y[:, :3], axis=1), solve_s=S, cpu_s=C, force_limit=force_limit,
+                      error=np.linalg.norm(desired[:, :3] - Y[:, :3], axis=1), solve_s=S, cpu_s=C,
+                      force_limit=force_limit,
                       rate=rate, controller=type(controller).__name__, trajectory=ref.name, wall_time=wall)
 
 

@@ -117,24 +117,29 @@ class ModelPredictive(ComputedTorque):
         # CSC data order of kron(I, G): per block, column-major G
         self._solver = osqp.OSQP()
         self._solver.setup(P=Pfull, q=np.zeros(n * N), A=self._A, l=-np.ones(n * N), u=np.ones(n * N),
-                           eps_abs=eps, eps_rel=eps, warm_starting=True, polishing=False, verbose=False, scaling=settings.pop("scaling", 0),
+                           eps_abs=eps, eps_rel=eps, warm_starting=True, polishing=False, verbose=False,
+                           scaling=settings.pop("scaling", 0),
                            max_iter=max_iter, check_termination=5, **settings)
         self._cache = {}
+        self._pos, self._vel, self._acc = (np.empty((N, n)) for _ in range(3))
+        self._Xr = np.empty((2 * N, n))
+        self._lo, self._hi, self._Ax = np.empty(n * N), np.empty(n * N), np.empty(n * n * N)
         self.solve_times, self.violations, self.iterations = [], [], []
 
     def _references(self, t):
-        d, N = self.delta, self.horizon
-        pos = np.empty((N, self.n))
-        vel = np.empty((N, self.n))
-        acc = np.empty((N, self.n))
+        """Reference position and velocity at t + i delta (i = 1..N) and acceleration at t + i delta (i = 0..N-1),
+        each (N, n); the evaluations are cached by time (0.1 us), since consecutive steps share most of them."""
+        N = self.horizon
+        pos, vel, acc = self._pos, self._vel, self._acc
+        cache = self._cache
         for i in range(N + 1):
-            ti = t + i * d
-            key = round(ti * 1e9)
-            val = self._cache.get(key)
+            ti = t + i * self.delta
+            key = int(ti * 1e7 + 0.5)
+            val = cache.get(key)
             if val is None:
-                if len(self._cache) > 40 * (N + 1):
-                    self._cache.clear()
-                val = self._cache[key] = self.trajectory(ti)
+                if len(cache) > 40 * (N + 1):
+                    cache.clear()
+                val = cache[key] = self.trajectory(ti)
             if i < N:
                 acc[i] = val[2]
             if i:
@@ -146,15 +151,15 @@ class ModelPredictive(ComputedTorque):
         G, g = input_map(self.task, x, xdot, t)
         pos, vel, acc = self._references(t)
         # per coordinate j: q_j = L (Sx s0_j - Xr_j) - r a_r_j
-        s0 = np.stack([x, xdot])                            # (2, n)
-        Xr = np.empty((2 * N, n))
+        Xr = self._Xr
         Xr[0::2], Xr[1::2] = pos, vel
-        q = (self._L @ (self._Sx @ s0 - Xr) - self._r * acc)  # (N, n)
-        lo = np.tile(-F - g, N)
-        hi = np.tile(F - g, N)
-        Ax = np.tile(G.T.ravel(), N)                        # column-major blocks
+        np.subtract(self._Sx[:, :1] * x + self._Sx[:, 1:] * xdot, Xr, out=Xr)
+        q = self._L @ Xr - self._r * acc                    # (N, n)
+        self._lo.reshape(N, n)[:] = -F - g
+        self._hi.reshape(N, n)[:] = F - g
+        self._Ax.reshape(N, n * n)[:] = G.T.ravel()          # kron(I_N, G), column-major blocks
         s = self._solver
-        s.update(q=q.ravel(), l=lo, u=hi, Ax=Ax)
+        s.update(q=q.ravel(), l=self._lo, u=self._hi, Ax=self._Ax)
         res = s.solve(raise_error=False)
         status = res.info.status_val
         if status not in (1, 2):           # solved, solved inaccurate

@@ -31,6 +31,20 @@ from .tracking import ComputedTorque
 __all__ = ["OperationalSpace", "task_model", "input_map"]
 
 
+class _Units(dict):
+    def __init__(self, make):
+        super().__init__()
+        self.make = make
+
+    def __missing__(self, n):
+        value = self[n] = self.make(n)
+        return value
+
+
+_ZERO = _Units(lambda n: np.zeros(n))
+_EYE = _Units(lambda n: [row.copy() for row in np.eye(n)])
+
+
 class OperationalSpace(ComputedTorque):
     """Task-space (operational-space) computed torque: PD on the pose error, the ECS->task model's inverse
     dynamics as the feed-forward and linearising term. Same parameters as
@@ -49,11 +63,12 @@ def input_map(task, x, xdot, t=None):
     (exact: the inverse dynamics is affine in xdd)."""
     y = np.concatenate([x, xdot])
     n = task.n_indep
-    g = task.inverse_unchecked(y, np.zeros(n), t)[0]
+    inverse = task.inverse_unchecked
+    g = inverse(y, _ZERO[n], t)[0]
     G = np.empty((len(g), n))
-    eye = np.eye(n)
-    for j in range(n):
-        G[:, j] = task.inverse_unchecked(y, eye[j], t)[0] - g
+    for j, e in enumerate(_EYE[n]):
+        G[:, j] = inverse(y, e, t)[0]
+    G -= g[:, None]
     return G, g
 
 
