@@ -21,6 +21,7 @@ from __future__ import annotations
 import concurrent.futures as cf
 import os
 import sys
+import threading
 
 import numpy as np
 
@@ -35,7 +36,7 @@ CONDITIONS = {
                   "plant": {"reading": "table-labels", "platform_mass_scale": 1.2, "payload": 3.0}},
 }
 
-_MODELS = {}
+_LOCAL = threading.local()        # one set of models per thread: a model's compiled buffers are not shared
 
 
 def _model(params_key=None):
@@ -43,6 +44,7 @@ def _model(params_key=None):
     from ..mechanisms.srspm_parameters import SRSPMParameters
     from .loop import perturb
     key = repr(params_key)
+    _MODELS = _LOCAL.__dict__.setdefault("models", {})
     if key not in _MODELS:
         base = SRSPMParameters.thesis()
         _MODELS[key] = ExtendedTask(base if params_key is None else perturb(base, **params_key))
