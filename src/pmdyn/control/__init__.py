@@ -5,7 +5,7 @@
 """
 
 from .tracking import (KP, KV, ComputedTorque, ReferenceTrajectory, TrackingResult, circle, error_ode_solution,
-                       leg_kinematics, lissajous, rectangle, simulate_tracking)
+                       leg_kinematics, lissajous, rectangle, simulate_tracking, task_trajectory)
 
-__all__ = ["ReferenceTrajectory", "circle", "lissajous", "rectangle", "ComputedTorque", "TrackingResult",
+__all__ = ["ReferenceTrajectory", "task_trajectory", "circle", "lissajous", "rectangle", "ComputedTorque", "TrackingResult",
            "simulate_tracking", "error_ode_solution", "leg_kinematics", "KP", "KV"]

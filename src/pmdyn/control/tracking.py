@@ -44,7 +44,7 @@ from ..kinematics.rotations import cayley, cayley_rate_world
 from ..kinematics.srspm import MIN_LEG_LENGTH, leg_jacobian
 from ..ode import integrate
 
-__all__ = ["ReferenceTrajectory", "circle", "lissajous", "rectangle", "ComputedTorque", "TrackingResult",
+__all__ = ["ReferenceTrajectory", "task_trajectory", "circle", "lissajous", "rectangle", "ComputedTorque", "TrackingResult",
            "simulate_tracking", "error_ode_solution", "leg_kinematics", "KP", "KV"]
 
 KP = 2000.0                       # 1/s^2, the thesis's gain (conventions §7)
@@ -58,24 +58,43 @@ class ReferenceTrajectory:
 
     ``duration`` is the thesis's run time (s); ``breakpoints`` the times (s) in ``(0, duration)`` where the
     reference is not smooth (velocity jumps): the closed-loop run restarts the integrator there.
+    ``position(t)`` returns the platform centre, its rate and acceleration (each shape (3,)); with
+    ``task=True`` it returns the whole task-coordinate vectors instead (any mechanism's, e.g. a planar one's
+    (x, y, phi)), see :func:`task_trajectory`.
     """
 
     name: str
     duration: float
-    position: object = field(repr=False)          # t -> (p, pd, pdd), each shape (3,)
+    position: object = field(repr=False)          # t -> (p, pd, pdd), each shape (3,) (or the task vectors)
     breakpoints: tuple = ()
+    task: bool = False
 
     def __call__(self, t):
         t = float(t)
         if not math.isfinite(t):
             raise ParameterError(f"{self.name}: time must be finite, got {t!r}")
         p, pd, pdd = self.position(t)
+        if self.task:
+            return np.asarray(p, float), np.asarray(pd, float), np.asarray(pdd, float)
         z = np.zeros(3)
         return np.concatenate([p, z]), np.concatenate([pd, z]), np.concatenate([pdd, z])
 
     def path(self, times):
         """Desired poses at many times, shape (K, 6)."""
         return np.array([self(t)[0] for t in np.asarray(times, float)])
+
+
+def task_trajectory(name, duration, position, breakpoints=()):
+    """A reference in any mechanism's task coordinates: ``position(t) -> (x_d, xd_d, xdd_d)``, arrays of the
+    task dimension (e.g. a planar manipulator's (x, y, phi)).
+
+    >>> import numpy as np
+    >>> from pmdyn.control.tracking import task_trajectory
+    >>> ref = task_trajectory("still", 1.0, lambda t: (np.array([0.1, 0.2, 0.0]), np.zeros(3), np.zeros(3)))
+    >>> ref(0.5)[0].tolist()
+    [0.1, 0.2, 0.0]
+    """
+    return ReferenceTrajectory(name, float(duration), position, tuple(breakpoints), task=True)
 
 
 def _sines(amp, omega, phase, offset):
