@@ -271,7 +271,7 @@ def lower(name, inputs, outputs, func="kernel", prologue=()):
                 nonzeros=len(exprs), cse_s=t_cse, print_s=t_print)
 
 
-def generate(key, name, inputs, outputs, backend=None):
+def generate(key, name, inputs, outputs, backend=None, prologue=()):
     """Generate (or fetch from the cache) the kernel ``name`` and return a loaded :class:`Kernel`.
 
     Parameters
@@ -281,6 +281,8 @@ def generate(key, name, inputs, outputs, backend=None):
         cache hit the symbolic work is skipped entirely.
     inputs : list of (group name, sequence of symbols)
     outputs : list of (name, sympy Matrix, symmetric) or a callable returning it
+    prologue : ordered (symbol, expression) definitions the outputs use (:func:`lower`), or a callable
+        returning them (called after ``outputs``, only when the kernel is generated)
     """
     backend = _requested_backend(backend)
     want_c = backend in ("auto", "c")
@@ -293,23 +295,24 @@ def generate(key, name, inputs, outputs, backend=None):
         _once(f"no C compiler found (set CC or install gcc): using the pure-Python kernels, {SLOWDOWN}")
     if cc is not None:
         try:
-            return _generate(key, name, inputs, outputs, "c", cc)
+            return _generate(key, name, inputs, outputs, "c", cc, prologue)
         except CompilerError as exc:
             if backend == "c":
                 raise
             compiler_failed(cc, exc)
-    return _generate(key, name, inputs, outputs, "python", None)
+    return _generate(key, name, inputs, outputs, "python", None, prologue)
 
 
-def _generate(key, name, inputs, outputs, kind, cc):
+def _generate(key, name, inputs, outputs, kind, cc, prologue=()):
     full_key = hashlib.sha256("|".join([GENERATOR_VERSION, key, name, kind, " ".join(CFLAGS)]).encode()).hexdigest()
     func = "pmdyn_" + "".join(ch if ch.isalnum() else "_" for ch in name)
 
     def build(tmp: Path):
         t0 = time.perf_counter()
         outs = outputs() if callable(outputs) else outputs
+        pro = prologue() if callable(prologue) else prologue
         t_derive = time.perf_counter() - t0
-        low = lower(name, inputs, outs, func)
+        low = lower(name, inputs, outs, func, prologue=pro)
         (tmp / "kernel.py").write_text(low["py_src"])
         (tmp / "kernel.c").write_text(low["c_src"])
         blocks, c_src, py_src = low["blocks"], low["c_src"], low["py_src"]

@@ -53,7 +53,7 @@ __all__ = ["Specification", "register", "specification", "models", "extended_mod
            "task_kernel", "TaskSpace", "ActuatorSpace", "ActuatorKinematics", "FORMULATIONS"]
 
 #: part of the cache key of the generated actuator kinematics: bump when its output changes
-KINEMATICS_VERSION = "pmdyn-actuator-kinematics-1"
+KINEMATICS_VERSION = "pmdyn-actuator-kinematics-2"
 
 
 def _no_limits():
@@ -282,14 +282,6 @@ def task_kernel(model: Model, projection: Projection, inverse_kinematics, limits
 
 
 # ---- generated closed forms: the coordinates and the actuator kinematics at a task state -----------------
-def _resolve(defs, exprs):
-    """The expressions with the ordered definitions substituted (the kernel generator CSEs them again)."""
-    sub = {}
-    for s, e in defs:
-        sub[s] = e.xreplace(sub)
-    return [sp.sympify(e).xreplace(sub) for e in exprs]
-
-
 class ActuatorKinematics:
     """The actuated coordinates of a mechanism at a task state, generated from its closed-form IK.
 
@@ -325,17 +317,31 @@ class ActuatorKinematics:
         lim = tuple(spec.limits())
         self._guards = None
 
-        def outputs_kinematics():
-            values, guards = spec.inverse_kinematics()
-            task = set(x)
-            closed = {c: (c if c in task else values[c]) for c in (q[i] for i in self.actuated_index)}
-            exprs = [closed[q[i]] for i in self.actuated_index]
-            defs, vals, firsts, seconds = jets(exprs, x, xd, xdd)
-            vals, firsts, seconds = (_resolve(defs, e) for e in (vals, firsts, seconds))
-            J = sp.Matrix(exprs).jacobian(sp.Matrix(x))
-            g = sp.Matrix([e for _, _, e in guards])
-            return [("a", sp.Matrix(vals), False), ("ad", sp.Matrix(firsts), False),
-                    ("add", sp.Matrix(seconds), False), ("J", J, False), ("guards", g, False)]
+        graph = {}
+
+        def derivation():
+            # the jets of the actuated coordinates' closed form along its CSE graph, and J = d theta / dx by the
+            # same graph's first-order rules seeded with each unit rate (no expression is expanded)
+            if not graph:
+                values, guards = spec.inverse_kinematics()
+                exprs = [values.get(q[i], q[i]) for i in self.actuated_index]
+                defs, vals, firsts, seconds = jets(exprs, x, xd, xdd)
+                first_defs = {w for w, _ in defs if w.name.endswith("_1")}
+                prologue, columns = list(defs), []
+                for j in range(len(x)):
+                    seed = {r: sp.Integer(1 if k == j else 0) for k, r in enumerate(xd)}
+                    for w, f in defs:
+                        if w in first_defs:
+                            wj = sp.Symbol(f"{w.name}_J{j}")
+                            prologue.append((wj, f.xreplace(seed)))
+                            seed[w] = wj
+                    columns.append([e.xreplace(seed) for e in firsts])
+                J = sp.Matrix(columns).T
+                graph["prologue"] = prologue
+                graph["outputs"] = [("a", sp.Matrix(vals), False), ("ad", sp.Matrix(firsts), False),
+                                    ("add", sp.Matrix(seconds), False), ("J", J, False),
+                                    ("guards", sp.Matrix([e for _, _, e in guards]), False)]
+            return graph
 
         def outputs_coordinates():
             values, guards = spec.inverse_kinematics()
@@ -346,12 +352,13 @@ class ActuatorKinematics:
         kind = self.model.kernel.kind
         self._kin = generate(key, f"{mech.name}-actuator-kinematics",
                              [("x", x), ("xd", xd), ("xdd", xdd), ("lim", lim), ("p", mech.parameters)],
-                             outputs_kinematics, kind)
-        self._cf = generate(key, f"{mech.name}-closed-form", [("x", x), ("lim", lim), ("p", mech.parameters)],
-                            outputs_coordinates, kind)
+                             lambda: derivation()["outputs"], kind, prologue=lambda: derivation()["prologue"])
         b = self._kin.blocks
         self._b = [b[k] for k in ("a", "ad", "add", "J", "guards")]
-        self._cb = [self._cf.blocks[k] for k in ("q", "guards")]
+        self._cf = None
+        self._closed_form = lambda: generate(key, f"{mech.name}-closed-form",
+                                             [("x", x), ("lim", lim), ("p", mech.parameters)], outputs_coordinates,
+                                             kind)
         self.n_task, self.n_act = len(self.task_index), len(self.actuated_index)
         self._zero = np.zeros(self.n_task)
 
@@ -377,6 +384,9 @@ class ActuatorKinematics:
 
     def coordinates(self, x):
         """Every coordinate q (the description's order) at the task coordinates x."""
+        if self._cf is None:                          # generated on first use (a spec without a numeric IK)
+            self._cf = self._closed_form()
+            self._cb = [self._cf.blocks[k] for k in ("q", "guards")]
         flat = self._cf(x, self.lim, self.p)
         q, g = (blk.dense(flat) for blk in self._cb)
         self._check(g[:, 0], x)
