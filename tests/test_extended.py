@@ -167,3 +167,22 @@ def test_scene_of_each_mechanism_is_placed_by_its_description(model, x0):
                                atol=1e-12)
     anim = viz.animate(scene, [0.0, 0.1], frames)
     assert anim is not None
+
+
+def test_constant_inputs_through_simulate_and_the_cli(tmp_path):
+    # the static torques that hold the 6-RSS at a pose keep it there: the forced run stays at rest
+    six = SixRSSTask()
+    tau, _ = six.inverse_dynamics(SIX_RSS_HOME, np.zeros(6), np.zeros(6))
+    held = simulate(SIX_RSS_HOME, model="six-rss", t_end=0.2, samples=4, inputs=tau, rtol=1e-10, atol=1e-10)
+    assert np.abs(held.pose - SIX_RSS_HOME).max() < 1e-8 and held.settings["inputs"] == tau.tolist()
+    free = simulate(SIX_RSS_HOME, model="six-rss", t_end=0.2, samples=4)
+    assert free.pose[-1, 2] < SIX_RSS_HOME[2] - 0.1
+    with pytest.raises(ParameterError, match="inputs must be 6 numbers"):
+        simulate(SIX_RSS_HOME, model="six-rss", t_end=0.2, inputs=[1.0, 2.0])
+    with pytest.raises(ParameterError, match="takes no inputs"):
+        simulate([0, 0, 1.1, 0, 0, 0], formulation="task", t_end=0.1, inputs=np.zeros(6))
+    out = tmp_path / "held.csv"
+    args = ["simulate", "--model", "six-rss", "--x0", *map(str, SIX_RSS_HOME), "--t-end", "0.2", "--samples", "4",
+            "--rtol", "1e-10", "--atol", "1e-10", "--inputs", *map(repr, tau.tolist()), "-o", str(out)]
+    assert cli.main(args) == cli.EXIT_OK
+    np.testing.assert_allclose(read_csv(out)["z"], held.pose[:, 2], rtol=1e-12)

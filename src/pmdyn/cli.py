@@ -28,7 +28,7 @@ EXIT_OK, EXIT_STOPPED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 def _parser():
     ap = argparse.ArgumentParser(prog="pmdyn", description="Lagrangian dynamics of parallel manipulators")
     sub = ap.add_subparsers(dest="command", required=True)
-    s = sub.add_parser("simulate", help="simulate a free motion and write the trajectory as CSV")
+    s = sub.add_parser("simulate", help="simulate a free (or constantly forced) motion and write the trajectory as CSV")
     from .formulations.extended import models
     from .simulation.simulate import formulations
     known = models()
@@ -40,6 +40,8 @@ def _parser():
                    help="initial task coordinates (a platform: centre in m and Cayley parameters, 6 numbers)")
     s.add_argument("--xdot0", nargs="+", type=float, default=None, metavar="V",
                    help="initial task-coordinate rates (m/s, 1/s); default at rest")
+    s.add_argument("--inputs", nargs="+", type=float, default=None, metavar="U",
+                   help="constant actuator inputs (SRSPM: leg forces in N; 6-RSS: motor torques in N m); default none")
     s.add_argument("--t-end", type=float, default=1.0, help="end time (s)")
     s.add_argument("--samples", type=int, default=100, help="number of output intervals")
     s.add_argument("--method", default="rkf45", choices=["rkf45", "dop853", "rk4"])
@@ -111,7 +113,7 @@ def _simulate(args):
     try:
         traj = simulate(args.x0, args.xdot0, model=spec, formulation=args.formulation, t_end=args.t_end,
                         samples=args.samples, method=args.method, rtol=args.rtol, atol=args.atol,
-                        params=params, dt=args.dt)
+                        params=params, dt=args.dt, inputs=args.inputs)
     except Interrupted as exc:                         # one line: where it stopped and what was kept
         kept = _write_partial(exc.partial, args.output) if exc.partial is not None and len(exc.partial.t) \
             else "nothing computed yet"

@@ -179,8 +179,8 @@ def _sample(form, t, Y, x0, checks):
 
 def simulate(x0, xdot0=None, *, model="srspm", formulation="ecs-task", t_end=1.0, samples=100, method="rkf45",
              rtol=1e-6, atol=1e-6, h0=None, params=None, checks=False, backend=None, dt=None,
-             compiled=True) -> Trajectory:
-    """Simulate a mechanism without inputs from task coordinates x0 (for a platform: its centre in m and
+             compiled=True, inputs=None) -> Trajectory:
+    """Simulate a mechanism (free, or with constant ``inputs``) from task coordinates x0 (for a platform: its centre in m and
     Cayley parameters) with rates xdot0.
 
     Parameters
@@ -195,6 +195,9 @@ def simulate(x0, xdot0=None, *, model="srspm", formulation="ecs-task", t_end=1.0
     rtol, atol : tolerances of the adaptive methods; h0 : initial step of rkf45 (s)
     params : the model's parameter set (default: its thesis values)
     checks : also compute e1, e2, e3 at every output
+    inputs : constant actuator inputs applied during the run (the model's ``inputs``: the SRSPM's leg forces in
+        N, the 6-RSS's motor torques in N m); default none (a free motion). Formulations with inputs only
+        (the extended-space ones).
     compiled : use the compiled right-hand side where the formulation has one (``ecs-task`` with a C
         compiler); False selects its numpy path (same results to rounding, for comparisons)
 
@@ -245,6 +248,10 @@ def simulate(x0, xdot0=None, *, model="srspm", formulation="ecs-task", t_end=1.0
             h0 = check.number(h0, "h0", low=0.0, low_open=True, unit="s")
         rtol, atol = check.tolerances(rtol, atol, float(np.max(np.abs(x0))))   # the state's scale: the pose's
     form = make_formulation(formulation, params, backend, compiled, spec)
+    if inputs is not None:
+        if not hasattr(form, "inputs"):
+            raise check.InputError(f"formulation {formulation!r} takes no inputs", argument="inputs")
+        form.inputs = check.vector(inputs, "inputs", form.n_inputs)
     y0 = form.initial_state(x0, xdot0)
     t_eval = np.linspace(0.0, t_end, samples + 1)
     opts = {}
@@ -255,6 +262,7 @@ def simulate(x0, xdot0=None, *, model="srspm", formulation="ecs-task", t_end=1.0
     else:
         opts = dict(dt=dt)
     settings = dict(x0=x0.tolist(), xdot0=None if xdot0 is None else xdot0.tolist(), t_end=t_end,
+                    **({} if inputs is None else {"inputs": form.inputs.tolist()}),
                     samples=samples, method=method, **{k: v for k, v in opts.items()})
     t0 = time.perf_counter()
     try:
