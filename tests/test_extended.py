@@ -73,6 +73,8 @@ def test_srspm_actuator_kinematics_match_the_hand_written_ones():
         for got, want in zip(kin(x, v, a), leg_kinematics(p, x, v, a)):
             np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(kin(x, v)[2], leg_kinematics(p, x, v)[2], rtol=1e-12, atol=1e-12)
+    with pytest.raises(ParameterError, match="ActuatorKinematics"):
+        leg_kinematics(SixRSSTask().params, np.array([0, 0, 0.3, 0, 0, 0.0]), np.zeros(6))
 
 
 def test_six_rss_actuator_kinematics_match_the_projection_and_finite_differences(six):

@@ -6,10 +6,17 @@ Layers (imports flow one way, top to bottom):
 * ``pmdyn.mechanisms``    -- concrete mechanisms written in that language (pendulum, four-bar, SRSPM, ...)
 * ``pmdyn.symbolic``      -- the Lagrangian engine: M(q), h(q, qdot), G(q), constraint Jacobian and bias
 * ``pmdyn.codegen``       -- one jointly CSE'd kernel per model, compiled C or a pure-numpy fallback, cached on disk
+* ``pmdyn.ode``           -- the integrators (GSL-compatible rkf45, dop853, rk4); ``pmdyn.numerics`` the
+  condition-number helper (both usable from every layer above)
 * ``pmdyn.kinematics``    -- closed-form and iterative kinematics (IK, FK, root tracking)
-* ``pmdyn.formulations``  -- constrained forward dynamics and the mappings to independent coordinates
-* ``pmdyn.simulation``    -- integrators, the ``simulate`` API and the consistency checks e1-e4
-* ``pmdyn.viz``           -- meshcat scenes and static HTML export
+* ``pmdyn.formulations``  -- constrained forward dynamics and the mappings to independent coordinates; the
+  extended-space formulations of any mechanism given by a ``Specification`` (``pmdyn.formulations.extended``)
+* ``pmdyn.simulation``    -- the ``simulate`` API of any registered mechanism and its trajectories
+* ``pmdyn.control``       -- computed-torque tracking of any mechanism's task-space model
+* ``pmdyn.viz``           -- meshcat scenes (one per mechanism from its description) and static HTML export
+
+The user-facing names are exported here (``pmdyn.simulate``, ``pmdyn.ExtendedTask``, ``pmdyn.models()``, ...)
+and loaded on first use.
 
 Citations of the form "conventions §x" or "conventions §x item y" in the docstrings and tests refer to the
 book's Appendix D (book/d-conventions.md), which restates the conventions of the thesis's companion code and

@@ -178,6 +178,9 @@ def leg_kinematics(params, x, xdot, xddot=None):
     pass (the tests compare them). ``xddot=None`` gives ``lddot = Jdot xdot``. A leg that is too short or
     outside the stroke raises the kinematics module's :class:`~pmdyn.errors.KinematicsError`.
     """
+    if not hasattr(params, "stroke"):
+        raise ParameterError(f"leg_kinematics is the SRSPM's (SRSPMParameters); for {type(params).__name__} use the "
+                             "generated ActuatorKinematics (TaskSpace.kinematics)")
     x, xdot = np.asarray(x, float), np.asarray(xdot, float)
     c, cd = x[3:], xdot[3:]
     r = params.platform_points @ cayley(c).T                 # (6, 3) R a_l
