@@ -188,3 +188,105 @@ def test_constant_inputs_through_simulate_and_the_cli(tmp_path):
             "--rtol", "1e-10", "--atol", "1e-10", "--inputs", *map(repr, tau.tolist()), "-o", str(out)]
     assert cli.main(args) == cli.EXIT_OK
     np.testing.assert_allclose(read_csv(out)["z"], held.pose[:, 2], rtol=1e-12)
+
+
+# ---- a third mechanism written only through the public description API: a planar 2-RPR (two prismatic legs
+# hinged at the base carry a point-mass platform in the vertical x-z plane). Task (x, z), actuated (l1, l2).
+@dataclasses.dataclass(frozen=True)
+class TwoRPRParameters:
+    base: tuple = (-0.6, 0.6)          # m, the hinges on the x axis
+    m_p: float = 3.0                   # kg, the platform
+    m_c: float = 1.0                   # kg, each cylinder (COM 0.2 m from its hinge)
+    m_r: float = 0.5                   # kg, each rod (COM 0.25 m below the platform)
+    g: float = 9.81
+
+
+def _two_rpr():
+    from pmdyn.description import Body, Mechanism, rot_y
+    import sympy as sp
+    x, z, t1, t2, l1, l2 = sp.symbols("x z th_1 th_2 l_1 l_2", real=True)
+    m_p, m_c, m_r, J_c, J_r, d_c, d_r, g, b1, b2 = sp.symbols("m_p m_c m_r J_c J_r d_c d_r g b_1 b_2", real=True)
+    p = sp.Matrix([x, 0, z])
+    bodies = [Body("platform", m_p, sp.eye(3) * 1e-3, p, sp.eye(3))]
+    eta = []
+    for i, (b, th, l) in enumerate(((b1, t1, l1), (b2, t2, l2)), start=1):
+        u = sp.Matrix([sp.cos(th), 0, sp.sin(th)])
+        R = rot_y(-th)
+        base = sp.Matrix([b, 0, 0])
+        bodies.append(Body(f"cylinder{i}", m_c, sp.diag(0, J_c, J_c), base + d_c * u, R))
+        bodies.append(Body(f"rod{i}", m_r, sp.diag(0, J_r, J_r), base + (l - d_r) * u, R))
+        tip = base + l * u - p
+        eta += [tip[0], tip[2]]
+    f = sp.symbols("f_1 f_2", real=True)
+    return Mechanism("two-rpr-ecs", (x, z, t1, t2, l1, l2), bodies, gravity=(0, 0, -g), constraints=eta,
+                     inputs=f, forces=[0, 0, 0, 0, f[0], f[1]])
+
+
+def _two_rpr_ik():
+    import sympy as sp
+    x, z, t1, t2, l1, l2 = sp.symbols("x z th_1 th_2 l_1 l_2", real=True)
+    values, guards = {}, []
+    for i, (b, th, l) in enumerate(((sp.Symbol("b_1", real=True), t1, l1), (sp.Symbol("b_2", real=True), t2, l2)),
+                                   start=1):
+        dx = x - b
+        values[th] = sp.atan2(z, dx)
+        values[l] = sp.sqrt(dx ** 2 + z ** 2)
+        guards.append((i, "length", values[l] - 1e-9))
+    return values, guards
+
+
+def _two_rpr_values(p):
+    return dict(m_p=p.m_p, m_c=p.m_c, m_r=p.m_r, J_c=p.m_c * 0.4 ** 2 / 12, J_r=p.m_r * 0.5 ** 2 / 12, d_c=0.2,
+                d_r=0.25, g=p.g, b_1=p.base[0], b_2=p.base[1])
+
+
+TWO_RPR = Specification(name="two-rpr", title="planar 2-RPR (test mechanism)", mechanism=_two_rpr, task=("x", "z"),
+                        actuated=("l_1", "l_2"), inverse_kinematics=_two_rpr_ik, parameters=TwoRPRParameters,
+                        parameter_values=_two_rpr_values, defaults=TwoRPRParameters)
+
+
+@pytest.fixture(scope="module")
+def two_rpr():
+    from pmdyn.formulations import extended
+    yield register(TWO_RPR, replace=True)
+    extended._REGISTRY.pop(TWO_RPR.name, None)            # the registry is the process's: leave it as found
+
+
+def test_a_third_mechanism_runs_through_every_layer(two_rpr, tmp_path):
+    from pmdyn.control import task_trajectory
+    x0 = np.array([0.1, 0.8])
+    num, fast = TaskSpace("two-rpr", compiled=False), TaskSpace("two-rpr")
+    assert num.n_indep == 2 and num.n_inputs == 2 and num.projection.n == 6
+    y = np.array([0.1, 0.8, 0.3, -0.2])
+    np.testing.assert_allclose(fast.rhs(0.0, y), num.rhs(0.0, y), rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(fast.inverse_dynamics(y[:2], y[2:], [0.5, -1.0])[0],
+                               num.inverse_dynamics_reference(y[:2], y[2:], [0.5, -1.0])[0], rtol=1e-10)
+    # energy is conserved in the free motion; task- and actuator-space runs agree
+    traj = simulate(x0, model="two-rpr", t_end=0.3, samples=6, method="dop853", rtol=1e-10, atol=1e-10, checks=True)
+    assert traj.header == ["t", "x", "z", "l_1", "l_2", "energy"] and traj.checks.max() < 1e-9
+    assert abs(traj.delta_energy_percent).max() < 1e-6
+    act = simulate(x0, model="two-rpr", formulation="ecs-actuator", t_end=0.3, samples=6, method="dop853",
+                   rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(act.pose, traj.pose, atol=1e-7)
+    with pytest.raises(ParameterError, match=r"x0 must be 2 numbers \(x, z\)"):
+        simulate([0, 0, 1.0], model="two-rpr")
+    out = tmp_path / "two.csv"
+    assert cli.main(["simulate", "--model", "two-rpr", "--x0", "0.1", "0.8", "--t-end", "0.1", "--samples", "2",
+                     "-o", str(out)]) == cli.EXIT_OK
+    assert list(read_csv(out)) == traj.header
+    # the same controller tracks it: exact feedback linearisation from the generated actuator kinematics
+    w = 2 * math.pi
+    ref = task_trajectory("two-rpr-circle", 1.0, lambda t: (
+        np.array([0.1 * math.cos(w * t), 0.8 + 0.1 * math.sin(w * t)]),
+        np.array([-0.1 * w * math.sin(w * t), 0.1 * w * math.cos(w * t)]),
+        np.array([-0.1 * w * w * math.cos(w * t), -0.1 * w * w * math.sin(w * t)])))
+    ctl = ComputedTorque(fast, ref)
+    start = ref(0.0)[0] + [0.02, -0.03]
+    res = simulate_tracking(ctl, start, np.zeros(2), t_end=0.4, samples=9)
+    th_d0, thd_d0, _, _ = ctl.desired(0.0)
+    e0 = th_d0 - ctl.kinematics(start, np.zeros(2))[0]
+    np.testing.assert_allclose(res.actuator_error, error_ode_solution(res.t, e0, thd_d0), rtol=0, atol=1e-7)
+    from pmdyn import viz
+    scene = viz.mechanism_scene("two-rpr", pose=x0)
+    assert {"platform", "rod1", "cylinder2"} <= set(scene.names)
+    assert viz.mechanism_frames("two-rpr", traj.pose)["platform"].shape == (7, 4, 4)

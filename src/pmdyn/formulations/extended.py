@@ -22,8 +22,8 @@ The specifications of the shipped mechanisms are registered by name (:func:`mode
 Example
 -------
 >>> from pmdyn.formulations.extended import models, specification
->>> sorted(models())
-['six-rss', 'srspm']
+>>> {"six-rss", "srspm"} <= set(models())
+True
 >>> spec = specification("six-rss")
 >>> spec.task, spec.actuated[:2]
 (('x', 'y', 'z', 'c1', 'c2', 'c3'), ('theta_1', 'theta_2'))
@@ -85,7 +85,7 @@ class Specification:
         sympy expression in the task coordinates and the parameters, and a list of ``(leg, reason,
         expression)`` positive exactly where the map is valid.
     parameters : type
-        The parameter class; ``parameters.thesis()`` gives the default set.
+        The parameter class (``params`` arguments are checked against it).
     parameter_values : callable
         ``parameter_values(params) -> {symbol name: value}`` for every parameter symbol of the description.
     limits, limit_values : callable
@@ -98,8 +98,16 @@ class Specification:
         Output column names of (task coordinates..., actuated coordinates...); default their names.
     inputs, input_unit : str
         What the inputs are called and their unit, e.g. ``"forces"``, ``"N"`` or ``"torques"``, ``"N m"``.
-    pose : bool
-        The task coordinates are a platform pose (x, y, z, c1, c2, c3): arguments are checked as poses.
+    defaults : callable, optional
+        ``defaults() -> params``, the default parameter set; default ``parameters.thesis()``.
+    formulations : dict
+        Extra formulations by name (e.g. the SRSPM's classical ones); default the generic ``ecs-task`` and
+        ``ecs-actuator`` (:data:`FORMULATIONS`).
+
+    Task coordinates named ``x, y, z, c1, c2, c3`` are checked as a platform pose; any others by their names.
+    To add a mechanism, build its ``Specification`` and :func:`register` it: ``simulate(model=name)``, the
+    ``pmdyn`` command, :class:`~pmdyn.control.tracking.ComputedTorque` and
+    :func:`~pmdyn.viz.mechanism.mechanism_scene` then accept it.
     """
 
     name: str
@@ -116,7 +124,7 @@ class Specification:
     columns: tuple | None = None
     inputs: str = "forces"
     input_unit: str = "N"
-    pose: bool = True
+    defaults: Callable | None = None
     formulations: dict = field(default_factory=dict)
 
     def __post_init__(self):
@@ -137,8 +145,8 @@ class Specification:
         return tuple(self.columns[len(self.task):]) if self.columns else self.actuated
 
     def default_parameters(self):
-        """The mechanism's default parameter set (``parameters.thesis()``)."""
-        return self.parameters.thesis()
+        """The mechanism's default parameter set (``defaults()``, else ``parameters.thesis()``)."""
+        return self.defaults() if self.defaults is not None else self.parameters.thesis()
 
     def check_parameters(self, params):
         """``params`` or the default set; raises :class:`~pmdyn.errors.ParameterError` for a wrong type."""

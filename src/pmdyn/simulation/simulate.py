@@ -143,9 +143,10 @@ def make_formulation(name="ecs-task", params=None, backend=None, compiled=True, 
     check.choice(name, "formulation", table)
     params = spec.check_parameters(params)
     cls = table[name]
+    bound = () if spec.formulations else (spec,)              # the generic classes take the specification
     if getattr(cls, "compiled", None) is not None:          # a TaskSpace: it has a compiled path
-        return cls(params, backend=backend, compiled=compiled)
-    return cls(params, backend=backend)
+        return cls(*bound, params, backend=backend, compiled=compiled)
+    return cls(*bound, params, backend=backend)
 
 
 def _sizes(form):
