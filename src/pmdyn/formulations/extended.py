@@ -22,8 +22,8 @@ The specifications of the shipped mechanisms are registered by name (:func:`mode
 Example
 -------
 >>> from pmdyn.formulations.extended import models, specification
->>> sorted(models())
-['six-rss', 'srspm']
+>>> {"six-rss", "srspm"} <= set(models())
+True
 >>> spec = specification("six-rss")
 >>> spec.task, spec.actuated[:2]
 (('x', 'y', 'z', 'c1', 'c2', 'c3'), ('theta_1', 'theta_2'))
@@ -53,7 +53,7 @@ __all__ = ["Specification", "register", "specification", "models", "extended_mod
            "task_kernel", "TaskSpace", "ActuatorSpace", "ActuatorKinematics", "FORMULATIONS"]
 
 #: part of the cache key of the generated actuator kinematics: bump when its output changes
-KINEMATICS_VERSION = "pmdyn-actuator-kinematics-1"
+KINEMATICS_VERSION = "pmdyn-actuator-kinematics-2"
 
 
 def _no_limits():
@@ -85,7 +85,7 @@ class Specification:
         sympy expression in the task coordinates and the parameters, and a list of ``(leg, reason,
         expression)`` positive exactly where the map is valid.
     parameters : type
-        The parameter class; ``parameters.thesis()`` gives the default set.
+        The parameter class (``params`` arguments are checked against it).
     parameter_values : callable
         ``parameter_values(params) -> {symbol name: value}`` for every parameter symbol of the description.
     limits, limit_values : callable
@@ -98,8 +98,16 @@ class Specification:
         Output column names of (task coordinates..., actuated coordinates...); default their names.
     inputs, input_unit : str
         What the inputs are called and their unit, e.g. ``"forces"``, ``"N"`` or ``"torques"``, ``"N m"``.
-    pose : bool
-        The task coordinates are a platform pose (x, y, z, c1, c2, c3): arguments are checked as poses.
+    defaults : callable, optional
+        ``defaults() -> params``, the default parameter set; default ``parameters.thesis()``.
+    formulations : dict
+        Extra formulations by name (e.g. the SRSPM's classical ones); default the generic ``ecs-task`` and
+        ``ecs-actuator`` (:data:`FORMULATIONS`).
+
+    Task coordinates named ``x, y, z, c1, c2, c3`` are checked as a platform pose; any others by their names.
+    To add a mechanism, build its ``Specification`` and :func:`register` it: ``simulate(model=name)``, the
+    ``pmdyn`` command, :class:`~pmdyn.control.tracking.ComputedTorque` and
+    :func:`~pmdyn.viz.mechanism.mechanism_scene` then accept it.
     """
 
     name: str
@@ -116,7 +124,7 @@ class Specification:
     columns: tuple | None = None
     inputs: str = "forces"
     input_unit: str = "N"
-    pose: bool = True
+    defaults: Callable | None = None
     formulations: dict = field(default_factory=dict)
 
     def __post_init__(self):
@@ -137,8 +145,8 @@ class Specification:
         return tuple(self.columns[len(self.task):]) if self.columns else self.actuated
 
     def default_parameters(self):
-        """The mechanism's default parameter set (``parameters.thesis()``)."""
-        return self.parameters.thesis()
+        """The mechanism's default parameter set (``defaults()``, else ``parameters.thesis()``)."""
+        return self.defaults() if self.defaults is not None else self.parameters.thesis()
 
     def check_parameters(self, params):
         """``params`` or the default set; raises :class:`~pmdyn.errors.ParameterError` for a wrong type."""
@@ -282,14 +290,6 @@ def task_kernel(model: Model, projection: Projection, inverse_kinematics, limits
 
 
 # ---- generated closed forms: the coordinates and the actuator kinematics at a task state -----------------
-def _resolve(defs, exprs):
-    """The expressions with the ordered definitions substituted (the kernel generator CSEs them again)."""
-    sub = {}
-    for s, e in defs:
-        sub[s] = e.xreplace(sub)
-    return [sp.sympify(e).xreplace(sub) for e in exprs]
-
-
 class ActuatorKinematics:
     """The actuated coordinates of a mechanism at a task state, generated from its closed-form IK.
 
@@ -325,17 +325,31 @@ class ActuatorKinematics:
         lim = tuple(spec.limits())
         self._guards = None
 
-        def outputs_kinematics():
-            values, guards = spec.inverse_kinematics()
-            task = set(x)
-            closed = {c: (c if c in task else values[c]) for c in (q[i] for i in self.actuated_index)}
-            exprs = [closed[q[i]] for i in self.actuated_index]
-            defs, vals, firsts, seconds = jets(exprs, x, xd, xdd)
-            vals, firsts, seconds = (_resolve(defs, e) for e in (vals, firsts, seconds))
-            J = sp.Matrix(exprs).jacobian(sp.Matrix(x))
-            g = sp.Matrix([e for _, _, e in guards])
-            return [("a", sp.Matrix(vals), False), ("ad", sp.Matrix(firsts), False),
-                    ("add", sp.Matrix(seconds), False), ("J", J, False), ("guards", g, False)]
+        graph = {}
+
+        def derivation():
+            # the jets of the actuated coordinates' closed form along its CSE graph, and J = d theta / dx by the
+            # same graph's first-order rules seeded with each unit rate (no expression is expanded)
+            if not graph:
+                values, guards = spec.inverse_kinematics()
+                exprs = [values.get(q[i], q[i]) for i in self.actuated_index]
+                defs, vals, firsts, seconds = jets(exprs, x, xd, xdd)
+                first_defs = {w for w, _ in defs if w.name.endswith("_1")}
+                prologue, columns = list(defs), []
+                for j in range(len(x)):
+                    seed = {r: sp.Integer(1 if k == j else 0) for k, r in enumerate(xd)}
+                    for w, f in defs:
+                        if w in first_defs:
+                            wj = sp.Symbol(f"{w.name}_J{j}")
+                            prologue.append((wj, f.xreplace(seed)))
+                            seed[w] = wj
+                    columns.append([e.xreplace(seed) for e in firsts])
+                J = sp.Matrix(columns).T
+                graph["prologue"] = prologue
+                graph["outputs"] = [("a", sp.Matrix(vals), False), ("ad", sp.Matrix(firsts), False),
+                                    ("add", sp.Matrix(seconds), False), ("J", J, False),
+                                    ("guards", sp.Matrix([e for _, _, e in guards]), False)]
+            return graph
 
         def outputs_coordinates():
             values, guards = spec.inverse_kinematics()
@@ -346,12 +360,13 @@ class ActuatorKinematics:
         kind = self.model.kernel.kind
         self._kin = generate(key, f"{mech.name}-actuator-kinematics",
                              [("x", x), ("xd", xd), ("xdd", xdd), ("lim", lim), ("p", mech.parameters)],
-                             outputs_kinematics, kind)
-        self._cf = generate(key, f"{mech.name}-closed-form", [("x", x), ("lim", lim), ("p", mech.parameters)],
-                            outputs_coordinates, kind)
+                             lambda: derivation()["outputs"], kind, prologue=lambda: derivation()["prologue"])
         b = self._kin.blocks
         self._b = [b[k] for k in ("a", "ad", "add", "J", "guards")]
-        self._cb = [self._cf.blocks[k] for k in ("q", "guards")]
+        self._cf = None
+        self._closed_form = lambda: generate(key, f"{mech.name}-closed-form",
+                                             [("x", x), ("lim", lim), ("p", mech.parameters)], outputs_coordinates,
+                                             kind)
         self.n_task, self.n_act = len(self.task_index), len(self.actuated_index)
         self._zero = np.zeros(self.n_task)
 
@@ -377,6 +392,9 @@ class ActuatorKinematics:
 
     def coordinates(self, x):
         """Every coordinate q (the description's order) at the task coordinates x."""
+        if self._cf is None:                          # generated on first use (a spec without a numeric IK)
+            self._cf = self._closed_form()
+            self._cb = [self._cf.blocks[k] for k in ("q", "guards")]
         flat = self._cf(x, self.lim, self.p)
         q, g = (blk.dense(flat) for blk in self._cb)
         self._check(g[:, 0], x)
