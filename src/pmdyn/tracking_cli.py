@@ -15,34 +15,10 @@ from __future__ import annotations
 
 import os
 
-REFERENCES = ("circle", "lissajous", "square4", "square2")
-CONTROLLERS = ("ctc", "osc", "mpc")
+from .control.study import CONTROLLERS, REFERENCES, controller, reference  # noqa: F401  (the CLI's choices)
+
 COLUMNS = ("t", "x", "y", "z", "c1", "c2", "c3", "xd", "yd", "zd", "c1d", "c2d", "c3d",
            "f1", "f2", "f3", "f4", "f5", "f6", "error", "solve_s")
-
-
-def reference(name):
-    """The thesis reference called ``name`` (:data:`REFERENCES`)."""
-    from .control import circle, lissajous, rectangle
-    from .errors import ParameterError
-    table = {"circle": circle, "lissajous": lissajous, "square4": lambda: rectangle(1.0),
-             "square2": lambda: rectangle(0.5)}
-    if name not in table:
-        raise ParameterError(f"--reference must be one of {', '.join(REFERENCES)}, got {name!r}")
-    return table[name]()
-
-
-def controller(name, task, ref, force_limit):
-    """The controller called ``name`` (:data:`CONTROLLERS`) on the model ``task``."""
-    from .control import ComputedTorque, ModelPredictive, OperationalSpace
-    from .errors import ParameterError
-    if name == "ctc":
-        return ComputedTorque(task, ref)
-    if name == "osc":
-        return OperationalSpace(task, ref)
-    if name == "mpc":
-        return ModelPredictive(task, ref, force_limit)
-    raise ParameterError(f"--controller must be one of {', '.join(CONTROLLERS)}, got {name!r}")
 
 
 def add_parser(sub):

@@ -27,7 +27,38 @@ import numpy as np
 
 from .loop import FORCE_LIMIT, run_loop, summary
 
-__all__ = ["CONDITIONS", "run_case", "sweep", "perturbed_cases"]
+__all__ = ["CONDITIONS", "run_case", "sweep", "perturbed_cases", "REFERENCES", "CONTROLLERS", "reference",
+           "controller"]
+
+REFERENCES = ("circle", "lissajous", "square4", "square2")
+CONTROLLERS = ("ctc", "osc", "mpc")
+
+
+def reference(name):
+    """The thesis reference called ``name`` (:data:`REFERENCES`)."""
+    from .tracking import circle, lissajous, rectangle
+    from ..errors import ParameterError
+    table = {"circle": circle, "lissajous": lissajous, "square4": lambda: rectangle(1.0),
+             "square2": lambda: rectangle(0.5)}
+    if name not in table:
+        raise ParameterError(f"reference must be one of {', '.join(REFERENCES)}, got {name!r}")
+    return table[name]()
+
+
+def controller(name, task, ref, force_limit):
+    """The controller called ``name`` (:data:`CONTROLLERS`) on the model ``task``."""
+    from .mpc import ModelPredictive
+    from .operational import OperationalSpace
+    from .tracking import ComputedTorque
+    from ..errors import ParameterError
+    if name == "ctc":
+        return ComputedTorque(task, ref)
+    if name == "osc":
+        return OperationalSpace(task, ref)
+    if name == "mpc":
+        return ModelPredictive(task, ref, force_limit)
+    raise ParameterError(f"controller must be one of {', '.join(CONTROLLERS)}, got {name!r}")
+
 
 #: the two conditions of the chapter's table
 CONDITIONS = {
@@ -55,7 +86,6 @@ def run_case(case, arrays=False):
     """Run one case (see the module docstring); returns the summary dict with the case's fields (and ``t``,
     ``pose``, ``desired``, ``forces``, ``demand``, ``error`` arrays with ``arrays=True`` or a true ``arrays``
     entry in the case)."""
-    from ..tracking_cli import controller, reference
     case = dict(case)
     arrays = bool(case.pop("arrays", arrays))
     ref = reference(case.get("reference", "circle"))
