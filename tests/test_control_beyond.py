@@ -146,3 +146,19 @@ def test_default_force_limit_is_computed(task):
     peak = nominal_peak(task)
     assert abs(peak - NOMINAL_PEAK) < 0.01
     assert FORCE_LIMIT == pytest.approx(1.2 * peak, rel=1e-5)
+
+
+def test_six_rss_osc_error_ode_and_mpc_limits():
+    """The same controllers on the 6-RSS (any TaskSpace): OSC follows the error ODE; MPC keeps its torque limits."""
+    from pmdyn.formulations.six_rss import SixRSSTask
+    task = SixRSSTask()
+    ref = circle(radius=0.05, height=0.35)
+    x_r, xd_r, _ = ref(0.0)
+    e0 = np.array([0.005, -0.004, 0.003, 0.01, -0.005, 0.02])
+    res = simulate_tracking(OperationalSpace(task, ref), x_r - e0, xd_r, t_end=0.1, samples=21)
+    assert np.abs((res.desired - res.pose) - error_ode_solution(res.t, e0, np.zeros(6))).max() < 1e-8
+    limit = 300.0                       # N m: below the 700 N m the PD laws need from rest
+    mpc = ModelPredictive(task, ref, limit)
+    run = run_loop(mpc, t_end=0.15, force_limit=limit)
+    assert max(mpc.violations) <= 1e-6
+    assert np.abs(run.forces).max() <= limit

@@ -63,8 +63,11 @@ class ModelPredictive(ComputedTorque):
     kp, kv : float
         The gains whose LQR weights the cost uses.
     eps : float
-        OSQP's absolute and relative tolerances (forces in N: 1e-5 N absolute is far inside the 1e-6 relative
-        check of the limits).
+        OSQP's absolute tolerance (forces in N or N m).
+    eps_rel : float
+        OSQP's relative tolerance. OSQP accepts a primal residual of ``eps + eps_rel |A v|``, so the relative
+        tolerance bounds how far the solver's forces may exceed the limits: 1e-8 keeps that far inside the
+        1e-6 relative check (with 1e-5 the 6-RSS's torques exceeded it by 3e-6).
     **settings
         Further OSQP settings (e.g. ``scaling=0``).
 
@@ -77,7 +80,7 @@ class ModelPredictive(ComputedTorque):
     """
 
     def __init__(self, task, trajectory, force_limit, horizon=HORIZON, delta=DELTA, kp=KP, kv=KV, eps=1e-5,
-                 max_iter=4000, **settings):
+                 eps_rel=1e-8, max_iter=4000, **settings):
         super().__init__(task, trajectory, kp, kv)
         import osqp
         self.force_limit = check.number(force_limit, "force_limit", low=0.0, low_open=True, unit="N")
@@ -117,7 +120,8 @@ class ModelPredictive(ComputedTorque):
         # CSC data order of kron(I, G): per block, column-major G
         self._solver = osqp.OSQP()
         self._solver.setup(P=Pfull, q=np.zeros(n * N), A=self._A, l=-np.ones(n * N), u=np.ones(n * N),
-                           eps_abs=eps, eps_rel=eps, warm_starting=True, polishing=False, verbose=False,
+                           eps_abs=eps, eps_rel=eps_rel, warm_starting=True, verbose=False,
+                           polishing=settings.pop("polishing", False),
                            scaling=settings.pop("scaling", 0),
                            max_iter=max_iter, check_termination=5, **settings)
         self._cache = {}
