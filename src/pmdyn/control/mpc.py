@@ -123,6 +123,9 @@ class ModelPredictive(ComputedTorque):
                            eps_abs=eps, eps_rel=eps_rel, warm_starting=True, verbose=False,
                            polishing=settings.pop("polishing", False),
                            scaling=settings.pop("scaling", 0),
+                           # a fixed interval: OSQP's default (0) derives it from measured timings, which makes
+                           # the iterates, and so the results at the solver's tolerance, depend on the machine's load
+                           adaptive_rho_interval=settings.pop("adaptive_rho_interval", 25),
                            max_iter=max_iter, check_termination=5, **settings)
         self._cache = {}
         self._pos, self._vel, self._acc = (np.empty((N, n)) for _ in range(3))
