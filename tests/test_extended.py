@@ -290,3 +290,42 @@ def test_a_third_mechanism_runs_through_every_layer(two_rpr, tmp_path):
     scene = viz.mechanism_scene("two-rpr", pose=x0)
     assert {"platform", "rod1", "cylinder2"} <= set(scene.names)
     assert viz.mechanism_frames("two-rpr", traj.pose)["platform"].shape == (7, 4, 4)
+
+
+def test_a_formulation_written_against_the_older_extended_task_still_works():
+    # the pre-generic pattern (the old SixRSSTask): subclass ExtendedTask and set params, model, p, projection,
+    # cond_limit, _forces and fast in its own constructor
+    from pmdyn.formulations import six_rss as fs
+    from pmdyn.formulations.constrained import COND_LIMIT, Projection
+    from pmdyn.mechanisms.six_rss import SixRSSParameters, parameter_values
+
+    class Old(ExtendedTask):
+        indep = list(range(6))
+
+        def __init__(self, params=None, backend=None, cond_limit=COND_LIMIT, fast=True):
+            self.params = params if params is not None else SixRSSParameters.thesis()
+            self.model = fs.extended_model(backend)
+            self.p = self.model.parameters(parameter_values(self.params))
+            bJ = self.model.constraint_kernel.block("J")
+            self.projection = Projection(24, self.indep, bJ.rows, bJ.cols, 18)
+            self.cond_limit = cond_limit
+            self._forces = np.zeros(6)
+            self.fast = fs.reduced_task_kernel(self.model, self.projection, cond_limit) if fast else None
+            if self.fast is not None:
+                self.fast.set_parameters(self.p, np.zeros(0))
+                self.fast.u[:] = self._forces
+                self._forces = self.fast.u
+
+        def configuration(self, x, t=None):
+            theta, phi, psi = six_rss.ik(self.params, x)
+            return np.concatenate([x, phi, psi, theta])
+
+    new = SixRSSTask()
+    for fast in (True, False):
+        old = Old(fast=fast)
+        y = old.initial_state(SIX_RSS_HOME, [0, 0, 0.1, 0, 0, 0])
+        old.forces = new.forces = np.ones(6)
+        np.testing.assert_allclose(old.rhs(0.0, y), new.rhs(0.0, y), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(old.inverse_dynamics(SIX_RSS_HOME, np.zeros(6), np.zeros(6))[0],
+                                   new.inverse_dynamics(SIX_RSS_HOME, np.zeros(6), np.zeros(6))[0], rtol=1e-12)
+        assert old.checks(0.0, y)[0] < 1e-12

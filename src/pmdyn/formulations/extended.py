@@ -418,6 +418,9 @@ class _Where:
         return format(self, "")
 
 
+_DERIVED = {"n_inputs", "task_index", "actuated_index", "n_indep", "_kinematics"}
+
+
 class Extended(Formulation):
     """What the ECS formulations share: the model of a :class:`Specification`, its parameters, the projection
     onto the independent coordinates ``indep`` and the inputs applied by :meth:`rhs`."""
@@ -439,6 +442,25 @@ class Extended(Formulation):
         self.cond_limit = cond_limit
         self._forces = np.zeros(self.n_inputs)
         self._kinematics = None
+
+    def __getattr__(self, name):
+        # Only for a subclass written against the SRSPM-only ExtendedTask of earlier versions, which set params,
+        # model, p, projection, cond_limit and _forces itself instead of calling this __init__ (the old
+        # SixRSSTask did): derive what the generic methods need from its model and projection.
+        d = self.__dict__
+        if name in _DERIVED and "model" in d and "projection" in d and "spec" not in d:
+            mech = d["model"].mechanism
+            if name == "n_inputs":
+                return len(mech.inputs)
+            if name == "task_index":
+                return list(map(int, d["projection"].indep)) if self.independent == "task" else list(range(6))
+            if name == "actuated_index":
+                return list(range(mech.n - len(mech.inputs), mech.n))
+            if name == "n_indep":
+                return len(d["projection"].indep)
+            if name == "_kinematics":
+                return None
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
     def _where(self, t, q):
         return _Where(t, q, self.task_index)
@@ -467,7 +489,10 @@ class Extended(Formulation):
 
     def check_task(self, x, name, order=0):
         """A task-coordinate vector (order 0), its rate (1) or acceleration (2) as a float array."""
-        return check.task(x, name, self.spec.task_columns, order)
+        spec = self.__dict__.get("spec")
+        labels = spec.task_columns if spec is not None else tuple(
+            self.model.mechanism.coordinates[i].name for i in self.task_index)
+        return check.task(x, name, labels, order)
 
     def _initial_arguments(self, x0, xdot0):
         return self.check_task(x0, "x0"), None if xdot0 is None else self.check_task(xdot0, "xdot0", 1)
