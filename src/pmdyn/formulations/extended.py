@@ -418,7 +418,23 @@ class _Where:
         return format(self, "")
 
 
-_DERIVED = {"n_inputs", "task_index", "actuated_index", "n_indep", "_kinematics"}
+class _Derived:
+    """A fallback for a subclass written against the SRSPM-only ExtendedTask of earlier versions, which set
+    params, model, p, projection, cond_limit and _forces itself instead of calling :class:`Extended`'s
+    constructor (the old SixRSSTask did): the value is derived from its model and projection. A non-data
+    descriptor, so the instance attribute that the constructor sets wins and costs nothing (a ``__getattr__``
+    would slow every attribute access of the integrator's inner loop)."""
+
+    def __init__(self, derive):
+        self.derive = derive
+
+    def __set_name__(self, owner, name):
+        self.name = name
+
+    def __get__(self, obj, owner=None):
+        if obj is None:
+            return self
+        return self.derive(obj)
 
 
 class Extended(Formulation):
@@ -443,24 +459,10 @@ class Extended(Formulation):
         self._forces = np.zeros(self.n_inputs)
         self._kinematics = None
 
-    def __getattr__(self, name):
-        # Only for a subclass written against the SRSPM-only ExtendedTask of earlier versions, which set params,
-        # model, p, projection, cond_limit and _forces itself instead of calling this __init__ (the old
-        # SixRSSTask did): derive what the generic methods need from its model and projection.
-        d = self.__dict__
-        if name in _DERIVED and "model" in d and "projection" in d and "spec" not in d:
-            mech = d["model"].mechanism
-            if name == "n_inputs":
-                return len(mech.inputs)
-            if name == "task_index":
-                return list(map(int, d["projection"].indep)) if self.independent == "task" else list(range(6))
-            if name == "actuated_index":
-                return list(range(mech.n - len(mech.inputs), mech.n))
-            if name == "n_indep":
-                return len(d["projection"].indep)
-            if name == "_kinematics":
-                return None
-        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+    task_index = _Derived(lambda self: list(map(int, self.projection.indep)) if self.independent == "task"
+                          else list(range(6)))
+    actuated_index = _Derived(lambda self: list(range(self.model.n - len(self.model.mechanism.inputs), self.model.n)))
+    _kinematics = _Derived(lambda self: None)
 
     def _where(self, t, q):
         return _Where(t, q, self.task_index)
