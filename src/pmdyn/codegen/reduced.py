@@ -327,7 +327,7 @@ int @NAME@_inverse_ctx(const double *restrict y, const double *restrict xdd, dou
 """
 
 
-def _ops_by_type(low):
+def ops_by_type(low):
     """Operation counts of a lowered kernel (after CSE) by kind: MUL, ADD, SUB, DIV, POW, NEG, functions."""
     counts = {}
     for e in [e for _, e in low["subexprs"]] + list(low.get("results", [])):
@@ -337,6 +337,9 @@ def _ops_by_type(low):
             if sym.is_Symbol:
                 counts[sym.name] = counts.get(sym.name, 0) + int(c)
     return counts
+
+
+_ops_by_type = ops_by_type
 
 
 def _merge(a, b):
@@ -519,10 +522,10 @@ def generate_reduced(name, key, mapping, guards, x_symbols, p_symbols, lim_symbo
         return dict(generator=REDUCED_VERSION, name=name, func=func, nx=nx, nu=nu, np=len(p_symbols),
                     nlim=len(lim_symbols), guards=[g for g, _ in guards], has_inverse=id_low is not None,
                     map_raw_ops=low["raw_ops"], map_cse_ops=low["cse_ops"], dynamics_cse_ops=dyn_low["cse_ops"],
-                    rhs_ops_by_type=_merge(_ops_by_type(low), _ops_by_type(dyn_low)),
+                    rhs_ops_by_type=_merge(ops_by_type(low), ops_by_type(dyn_low)),
                     inverse_raw_ops=id_low["raw_ops"] if id_low else None,
                     inverse_cse_ops=id_low["cse_ops"] if id_low else None,
-                    inverse_ops_by_type=_ops_by_type(id_low) if id_low else None,
+                    inverse_ops_by_type=ops_by_type(id_low) if id_low else None,
                     c_bytes=len(driver.encode()) + low["c_bytes"] + (id_low["c_bytes"] if id_low else 0),
                     seconds=dict(generate=t_gen, compile=time.perf_counter() - t1))
 
