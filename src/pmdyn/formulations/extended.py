@@ -418,6 +418,25 @@ class _Where:
         return format(self, "")
 
 
+class _Derived:
+    """A fallback for a subclass written against the SRSPM-only ExtendedTask of earlier versions, which set
+    params, model, p, projection, cond_limit and _forces itself instead of calling :class:`Extended`'s
+    constructor (the old SixRSSTask did): the value is derived from its model and projection. A non-data
+    descriptor, so the instance attribute that the constructor sets wins and costs nothing (a ``__getattr__``
+    would slow every attribute access of the integrator's inner loop)."""
+
+    def __init__(self, derive):
+        self.derive = derive
+
+    def __set_name__(self, owner, name):
+        self.name = name
+
+    def __get__(self, obj, owner=None):
+        if obj is None:
+            return self
+        return self.derive(obj)
+
+
 class Extended(Formulation):
     """What the ECS formulations share: the model of a :class:`Specification`, its parameters, the projection
     onto the independent coordinates ``indep`` and the inputs applied by :meth:`rhs`."""
@@ -439,6 +458,11 @@ class Extended(Formulation):
         self.cond_limit = cond_limit
         self._forces = np.zeros(self.n_inputs)
         self._kinematics = None
+
+    task_index = _Derived(lambda self: list(map(int, self.projection.indep)) if self.independent == "task"
+                          else list(range(6)))
+    actuated_index = _Derived(lambda self: list(range(self.model.n - len(self.model.mechanism.inputs), self.model.n)))
+    _kinematics = _Derived(lambda self: None)
 
     def _where(self, t, q):
         return _Where(t, q, self.task_index)
@@ -467,7 +491,10 @@ class Extended(Formulation):
 
     def check_task(self, x, name, order=0):
         """A task-coordinate vector (order 0), its rate (1) or acceleration (2) as a float array."""
-        return check.task(x, name, self.spec.task_columns, order)
+        spec = self.__dict__.get("spec")
+        labels = spec.task_columns if spec is not None else tuple(
+            self.model.mechanism.coordinates[i].name for i in self.task_index)
+        return check.task(x, name, labels, order)
 
     def _initial_arguments(self, x0, xdot0):
         return self.check_task(x0, "x0"), None if xdot0 is None else self.check_task(xdot0, "xdot0", 1)
