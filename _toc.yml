@@ -17,6 +17,9 @@ parts:
           - file: book/06c-describing-a-mechanism   # the 3-RPR, added step by step (issue 14)
       - file: book/07-trajectory-tracking-control
       - file: book/08-conclusion
+  - caption: Beyond the thesis
+    chapters:
+      - file: book/09-beyond-control      # issue 15: operational-space and predictive control, a real closed loop
   - caption: Appendices
     chapters:
       - file: book/b-compilers-and-engines

@@ -6,10 +6,17 @@ Layers (imports flow one way, top to bottom):
 * ``pmdyn.mechanisms``    -- concrete mechanisms written in that language (pendulum, four-bar, SRSPM, ...)
 * ``pmdyn.symbolic``      -- the Lagrangian engine: M(q), h(q, qdot), G(q), constraint Jacobian and bias
 * ``pmdyn.codegen``       -- one jointly CSE'd kernel per model, compiled C or a pure-numpy fallback, cached on disk
+* ``pmdyn.ode``           -- the integrators (GSL-compatible rkf45, dop853, rk4); ``pmdyn.numerics`` the
+  condition-number helper (both usable from every layer above)
 * ``pmdyn.kinematics``    -- closed-form and iterative kinematics (IK, FK, root tracking)
-* ``pmdyn.formulations``  -- constrained forward dynamics and the mappings to independent coordinates
-* ``pmdyn.simulation``    -- integrators, the ``simulate`` API and the consistency checks e1-e4
-* ``pmdyn.viz``           -- meshcat scenes and static HTML export
+* ``pmdyn.formulations``  -- constrained forward dynamics and the mappings to independent coordinates; the
+  extended-space formulations of any mechanism given by a ``Specification`` (``pmdyn.formulations.extended``)
+* ``pmdyn.simulation``    -- the ``simulate`` API of any registered mechanism and its trajectories
+* ``pmdyn.control``       -- computed-torque tracking of any mechanism's task-space model
+* ``pmdyn.viz``           -- meshcat scenes (one per mechanism from its description) and static HTML export
+
+The user-facing names are exported here (``pmdyn.simulate``, ``pmdyn.ExtendedTask``, ``pmdyn.models()``, ...)
+and loaded on first use.
 
 Citations of the form "conventions §x" or "conventions §x item y" in the docstrings and tests refer to the
 book's Appendix D (book/d-conventions.md), which restates the conventions of the thesis's companion code and
@@ -18,10 +25,39 @@ its differences from the thesis text.
 
 __version__ = "0.1.0"
 
+# The user-facing names, loaded on first use (``import pmdyn`` stays light): ``pmdyn.simulate``,
+# ``pmdyn.ExtendedTask``, ``pmdyn.models()``, ...
+_EXPORTS = {
+    "simulate": "pmdyn.simulation.simulate", "Trajectory": "pmdyn.simulation.simulate",
+    "read_csv": "pmdyn.simulation.simulate", "make_formulation": "pmdyn.simulation.simulate",
+    "Specification": "pmdyn.formulations.extended", "TaskSpace": "pmdyn.formulations.extended",
+    "ActuatorSpace": "pmdyn.formulations.extended", "ActuatorKinematics": "pmdyn.formulations.extended",
+    "models": "pmdyn.formulations.extended", "specification": "pmdyn.formulations.extended",
+    "register": "pmdyn.formulations.extended",
+    "ExtendedTask": "pmdyn.formulations.srspm", "ExtendedActuator": "pmdyn.formulations.srspm",
+    "SixRSSTask": "pmdyn.formulations.six_rss", "SixRSSActuator": "pmdyn.formulations.six_rss",
+    "SRSPMParameters": "pmdyn.mechanisms.srspm_parameters", "SixRSSParameters": "pmdyn.mechanisms.six_rss",
+    "ComputedTorque": "pmdyn.control.tracking", "simulate_tracking": "pmdyn.control.tracking",
+    "forward_kinematics": "pmdyn.kinematics.srspm_fk",
+}
+__all__ = ["__version__", *_EXPORTS]
 
 
-def simulate(*args, **kwargs):
-    """Simulate the SRSPM; see :func:`pmdyn.simulation.simulate.simulate`."""
-    from .simulation.simulate import simulate as _simulate
+def __getattr__(name):
+    """The names of :data:`__all__`, imported on first use.
 
-    return _simulate(*args, **kwargs)
+    >>> import pmdyn
+    >>> pmdyn.SRSPMParameters.__name__, sorted(pmdyn.models())[:2]
+    ('SRSPMParameters', ['six-rss', 'srspm'])
+    """
+    if name in _EXPORTS:
+        import importlib
+
+        value = getattr(importlib.import_module(_EXPORTS[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'pmdyn' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_EXPORTS))

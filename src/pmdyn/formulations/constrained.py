@@ -19,12 +19,11 @@ import numpy as np
 
 from .. import validation as check
 from ..errors import SingularityError
-
-COND_LIMIT = 1e12   # a matrix whose 1-norm condition number exceeds this is treated as singular
+from ..numerics import COND_LIMIT, condition_number
 
 
 def _check_cond(name, A, Ainv, limit, context=""):
-    cond = np.linalg.norm(A, 1) * np.linalg.norm(Ainv, 1)
+    cond = condition_number(A, Ainv)
     if not np.isfinite(cond) or cond > limit:
         det = float(np.linalg.det(A))
         raise SingularityError(f"{name} is singular{context}: condition number {cond:.3g} > {limit:.1g}, "
@@ -112,7 +111,7 @@ class BlockSolver:
         except np.linalg.LinAlgError:
             raise SingularityError(f"{name} is exactly singular{context}", matrix=name, cond=np.inf,
                                    det=0.0) from None
-        conds = np.abs(B).sum(axis=1).max(axis=1) * np.abs(Binv).sum(axis=1).max(axis=1)
+        conds = condition_number(B, Binv)
         worst = int(np.argmax(conds))
         if not np.isfinite(conds[worst]) or conds[worst] > cond_limit:
             det = float(np.linalg.det(B[worst]))
@@ -196,6 +195,20 @@ def solve_spd(Mx, bx, context=""):
         raise SingularityError(f"reduced mass matrix is not positive definite{context}", matrix="M_x",
                                cond=float(np.linalg.cond(Mx))) from None
     return np.linalg.solve(L.T, np.linalg.solve(L, bx))
+
+
+def consistency(model, p, q, qd, qdd, terms):
+    """The thesis's Sec. 4.2 checks at one state of a model: ``(e1, e2, e3, E)`` = (max|eta|, max|J qd|,
+    max|J qdd + gamma|, T + V), with ``terms`` the model's coefficients at (q, qd) (J, gamma).
+
+    The one implementation behind every formulation's ``checks``.
+    """
+    eta, _ = model.constraints(q, p)
+    e1 = np.max(np.abs(eta)) if eta.size else np.float64(0.0)
+    e2 = np.max(np.abs(terms.J @ qd)) if eta.size else np.float64(0.0)
+    e3 = np.max(np.abs(terms.J @ qdd + terms.gamma)) if eta.size else np.float64(0.0)
+    kin, pot = model.energy(q, qd, p)
+    return e1, e2, e3, kin + pot
 
 
 class Formulation:
