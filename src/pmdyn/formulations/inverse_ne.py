@@ -31,7 +31,7 @@ import sympy as sp
 
 from ..codegen import cache
 from ..codegen.kernel import GENERATOR_VERSION, Block, lower
-from ..codegen.reduced import _ops_by_type, solve_flops
+from ..codegen.reduced import ops_by_type, solve_flops
 from ..mechanisms.srspm import inverse_kinematics, stroke_symbols
 from ..symbolic.newton_euler import NE_VERSION, twist_inverse_system
 from .srspm import ExtendedTask
@@ -83,7 +83,7 @@ def _outputs(system, qx=False):
 def _count(system, low):
     """The operation count of a lowering of the system, with the 6 x 6 solve and the breakdown by step."""
     solve = solve_flops(6)
-    ops = _ops_by_type(low)
+    ops = ops_by_type(low)
     mul = sum(ops.get(k, 0) for k in MUL_KINDS) + solve["mul"]
     add = sum(ops.get(k, 0) for k in ADD_KINDS) + solve["add"]
     fn = sum(v for k, v in ops.items() if k not in MUL_KINDS + ADD_KINDS)
@@ -98,7 +98,7 @@ def _count(system, low):
               ("leg rates and accelerations", r"_(s|c).*|_(l|Ji|jb|g)\d*_\d+|.+_dd?"),
               ("leg dynamics (Kane, body frames)", r"_(k|tau)\d+_.*")]
     def kinds(low_):
-        o = _ops_by_type(low_)
+        o = ops_by_type(low_)
         return dict(mul=sum(o.get(k, 0) for k in MUL_KINDS), add=sum(o.get(k, 0) for k in ADD_KINDS),
                     fn=sum(v for k, v in o.items() if k not in MUL_KINDS + ADD_KINDS), total=low_["cse_ops"])
 
