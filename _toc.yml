@@ -18,8 +18,11 @@ parts:
       - file: book/08-conclusion
   - caption: Appendices
     chapters:
+      - file: book/a-parameters
       - file: book/b-compilers-and-engines
+      - file: book/c-integrators
       - file: book/d-conventions
+      - file: book/e-ledger
   - caption: Back matter
     chapters:
       - file: book/references
