@@ -48,7 +48,7 @@ COMPARES = ("diff", "ratio", "order")
 
 #: Every figure and table of the thesis (its list of figures and tables): each needs a ledger row.
 THESIS_FIGURES = tuple(
-    [f"Fig. 1.1", "Fig. 3.1", "Fig. 3.2"]
+    ["Fig. 1.1", "Fig. 3.1", "Fig. 3.2"]
     + [f"Fig. 4.{k}" for k in range(1, 7)]
     + ["Fig. 5.1", "Fig. 5.2"]
     + [f"Fig. 6.{k}" for k in range(1, 9)]
@@ -146,10 +146,14 @@ def load(path: str | Path | None = None) -> list[Row]:
     """The ledger's rows from a TOML file (default: the package's ``data/ledger.toml``)."""
     text = (Path(path).read_text(encoding="utf-8") if path is not None
             else files("pmdyn.data").joinpath("ledger.toml").read_text(encoding="utf-8"))
-    data = tomllib.loads(text)
+    return load_rows(tomllib.loads(text)["row"])
+
+
+def load_rows(entries: list[dict]) -> list[Row]:
+    """Rows from their table entries; raise :class:`LedgerError` for a missing field or verdict."""
     fields = {f.name for f in dataclasses.fields(Row)}
     rows = []
-    for entry in data["row"]:
+    for entry in entries:
         unknown = set(entry) - fields
         if unknown:
             raise LedgerError(f"ledger row {entry.get('id', '?')!r}: unknown fields {sorted(unknown)}")
