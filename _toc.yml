@@ -25,4 +25,5 @@ parts:
       - file: book/e-ledger
   - caption: Back matter
     chapters:
+      - file: book/glossary
       - file: book/references
