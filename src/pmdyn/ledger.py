@@ -68,7 +68,7 @@ class LedgerError(ValueError):
 
 @dataclasses.dataclass(frozen=True)
 class Row:
-    """One thesis item. ``ours`` is a text with ``{notebook:key}`` references to glued values."""
+    """One thesis item. ``ours`` and ``because`` are texts with ``{notebook:key}`` references to glued values."""
 
     id: str
     kind: str                      # "figure", "table" or "claim"
@@ -96,12 +96,13 @@ class Result:
     ours: str
     difference: str
     status: str
+    because: str = ""
 
     @property
     def verdict(self) -> str:
         """The verdict column: the status and, for a difference or an impossibility, its reason."""
         mark = {"reproduced": "✓ reproduced", "differs": "≠ differs", "cannot": "– cannot be reproduced"}[self.status]
-        return f"{mark}: {self.row.because}" if self.row.because else mark
+        return f"{mark}: {self.because}" if self.because else mark
 
 
 def number(text: str) -> float | None:
@@ -207,7 +208,8 @@ def evaluate(rows: list[Row], values: dict[str, dict[str, str]], *, complete: bo
             raise LedgerError(f"ledger row {row.id!r}: verdict {row.verdict!r} is not one of {VERDICTS}")
         if row.verdict != "reproduced" and not row.because.strip():
             raise LedgerError(f"ledger row {row.id!r}: a {row.verdict!r} verdict must say why (because)")
-        ours = _REF.sub(lambda m: _lookup(f"{m.group(1)}:{m.group(2)}", values, row), row.ours)
+        ours, because = (_REF.sub(lambda m: _lookup(f"{m.group(1)}:{m.group(2)}", values, row), text)
+                         for text in (row.ours, row.because))
         status, difference = row.verdict, "—"
         if row.compare is not None:
             if row.compare not in COMPARES:
@@ -226,7 +228,7 @@ def evaluate(rows: list[Row], values: dict[str, dict[str, str]], *, complete: bo
                     f"ledger row {row.id!r} says {row.verdict!r}, but ours ({x:g}) against the thesis's "
                     f"({row.thesis_value:g}) gives {difference}, {'within' if agree else 'outside'} the tolerance "
                     f"{row.tol:g}: the verdict must be reviewed")
-        results.append(Result(row=row, ours=ours, difference=difference, status=status))
+        results.append(Result(row=row, ours=ours, difference=difference, status=status, because=because))
     if complete:
         missing = [i for i in THESIS_FIGURES + THESIS_TABLES if i not in ids]
         if missing:
