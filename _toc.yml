@@ -22,8 +22,12 @@ parts:
       - file: book/09-beyond-control      # issue 15: operational-space and predictive control, a real closed loop
   - caption: Appendices
     chapters:
+      - file: book/a-parameters
       - file: book/b-compilers-and-engines
+      - file: book/c-integrators
       - file: book/d-conventions
+      - file: book/e-ledger
   - caption: Back matter
     chapters:
+      - file: book/glossary
       - file: book/references
