@@ -167,7 +167,8 @@ class Specification:
 
 
 # ---- registry -------------------------------------------------------------------------------------------
-_BUILTIN = {"srspm": "pmdyn.formulations.srspm", "six-rss": "pmdyn.formulations.six_rss"}
+_BUILTIN = {"srspm": "pmdyn.formulations.srspm", "six-rss": "pmdyn.formulations.six_rss",
+            "3rpr": "pmdyn.formulations.three_rpr"}
 _REGISTRY: dict = {}
 
 
