@@ -138,9 +138,28 @@ def _srspm(params):
     return bodies, fixed
 
 
+def _three_rpr(params):
+    """The planar 3-RPR: the platform triangle, each leg's cylinder and rod as rods along the leg (the body
+    frame's x axis), the base and platform pivots as spheres; the plane of motion is the scene's x-y plane."""
+    along_x = homogeneous(np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]]), None)   # z -> x
+
+    def rod(length, start, radius, color):
+        return (Cylinder(length, radius), homogeneous(None, [start, 0.0, 0.0]) @ along_x, color, 1.0)
+
+    flat = np.column_stack([params.platform_points, np.zeros(3)])
+    bodies = {"platform": [(_plate(flat, 0.02, centred=True), np.eye(4), 0x3f7cc4, 0.85)]}
+    bodies["platform"] += [(Sphere(0.02), homogeneous(None, b), 0xb8342c, 1.0) for b in flat]
+    for i in range(1, 4):
+        bodies[f"cylinder{i}"] = [rod(2 * params.cylinder_com, -params.cylinder_com, 0.02, 0xd9892b)]
+        bodies[f"rod{i}"] = [rod(2 * params.rod_com, -params.rod_com, 0.012, 0xc9ced6)]
+    fixed = [SceneObject(f"base/rjoint{i + 1}", Sphere(0.025), 0x2b2f36, transform=homogeneous(None, [*a, 0.0]))
+             for i, a in enumerate(params.base_points)]
+    return bodies, fixed
+
+
 #: model name -> visuals(params) -> ({body name: [(geometry, transform in the body frame, colour, opacity)]},
 #: [fixed SceneObject]); see :func:`register_visuals`
-VISUALS = {"six-rss": _six_rss, "srspm": _srspm}
+VISUALS = {"six-rss": _six_rss, "srspm": _srspm, "3rpr": _three_rpr}
 
 
 def register_visuals(model, visuals):
@@ -187,4 +206,5 @@ def mechanism_frames(model, pose, params=None):
 
 
 #: a pose at which each shipped model's scene is drawn by default
-HOME = {"srspm": np.array([0.0, 0.0, 1.1, 0.0, 0.0, 0.0]), "six-rss": np.array([0.0, 0.0, 0.3, 0.0, 0.0, 0.0])}
+HOME = {"srspm": np.array([0.0, 0.0, 1.1, 0.0, 0.0, 0.0]), "six-rss": np.array([0.0, 0.0, 0.3, 0.0, 0.0, 0.0]),
+        "3rpr": np.array([0.05, -0.05, 0.1])}
