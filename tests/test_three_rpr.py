@@ -1,9 +1,9 @@
 """The planar 3-RPR (issue 14 point 4): description, inverse and complete forward kinematics, task-space
-dynamics through the public generic APIs, cross-validation against Pinocchio, computed-torque tracking.
+dynamics through the generic formulation (its registered specification ``"3rpr"``,
+:mod:`pmdyn.formulations.three_rpr`), cross-validation against Pinocchio, computed-torque tracking.
 
-The dynamics use only public, mechanism-independent pieces: :class:`pmdyn.codegen.model.Model` (the generated
-M, h, G, Q, J, gamma) and :class:`pmdyn.formulations.constrained.Projection` (qdot = S xdot, the reduced
-equations) with the mechanism file's closed-form IK. The peer tests skip without Pinocchio, and fail instead
+The dynamics are :class:`pmdyn.formulations.extended.TaskSpace` on the 3-RPR's specification, reached by name as
+any other mechanism; :func:`pmdyn.simulate` runs it. The peer tests skip without Pinocchio, and fail instead
 with ``PMDYN_REQUIRE_PEERS=1``.
 """
 
@@ -14,52 +14,13 @@ import pytest
 import sympy as sp
 from conftest import require_peer
 
-from pmdyn.codegen.model import Model
+from pmdyn import simulate
 from pmdyn.errors import KinematicsError
-from pmdyn.formulations.constrained import Projection, solve_spd
+from pmdyn.formulations.extended import TaskSpace, specification
 from pmdyn.mechanisms import three_rpr as m3
-from pmdyn.simulation.integrators import integrate
 
 SIX_MODES = np.array([1.05, 0.5, 1.35])     # leg lengths (m) with six assembly modes for the example geometry
 X0 = np.array([0.05, -0.05, 0.1])           # a pose inside the workspace (m, m, rad)
-
-
-class Task:
-    """The 3-RPR's configuration space mapped to its task space (x, y, alpha), from the generic pieces."""
-
-    def __init__(self, params):
-        self.params = params
-        self.model = Model(m3.mechanism())
-        self.p = self.model.parameters(m3.parameter_values(params))
-        bJ = self.model.constraint_kernel.block("J")
-        self.projection = Projection(9, list(m3.TASK), bJ.rows, bJ.cols, 6)
-        self.forces = np.zeros(3)
-
-    def _terms(self, x, xd, f):
-        q = m3.configuration(self.params, x)
-        S, solve = self.projection.factor(self.model.constraints(q, self.p)[1])
-        T = self.model.evaluate(q, S @ xd, self.p, f)
-        return T, (S, solve)
-
-    def accelerations(self, x, xd, f=None):
-        f = self.forces if f is None else np.asarray(f, float)
-        T, fac = self._terms(x, xd, f)
-        Mx, bx, _, _ = self.projection.reduce(T.M, T.h, T.G, T.J, T.gamma, T.Q, factored=fac)
-        return solve_spd(Mx, bx)
-
-    def inverse_dynamics(self, x, xd, xdd):
-        """Leg forces (N) that give the pose acceleration xdd: S^T B f = S^T (M qdd + h + G)."""
-        T, fac = self._terms(x, xd, np.zeros(3))
-        rhs = self.projection.inverse(T.M, T.h, T.G, T.J, T.gamma, xdd, factored=fac)
-        return np.linalg.solve(fac[0][list(m3.ACTUATED)].T, rhs)
-
-    def rhs(self, t, y):
-        return np.concatenate([y[3:], self.accelerations(y[:3], y[3:])])
-
-    def energy(self, y):
-        q = m3.configuration(self.params, y[:3])
-        S, _ = self.projection.factor(self.model.constraints(q, self.p)[1])
-        return sum(self.model.energy(q, S @ y[3:], self.p))
 
 
 @pytest.fixture(scope="module")
@@ -69,7 +30,12 @@ def params():
 
 @pytest.fixture(scope="module")
 def task(params):
-    return Task(params)
+    return TaskSpace("3rpr", params)
+
+
+def _acc(task, x, xd, f=None):
+    """Task accelerations at (x, xd) under leg forces f (numpy path, the checked one)."""
+    return task.accelerations(0.0, np.r_[x, xd], forces=None if f is None else np.asarray(f, float))[0]
 
 
 def _poses(n, seed):
@@ -153,33 +119,55 @@ def test_number_of_assembly_modes_matches_a_scan(params, rho):
         assert len(modes) == 6
 
 
-def test_energy_is_conserved_in_free_fall(task):
-    y0 = np.r_[X0, np.zeros(3)]
-    sol = integrate(task.rhs, (0.0, 0.3), y0, method="dop853", rtol=1e-11, atol=1e-11,
-                    t_eval=np.linspace(0.0, 0.3, 7))
-    E = np.array([task.energy(y) for y in sol.y])
-    assert np.max(np.abs(E - E[0])) / np.max(np.abs(E)) < 1e-9
-    assert sol.y[-1, 1] < X0[1] - 0.05                  # it fell
+def test_registered_specification_sizes_and_columns(params):
+    spec = specification("3rpr")
+    assert spec.task == m3.POSE and spec.actuated == ("rho_1", "rho_2", "rho_3")
+    assert isinstance(spec.default_parameters(), m3.ThreeRPRParameters)
+    form = TaskSpace("3rpr", params)
+    assert (form.n_indep, form.n_inputs, form.projection.n, len(form.projection.dep)) == (3, 3, 9, 6)
+    assert list(form.task_index) == list(m3.TASK) and list(form.actuated_index) == list(m3.ACTUATED)
+    np.testing.assert_array_equal(form.configuration(X0), m3.configuration(params, X0))
+
+
+def test_compiled_path_matches_the_numpy_path(params):
+    fast, num = TaskSpace("3rpr", params), TaskSpace("3rpr", params, compiled=False)
+    assert fast.compiled and not num.compiled
+    rng = np.random.default_rng(11)
+    for x in _poses(4, 9):
+        y = np.r_[x, rng.uniform(-0.5, 0.5, 3)]
+        fast.inputs = num.inputs = rng.uniform(-20.0, 20.0, 3)
+        np.testing.assert_allclose(fast.rhs(0.0, y), num.rhs(0.0, y), rtol=1e-12, atol=1e-12)
+        xdd = rng.uniform(-3, 3, 3)
+        np.testing.assert_allclose(fast.inverse_dynamics(y[:3], y[3:], xdd)[0],
+                                   num.inverse_dynamics_reference(y[:3], y[3:], xdd)[0], rtol=1e-12, atol=1e-12)
+
+
+def test_energy_is_conserved_in_free_fall():
+    traj = simulate(X0, model="3rpr", t_end=0.3, samples=6, method="dop853", rtol=1e-11, atol=1e-11, checks=True)
+    assert traj.header == ["t", "x", "y", "alpha", "rho_1", "rho_2", "rho_3", "energy"]
+    assert np.max(np.abs(traj.energy - traj.energy[0])) / np.max(np.abs(traj.energy)) < 1e-9
+    assert traj.checks.max() < 1e-12                    # loop closure at position, velocity, acceleration
+    assert traj.pose[-1, 1] < X0[1] - 0.05              # it fell
+    # the actuator-space formulation (Newton-Raphson on the loops) agrees until, near t = 0.275 s, the fall
+    # reaches a forward-kinematics singularity where its reduced mass matrix loses definiteness
+    act = simulate(X0, model="3rpr", formulation="ecs-actuator", t_end=0.2, samples=4, method="dop853",
+                   rtol=1e-11, atol=1e-11)
+    np.testing.assert_allclose(act.pose, traj.pose[:5], rtol=0, atol=1e-8)
 
 
 def test_inverse_dynamics_inverts_the_forward_dynamics(task):
     rng = np.random.default_rng(8)
     for x in _poses(4, 5):
         xd, xdd = rng.uniform(-0.5, 0.5, 3), rng.uniform(-3, 3, 3)
-        f = task.inverse_dynamics(x, xd, xdd)
-        assert np.allclose(task.accelerations(x, xd, f), xdd, rtol=0, atol=1e-10)
+        f = task.inverse_dynamics(x, xd, xdd)[0]
+        assert np.allclose(_acc(task, x, xd, f), xdd, rtol=0, atol=1e-10)
 
 
-def _reference(task, x0, t_end, samples, forces=None):
-    def rhs(t, y):
-        task.forces = np.zeros(3) if forces is None else (forces(t) if callable(forces) else forces)
-        return task.rhs(t, y)
-    try:
-        sol = integrate(rhs, (0.0, t_end), np.r_[x0, np.zeros(3)], method="dop853", rtol=1e-12, atol=1e-12,
-                        t_eval=np.linspace(0.0, t_end, samples + 1))
-    finally:
-        task.forces = np.zeros(3)
-    return sol.y[:, :3]
+def _reference(params, x0, t_end, samples, forces=None):
+    """pmdyn's run through :func:`pmdyn.simulate` (DOP853 1e-12, constant leg forces or none)."""
+    traj = simulate(x0, model="3rpr", params=params, t_end=t_end, samples=samples, method="dop853", rtol=1e-12,
+                    atol=1e-12, inputs=forces)
+    return traj.pose
 
 
 @pytest.fixture(scope="module")
@@ -197,22 +185,22 @@ def test_accelerations_match_pinocchio(peer, task):
     for x in _poses(6, 7):
         xd, f = rng.uniform(-0.5, 0.5, 3), rng.uniform(-20.0, 20.0, 3)
         q, v = pr.to_pinocchio(sys, x, xd)
-        a = task.accelerations(x, xd, f)
+        a = _acc(task, x, xd, f)
         worst = max(worst, np.max(np.abs(pr.forward_dynamics(sys, q, v, f)[sys.pose] - a)) / np.max(np.abs(a)))
     assert worst < 1e-12
 
 
 @pytest.mark.parametrize("case", ["free-fall", "leg-forces"])
-def test_runs_match_pinocchio(peer, task, case):
+def test_runs_match_pinocchio(peer, task, params, case):
     """0.3 s runs: Pinocchio RK4 at 1 ms vs the task-space DOP853 1e-12. Measured 8.4e-12 (free fall) and 2.3e-11
     (leg forces), RK4's error;
     the tolerance is the issue's 1e-7 tightened to 1e-9."""
     pr, sys = peer
     forces = None
     if case == "leg-forces":
-        forces = task.inverse_dynamics(X0, np.zeros(3), np.zeros(3)) + np.array([4.0, -3.0, 2.0])
+        forces = task.inverse_dynamics(X0, np.zeros(3), np.zeros(3))[0] + np.array([4.0, -3.0, 2.0])
     run = pr.simulate_rk4(sys, X0, t_end=0.3, dt=1e-3, forces=forces, samples=30)
-    ref = _reference(task, X0, 0.3, 30, forces)
+    ref = _reference(params, X0, 0.3, 30, forces)
     dev = float(np.max(np.abs(run.pose - ref)))
     print(f"{case}: pose difference {dev:.1e}, loop closure {run.violation.max():.1e} m, "
           f"moved {np.abs(ref[-1] - X0).round(4)}")
@@ -222,25 +210,21 @@ def test_runs_match_pinocchio(peer, task, case):
 
 
 def test_computed_torque_tracks_a_circle(task):
-    """xdd* = xdd_r + kv (xd_r - xd) + kp (x_r - x), f = ID(x, xd, xdd*): the error decays as exp(-w t)."""
-    w, kp, kv = 2 * np.pi, 400.0, 40.0
-    centre = X0
+    """The generic :class:`~pmdyn.control.tracking.ComputedTorque` on the 3-RPR: from an offset start the leg-length
+    error follows the linear error ODE exactly (feedback linearisation), and the pose error decays."""
+    from pmdyn.control import ComputedTorque, error_ode_solution, simulate_tracking, task_trajectory
+    w, r = 2 * np.pi, 0.05
 
-    def ref(t):
+    def circle(t):
         c, s = np.cos(w * t), np.sin(w * t)
-        r = 0.05
-        return (centre + np.array([r * c, r * s, 0.1 * s]), np.array([-r * w * s, r * w * c, 0.1 * w * c]),
+        return (X0 + np.array([r * c, r * s, 0.1 * s]), np.array([-r * w * s, r * w * c, 0.1 * w * c]),
                 np.array([-r * w * w * c, -r * w * w * s, -0.1 * w * w * s]))
 
-    def rhs(t, y):
-        x, xd = y[:3], y[3:]
-        xr, xdr, xddr = ref(t)
-        f = task.inverse_dynamics(x, xd, xddr + kv * (xdr - xd) + kp * (xr - x))
-        return np.concatenate([xd, task.accelerations(x, xd, f)])
-
-    x0 = ref(0.0)[0] + np.array([0.01, -0.01, 0.02])
-    sol = integrate(rhs, (0.0, 1.0), np.r_[x0, ref(0.0)[1]], method="dop853", rtol=1e-10, atol=1e-10,
-                    t_eval=np.linspace(0.0, 1.0, 11))
-    err = np.array([np.max(np.abs(y[:3] - ref(t)[0])) for t, y in zip(sol.t, sol.y)])
-    assert err[0] == pytest.approx(0.02)
-    assert err[-1] < 1e-6                                # (1 + 20 t) e^{-20 t} 0.02 at 1 s: 8.7e-10
+    ctl = ComputedTorque(task, task_trajectory("3rpr-circle", 1.0, circle))
+    start = circle(0.0)[0] + np.array([0.01, -0.01, 0.02])
+    res = simulate_tracking(ctl, start, circle(0.0)[1], t_end=1.0, samples=11)
+    th_d0, thd_d0, _, _ = ctl.desired(0.0)
+    th0, thd0 = m3.ik(task.params, start)[0], ctl.kinematics(start, circle(0.0)[1])[1]
+    np.testing.assert_allclose(res.actuator_error, error_ode_solution(res.t, th_d0 - th0, thd_d0 - thd0), rtol=0,
+                               atol=1e-7)
+    assert res.error[0] > 1e-2 and res.error[-1] < 1e-4 * res.error[0]
