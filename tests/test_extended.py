@@ -329,3 +329,42 @@ def test_a_formulation_written_against_the_older_extended_task_still_works():
         np.testing.assert_allclose(old.inverse_dynamics(SIX_RSS_HOME, np.zeros(6), np.zeros(6))[0],
                                    new.inverse_dynamics(SIX_RSS_HOME, np.zeros(6), np.zeros(6))[0], rtol=1e-12)
         assert old.checks(0.0, y)[0] < 1e-12
+
+
+def _planar_circle(centre, r=0.05, w=2 * math.pi, tilt=0.1):
+    def position(t):
+        c, s = math.cos(w * t), math.sin(w * t)
+        return (centre + np.array([r * c, r * s, tilt * s]), np.array([-r * w * s, r * w * c, tilt * w * c]),
+                np.array([-r * w * w * c, -r * w * w * s, -tilt * w * w * s]))
+    from pmdyn.control import task_trajectory
+    return task_trajectory("planar-circle", 2 * math.pi / w, position)
+
+
+#: model -> (reference, start offset): a circle of each mechanism's workspace
+TRACKED = {
+    "srspm": (lambda: circle(radius=0.1, height=1.0, period=2.0), np.array([0.01, -0.01, -0.02, 0.0, 0.01, 0.0])),
+    "six-rss": (lambda: circle(radius=0.05, height=0.35, period=1.0), np.array([0.0, 0.005, -0.01, 0.0, 0.0, 0.01])),
+    "3rpr": (lambda: _planar_circle(np.array([0.05, -0.05, 0.1])), np.array([0.01, -0.01, 0.02])),
+}
+
+
+@pytest.mark.parametrize("model", list(TRACKED))
+def test_one_computed_torque_tracks_all_three_mechanisms(model):
+    """The same :class:`ComputedTorque`, given only a model name, on the SRSPM, the 6-RSS and the 3-RPR: on the
+    reference it stays there (error < 1e-8), and from an offset start the actuator error follows the linear error
+    ODE of the gains (exact feedback linearisation by the generated actuator kinematics) to 1e-7."""
+    reference, offset = TRACKED[model]
+    ref = reference()
+    form = TaskSpace(model)
+    ctl = ComputedTorque(form, ref)
+    x0, xd0, _ = ref(0.0)
+    on = simulate_tracking(ctl, x0, xd0, t_end=0.3, samples=7)
+    assert np.abs(on.actuator_error).max() < 1e-8
+    start = x0 + offset
+    res = simulate_tracking(ctl, start, xd0, t_end=0.3, samples=7)
+    th_d0, thd_d0, _, _ = ctl.desired(0.0)
+    th0, thd0 = ctl.kinematics(start, xd0)[:2]
+    expected = error_ode_solution(res.t, th_d0 - th0, thd_d0 - thd0)
+    assert np.abs(expected[0]).max() > 1e-3                       # a real initial error
+    np.testing.assert_allclose(res.actuator_error, expected, rtol=0, atol=1e-7)
+    assert res.forces.shape == (len(res.t), form.n_inputs) and np.isfinite(res.forces).all()
