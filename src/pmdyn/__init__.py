@@ -47,8 +47,8 @@ def __getattr__(name):
     """The names of :data:`__all__`, imported on first use.
 
     >>> import pmdyn
-    >>> pmdyn.SRSPMParameters.__name__, sorted(pmdyn.models())[:2]
-    ('SRSPMParameters', ['six-rss', 'srspm'])
+    >>> pmdyn.SRSPMParameters.__name__, {"3rpr", "six-rss", "srspm"} <= set(pmdyn.models())
+    ('SRSPMParameters', True)
     """
     if name in _EXPORTS:
         import importlib
