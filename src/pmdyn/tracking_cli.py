@@ -96,6 +96,7 @@ def run(args, say):
     say(f"wrote {len(res.t)} steps to {'standard output' if args.output == STDOUT else args.output}: max error "
         f"{s['max_error'] * 1e3:.3g} mm after settling, peak force {s['peak_force']:.1f} N (limit "
         f"{args.force_limit:.1f} N, saturated {s['saturated_s']:.3f} s), step time median "
-        f"{s['solve_median'] * 1e6:.0f} us, p99 {s['solve_p99'] * 1e6:.0f} us (CPU time: "
-        f"median {s['cpu_median'] * 1e6:.0f} us, p99 {s['cpu_p99'] * 1e6:.0f} us){extra}")
+        f"{s['solve_median'] * 1e6:.0f} us, p99 {s['solve_p99'] * 1e6:.0f} us"
+        + (f" (CPU time: median {s['cpu_median'] * 1e6:.0f} us, p99 {s['cpu_p99'] * 1e6:.0f} us)"
+           if s["cpu_p99"] == s["cpu_p99"] else " (compiled loop)") + extra)
     return 0

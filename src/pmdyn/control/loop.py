@@ -121,7 +121,8 @@ class LoopResult:
     forces: np.ndarray       # (K, m) the inputs the plant receives from t_k to t_{k+1} (saturated)
     error: np.ndarray        # (K,) |p_d - p|, m
     solve_s: np.ndarray      # (K,) controller compute time of the step (wall clock), s
-    cpu_s: np.ndarray        # (K,) the same in the thread's CPU time (preemption by other processes excluded), s
+    cpu_s: np.ndarray        # (K,) the same in the thread's CPU time (preemption by other processes excluded), s;
+    #                          NaN in the compiled loop (reading the thread's CPU clock costs as much as the step)
     force_limit: float | None
     rate: float
     controller: str
@@ -161,7 +162,7 @@ def _forward(kin, l_meas, guess, iterations=2):
 
 
 def run_loop(controller, plant=None, rate=1000.0, delay=0, noise=0.0, seed=None, force_limit=None, t_end=None,
-             x0=None, substeps=1):
+             x0=None, substeps=1, compiled=None):
     """Run ``controller`` in a sampled closed loop on ``plant`` (see the module docstring).
 
     Parameters
@@ -186,6 +187,12 @@ def run_loop(controller, plant=None, rate=1000.0, delay=0, noise=0.0, seed=None,
         Initial pose, at rest (default: the reference's pose at t = 0).
     substeps : int
         RK4 steps per control period.
+    compiled : bool or None
+        Run the whole loop in compiled code (:func:`pmdyn.control.compiled.run_compiled`: computed torque and
+        operational-space control on models with compiled kernels). None (default): where it applies, else the
+        Python loop; True: require it (:class:`~pmdyn.errors.ParameterError` where it does not apply); False: the
+        Python loop (the reference). Both give the same results (to rounding) from the same seed: the noise is
+        drawn beforehand, one row of the actuated coordinates per step.
     """
     task = controller.task
     plant = task if plant is None else plant
@@ -205,8 +212,29 @@ def run_loop(controller, plant=None, rate=1000.0, delay=0, noise=0.0, seed=None,
     x_start = ref(0.0)[0] if x0 is None else task.check_task(x0, "x0")
     y = plant.initial_state(x_start)
     rng = np.random.default_rng(seed)
-    kin_p, kin_c = plant.kinematics, task.kinematics
     T = np.arange(steps) * dt
+    compiled = None if compiled is None else check.flag(compiled, "compiled")
+    if compiled is not False:
+        from .compiled import compile_law, model_side, run_compiled
+        law = compile_law(controller)
+        side = None if law is None else model_side(plant)
+        if side is None and compiled:
+            raise ParameterError(f"compiled=True: no compiled closed loop for {type(controller).__name__} on "
+                                 f"{type(plant).__name__} (computed torque and operational-space control on models "
+                                 "with compiled kernels only)")
+        if side is not None:
+            start = time.perf_counter()
+            X, Xd, Xdd = ref.samples(T)
+            draws = rng.normal(0.0, noise, (steps, side.struct.na)) if noise > 0 else None
+            Y, D, U, S, C = run_compiled(law, side, np.hstack([X, Xd, Xdd]), y, steps, dt, delay, draws,
+                                         force_limit, substeps)
+            wall = time.perf_counter() - start
+            return LoopResult(t=T, pose=Y[:, :n], velocity=Y[:, n:], desired=X, demand=D, forces=U,
+                              error=np.linalg.norm(X[:, :3] - Y[:, :3], axis=1), solve_s=S, cpu_s=C,
+                              force_limit=force_limit, rate=rate, controller=type(controller).__name__,
+                              trajectory=ref.name, wall_time=wall)
+    kin_p, kin_c = plant.kinematics, task.kinematics
+    draws = None
     Y = np.empty((steps, 2 * n))
     D = np.empty((steps, m))
     U = np.empty((steps, m))
@@ -222,7 +250,9 @@ def run_loop(controller, plant=None, rate=1000.0, delay=0, noise=0.0, seed=None,
         x, xd = y[:n], y[n:]
         if noise > 0:
             l, ld, _, _ = kin_p(x, xd)
-            estimate = _forward(kin_c, l + rng.normal(0.0, noise, len(l)), estimate)
+            if draws is None:                 # drawn beforehand, as the compiled loop does (same numbers)
+                draws = rng.normal(0.0, noise, (steps, len(l)))
+            estimate = _forward(kin_c, l + draws[k], estimate)
             J = kin_c(estimate, np.zeros(n))[3]
             meas.append((estimate, np.linalg.solve(J, ld)))
         else:
@@ -250,8 +280,10 @@ def summary(res: LoopResult, settle=SETTLE):
     saturation (s), median and p99 compute time per step (s)."""
     mask = res.after(settle)
     e = res.error[mask]
+    cpu = res.cpu_s[np.isfinite(res.cpu_s)]     # the compiled loop does not measure each step's CPU time
     return {"rms_error": float(np.sqrt(np.mean(e ** 2))), "max_error": float(e.max()),
             "peak_force": float(np.abs(res.forces).max()), "peak_demand": float(np.abs(res.demand).max()),
             "saturated_s": float(res.saturated.sum() / res.rate),
             "solve_median": float(np.median(res.solve_s)), "solve_p99": float(np.percentile(res.solve_s, 99)),
-            "cpu_median": float(np.median(res.cpu_s)), "cpu_p99": float(np.percentile(res.cpu_s, 99))}
+            "cpu_median": float(np.median(cpu)) if len(cpu) else math.nan,
+            "cpu_p99": float(np.percentile(cpu, 99)) if len(cpu) else math.nan}

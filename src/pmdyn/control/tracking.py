@@ -68,6 +68,7 @@ class ReferenceTrajectory:
     position: object = field(repr=False)          # t -> (p, pd, pdd), each shape (3,) (or the task vectors)
     breakpoints: tuple = ()
     task: bool = False
+    vectorised: bool = False                      # position(t) also takes a column (K, 1) of times
 
     def __call__(self, t):
         t = float(t)
@@ -81,7 +82,20 @@ class ReferenceTrajectory:
 
     def path(self, times):
         """Desired poses at many times, shape (K, 6)."""
-        return np.array([self(t)[0] for t in np.asarray(times, float)])
+        return self.samples(times)[0]
+
+    def samples(self, times):
+        """``(x_d, xd_d, xdd_d)`` at many times, each shape (K, n): one vectorised call of ``position`` where
+        it takes an array of times (the shipped references), else one call per time."""
+        times = np.asarray(times, float)
+        if self.vectorised and len(times) and np.isfinite(times).all():
+            p, pd, pdd = (np.asarray(v, float) for v in self.position(times[:, None]))
+            if not self.task:
+                z = np.zeros((len(times), 3))
+                p, pd, pdd = (np.hstack([v, z]) for v in (p, pd, pdd))
+            return p, pd, pdd
+        rows = [self(t) for t in times]
+        return tuple(np.array([r[i] for r in rows]).reshape(len(times), -1) for i in range(3))
 
 
 def task_trajectory(name, duration, position, breakpoints=()):
@@ -114,14 +128,16 @@ def circle(radius=0.3, height=1.0, period=math.pi):
     """
     w = 2.0 * math.pi / period
     return ReferenceTrajectory("circle", period,
-                               _sines([radius, radius, 0.0], [w, w, 0.0], [math.pi / 2, 0.0, 0.0], [0, 0, height]))
+                               _sines([radius, radius, 0.0], [w, w, 0.0], [math.pi / 2, 0.0, 0.0], [0, 0, height]),
+                               vectorised=True)
 
 
 def lissajous(duration=math.pi):
     """The thesis's 3-D Lissajous curve (§7.2.2, Table A.2): ``x = 0.4 sin(2t - pi/2)``, ``y = 0.2 sin(8t)``,
     ``z = 1 + (0.4/3) sin(4t - pi/2)``; run for pi s by default (one period)."""
     return ReferenceTrajectory("lissajous", duration,
-                               _sines([0.4, 0.2, 0.4 / 3], [2.0, 8.0, 4.0], [math.pi / 2, 0.0, math.pi / 2], [0, 0, 1.0]))
+                               _sines([0.4, 0.2, 0.4 / 3], [2.0, 8.0, 4.0], [math.pi / 2, 0.0, math.pi / 2], [0, 0, 1.0]),
+                               vectorised=True)
 
 
 RECTANGLE_CORNERS = np.array([[0.5, 0.5], [-0.5, 0.5], [-0.5, -0.5], [0.5, -0.5]])
@@ -142,6 +158,15 @@ def rectangle(side_time=1.0, corners=RECTANGLE_CORNERS, height=1.0):
     lap = n * side_time
 
     def position(t):
+        if np.ndim(t):                         # a column of times: the same arithmetic, row by row
+            s = t[:, 0] % lap
+            k = np.minimum((s // side_time).astype(int), n - 1)
+            a, b = C[k], C[(k + 1) % n]
+            v = (b - a) / side_time
+            p = a + v * (s - k * side_time)[:, None]
+            z = np.zeros(len(s))
+            return (np.column_stack([p, np.full(len(s), float(height))]), np.column_stack([v, z]),
+                    np.zeros((len(s), 3)))
         s = t % lap
         k = min(int(s // side_time), n - 1)
         a, b = C[k], C[(k + 1) % n]
@@ -149,7 +174,7 @@ def rectangle(side_time=1.0, corners=RECTANGLE_CORNERS, height=1.0):
         p = a + v * (s - k * side_time)
         return np.array([p[0], p[1], height]), np.array([v[0], v[1], 0.0]), np.zeros(3)
     return ReferenceTrajectory(f"rectangle-{side_time:g}s", lap, position,
-                               tuple(k * side_time for k in range(1, n)))
+                               tuple(k * side_time for k in range(1, n)), vectorised=True)
 
 
 def error_ode_solution(t, e0, ed0, kp=KP):

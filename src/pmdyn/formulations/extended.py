@@ -371,6 +371,12 @@ class ActuatorKinematics:
         self.n_task, self.n_act = len(self.task_index), len(self.actuated_index)
         self._zero = np.zeros(self.n_task)
 
+    @property
+    def kernel(self):
+        """The generated kernel (:class:`~pmdyn.codegen.kernel.Kernel`): inputs x, xd, xdd, lim, p; outputs
+        ``a``, ``ad``, ``add`` (theta and its rates), ``J`` and ``guards`` (e.g. for a compiled controller)."""
+        return self._kin
+
     def _guard_labels(self):
         if self._guards is None:
             self._guards = [(i, why) for i, why, _ in self.spec.inverse_kinematics()[1]]
