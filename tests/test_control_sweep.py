@@ -27,3 +27,16 @@ def test_perturbed_cases_reproducible_from_seed():
     assert a == b and a != c
     scales = [x["plant"]["platform_mass_scale"] for x in a]
     assert all(0.8 <= s <= 1.2 for s in scales)
+
+
+def test_sweep_same_numbers_on_a_local_dask_cluster():
+    """``dask.distributed`` (a pinned requirement) runs the same sweep on a local cluster of two worker
+    processes through the client's ``concurrent.futures`` executor, with the same numbers."""
+    from dask.distributed import Client, LocalCluster
+
+    cases = perturbed_cases(4, seed=5, t_end=0.06)
+    serial = _numbers([run_case(c) for c in cases])
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        rows = sweep(cases, executor=client.get_executor(), progress=False)
+    assert np.array_equal(serial, _numbers(rows))
