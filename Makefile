@@ -125,6 +125,7 @@ browser: venv
 bench: venv
 	$(BIN)/python benchmarks/run.py
 	$(BIN)/python benchmarks/peers.py
+	$(BIN)/python benchmarks/control.py
 	$(BIN)/python benchmarks/targets.py
 
 lab: venv

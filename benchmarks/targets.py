@@ -1,4 +1,5 @@
-"""Issue 8's and issue 17's performance targets, read from the records of benchmarks/run.py and benchmarks/peers.py.
+"""Issue 8's, 15's and 17's performance targets, read from the records of benchmarks/run.py, benchmarks/peers.py and
+benchmarks/control.py.
 
     .venv/bin/python benchmarks/targets.py        (the last step of `make bench`)
 
@@ -16,7 +17,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 
 
-def targets(results: dict, peers: dict | None) -> list[dict]:
+def targets(results: dict, peers: dict | None, control: dict | None = None) -> list[dict]:
     rows = []
     c = results.get("compiled_task_space", {})
     comp = results.get("companion") or {}
@@ -77,8 +78,44 @@ def targets(results: dict, peers: dict | None) -> list[dict]:
             rows.append(dict(target="equal-accuracy 1 s simulation / Pinocchio (RK4) [reported, no target]",
                              value=eq["ratio"], limit=None, unit="x",
                              detail=f"pose deviation <= {eq['level']:.1e}"))
+    rows += control_targets(control)
     for r in rows:
         r["met"] = None if r["limit"] is None or r["value"] is None else bool(r["value"] <= r["limit"])
+    return rows
+
+
+def control_targets(control: dict | None) -> list[dict]:
+    """Issue 15's speed targets from benchmarks/control.json (benchmarks/control.py)."""
+    if not control:
+        return [dict(target="issue 15: compiled control step, circle run, MPC p99, 200-run sweep", value=None,
+                     limit=None, unit="", detail="skipped: no benchmarks/control.json (run benchmarks/control.py)")]
+    rows = []
+    load = f"load {control.get('load_before')} -> {control.get('load_after')}"
+    for name, s in control.get("steps", {}).items():
+        rows.append(dict(target=f"one compiled {name} step in the closed loop (median) [us]", value=s["in_loop_median_us"],
+                         limit=10.0, unit="us",
+                         detail=f"p99 {s['in_loop_p99_us']:.2f} us; from Python {s['compiled_python_call_us']:.1f} us vs "
+                                f"numpy {s['numpy_us']:.1f} us ({s['ratio']:.1f}x, same run)"))
+    for name, c in control.get("circle", {}).items():
+        rows.append(dict(target=f"whole compiled closed-loop circle run, {name}, 1 kHz [s] (0.1 x thesis 0.552 s)",
+                         value=c["compiled_median_s"], limit=c["target_s"], unit="s",
+                         detail=f"median; {c['compiled_min_s'] * 1e3:.1f}..{c['compiled_max_s'] * 1e3:.1f} ms; Python loop "
+                                f"{c['python_median_s']:.2f} s ({c['ratio_python']:.0f}x, same run); {load}"))
+    m = control.get("mpc_square2")
+    if m:
+        rows.append(dict(target="MPC step p99 on the 2 s square, wall clock [ms]", value=m["wall_p99_ms"],
+                         limit=m["target_ms"], unit="ms",
+                         detail=f"median {m['wall_median_ms']:.3f} ms; CPU median {m['cpu_median_ms']:.3f} ms p99 "
+                                f"{m['cpu_p99_ms']:.3f} ms; OSQP median {m['osqp_median_ms']:.3f} ms; {load}"))
+        rows.append(dict(target="MPC step p99 on the 2 s square, CPU time [ms]", value=m["cpu_p99_ms"],
+                         limit=m["target_ms"], unit="ms", detail=f"{m['steps']} steps"))
+    s = control.get("sweep")
+    if s:
+        rows.append(dict(target=f"robustness sweep of {s['runs']} runs on {s['workers']} workers [s]",
+                         value=s["wall_s"] if s["runs"] >= 200 else None, limit=s["target_s"], unit="s",
+                         detail=(f"{s['runs']} perturbed {s['controller']} {s['reference']} runs of {s['run_s']:.2f} s, "
+                                 f"{s['wall_s']:.1f} s" + ("" if s["runs"] >= 200 else " (quick: fewer than 200, "
+                                                           "no verdict)") + f"; {load}")))
     return rows
 
 
@@ -88,7 +125,9 @@ def main(argv=None):
         sys.exit("benchmarks/results.json is missing: run benchmarks/run.py first")
     results = json.loads(res_path.read_text())
     peers = json.loads(peers_path.read_text()) if peers_path.is_file() else None
-    rows = targets(results, peers)
+    control_path = HERE / "control.json"
+    control = json.loads(control_path.read_text()) if control_path.is_file() else None
+    rows = targets(results, peers, control)
     print(f"\n{'target':78s} {'value':>8s} {'limit':>6s}  result")
     for r in rows:
         lim = "" if r["limit"] is None else f"{r['limit']:.2f}"
