@@ -90,7 +90,9 @@ def control_targets(control: dict | None) -> list[dict]:
         return [dict(target="issue 15: compiled control step, circle run, MPC p99, 200-run sweep", value=None,
                      limit=None, unit="", detail="skipped: no benchmarks/control.json (run benchmarks/control.py)")]
     rows = []
-    load = f"load {control.get('load_before')} -> {control.get('load_after')}"
+    def avg(v):
+        return "?" if not v else "/".join(f"{x:.2f}" for x in v)
+    load = f"load average {avg(control.get('load_before'))} -> {avg(control.get('load_after'))}"
     for name, s in control.get("steps", {}).items():
         rows.append(dict(target=f"one compiled {name} step in the closed loop (median) [us]", value=s["in_loop_median_us"],
                          limit=10.0, unit="us",

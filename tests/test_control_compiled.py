@@ -147,3 +147,19 @@ def test_loop_failure_raises_a_named_error(srspm):
 def test_model_side_needs_compiled_kernels():
     assert model_side(ExtendedTask(compiled=False)) is None
     assert compile_law(ComputedTorque(ExtendedTask(compiled=False), circle())) is None
+
+
+def test_compiled_input_map_equals_python(srspm):
+    """The MPC's linearisation in one compiled call: the same generated inverse dynamics, the same numbers."""
+    from pmdyn.control.compiled import compile_input_map
+    from pmdyn.control.operational import input_map
+    imap = compile_input_map(srspm)
+    ref = rectangle(0.5)
+    for t in (0.1, 0.7, 1.6):
+        x, xd, _ = ref(t)
+        x = x + 1e-3
+        G, g = imap(x, xd, t)
+        G0, g0 = input_map(srspm, x, xd, t)
+        assert _rel(G, G0) < 1e-12 and _rel(g, g0) < 1e-12
+    with pytest.raises((KinematicsError, SingularityError)):
+        imap(np.zeros(6), np.zeros(6), 0.0)

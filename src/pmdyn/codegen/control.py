@@ -9,6 +9,8 @@ kernels, parameters stay run-time arrays -- and adds only generic dense linear a
 * ``pmdyn_control_step``: one step of actuator-space computed torque (``CTC``) or of operational-space
   control (``OSC``) from the measured state, the reference ``(x_d, xd_d, xdd_d)``, the gains and the
   parameters, returning the inputs;
+* ``pmdyn_control_input_map``: the affine map ``u = G xdd + g`` of the inverse dynamics at a state (the MPC's
+  linearisation) in one call;
 * ``pmdyn_control_loop``: the whole sampled closed loop of :func:`pmdyn.control.loop.run_loop`
   (zero-order hold, measurement delay, pre-drawn noise on the actuated coordinates with Newton forward
   kinematics, saturation, fixed-step RK4 on the plant's right-hand side), filling the result arrays.
@@ -33,7 +35,7 @@ from .kernel import CFLAGS, compile_c, compiler
 __all__ = ["CONTROL_VERSION", "CTC", "OSC", "CODES", "MAXN", "MAXK", "Side", "Law", "Step", "Loop",
            "ControlLibrary", "library", "address"]
 
-CONTROL_VERSION = "pmdyn-control-2"
+CONTROL_VERSION = "pmdyn-control-3"
 
 #: the control laws
 CTC, OSC = 0, 1
@@ -203,6 +205,26 @@ int pmdyn_control_step(const step_t *c)
     return law_step(c->law, c->x, c->xd, c->ref, c->u, c->info);
 }
 
+/* the affine map u = G xdd + g of the inverse dynamics at the state y (exact: affine in xdd), from n + 1 calls
+   (the MPC's linearisation); G row-major (m x n) */
+int pmdyn_control_input_map(const side_t *s, const double *y, double *G, double *g, double *info)
+{
+    int n = s->n, m = s->m;
+    double e[MAXN], out[2 * MAXN];
+    memset(e, 0, sizeof e);
+    int c = ((inv_fn)s->inv)(y, e, s->p, s->lim, out, info);
+    if (c) return 10 + c;
+    for (int i = 0; i < m; i++) g[i] = out[n + i];
+    for (int j = 0; j < n; j++) {
+        e[j] = 1.0;
+        c = ((inv_fn)s->inv)(y, e, s->p, s->lim, out, info);
+        e[j] = 0.0;
+        if (c) return 10 + c;
+        for (int i = 0; i < m; i++) G[i * n + j] = out[n + i] - g[i];
+    }
+    return 0;
+}
+
 static double now(clockid_t id)
 {
     struct timespec ts;
@@ -328,6 +350,8 @@ class ControlLibrary:
         self.step.restype, self.step.argtypes = ctypes.c_int, [ctypes.c_void_p]
         self.loop = lib.pmdyn_control_loop
         self.loop.restype, self.loop.argtypes = ctypes.c_int, [ctypes.POINTER(Loop)]
+        self.input_map = lib.pmdyn_control_input_map
+        self.input_map.restype, self.input_map.argtypes = ctypes.c_int, [ctypes.c_void_p] * 5
 
 
 _LIBRARY = []

@@ -35,7 +35,7 @@ from ..formulations.extended import TaskSpace
 from .operational import OperationalSpace
 from .tracking import ComputedTorque
 
-__all__ = ["CompiledLaw", "compile_law", "model_side", "run_compiled", "supported"]
+__all__ = ["CompiledLaw", "compile_law", "model_side", "run_compiled", "supported", "InputMap", "compile_input_map"]
 
 
 class _SideOf:
@@ -192,3 +192,34 @@ def _loop_failed(code, law, plant_side, fail, dt, n):
     err = KinematicsError if code in (2, 4) else SimulationError
     raise err(f"the compiled closed loop failed at t = {t:.6g} s (stage {stage}, code {code}: "
               f"{cc.CODES.get(code, cc.CODES.get(10 * (code // 10), '?'))}) but the Python path did not: info = {info}")
+
+
+class InputMap:
+    """:func:`~pmdyn.control.operational.input_map` of a model in one compiled call: ``(G, g) = imap(x, xdot, t)``
+    with ``u = G xdd + g`` (the same generated inverse dynamics, n + 1 evaluations in C)."""
+
+    def __init__(self, task, library, side):
+        self.task, self.library, self.side = task, library, side
+        n, m = side.struct.n, side.struct.m
+        self.n = n
+        self.y, self.G, self.g, self.info = np.zeros(2 * n), np.zeros((m, n)), np.zeros(m), np.zeros(8)
+        self._args = [ctypes.addressof(side.struct)] + [b.ctypes.data for b in (self.y, self.G, self.g, self.info)]
+        self._call = library.input_map
+
+    def __call__(self, x, xdot, t=None):
+        n = self.n
+        self.y[:n], self.y[n:] = x, xdot
+        code = self._call(*self._args)
+        if code:
+            self.task.inverse_unchecked(self.y.copy(), np.zeros(n), t)      # raises the model's named error
+            raise SingularityError(f"the compiled input map failed (code {code}) but the model's inverse dynamics "
+                                   f"did not: info = {self.info[:4].tolist()}")
+        return self.G.copy(), self.g.copy()
+
+
+def compile_input_map(task):
+    """The compiled :class:`InputMap` of a model, or None where it does not apply (no C compiler, no compiled
+    kernels)."""
+    library = cc.library()
+    side = None if library is None else model_side(task)
+    return None if side is None else InputMap(task, library, side)

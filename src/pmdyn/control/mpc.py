@@ -128,6 +128,11 @@ class ModelPredictive(ComputedTorque):
                            adaptive_rho_interval=settings.pop("adaptive_rho_interval", 25),
                            max_iter=max_iter, check_termination=5, **settings)
         self._cache = {}
+        # the linearisation u = G v + g: one compiled call where the model has compiled kernels (n + 1 inverse
+        # dynamics in C, the same numbers as input_map's n + 1 Python calls of them), else input_map
+        from .compiled import compile_input_map
+        imap = compile_input_map(task)
+        self._input_map = imap if imap is not None else (lambda x, xdot, t: input_map(task, x, xdot, t))
         self._pos, self._vel, self._acc = (np.empty((N, n)) for _ in range(3))
         self._Xr = np.empty((2 * N, n))
         self._lo, self._hi, self._Ax = np.empty(n * N), np.empty(n * N), np.empty(n * n * N)
@@ -155,7 +160,7 @@ class ModelPredictive(ComputedTorque):
 
     def forces_unchecked(self, t, x, xdot):
         N, n, F = self.horizon, self.n, self.force_limit
-        G, g = input_map(self.task, x, xdot, t)
+        G, g = self._input_map(x, xdot, t)
         pos, vel, acc = self._references(t)
         # per coordinate j: q_j = L (Sx s0_j - Xr_j) - r a_r_j
         Xr = self._Xr
