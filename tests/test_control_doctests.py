@@ -6,7 +6,7 @@ import importlib
 import pytest
 
 MODULES = ["pmdyn.control.operational", "pmdyn.control.loop", "pmdyn.control.mpc", "pmdyn.control.wrench",
-           "pmdyn.control.study"]
+           "pmdyn.control.study", "pmdyn.control.compiled"]
 
 
 @pytest.mark.parametrize("name", MODULES)

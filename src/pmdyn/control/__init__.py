@@ -11,6 +11,8 @@ Beyond the thesis (issue 15):
 * :mod:`pmdyn.control.loop` -- the sampled closed loop :func:`run_loop` (zero-order hold, delay, noise,
   saturation, a plant that differs from the model: :func:`perturb`).
 * :mod:`pmdyn.control.wrench` -- the thesis's wrench-transformation matrix H and conditioning maps.
+* :mod:`pmdyn.control.compiled` -- computed torque and operational-space control as one compiled step
+  (:func:`~pmdyn.control.compiled.compile_law`) and the whole closed loop in C (used by :func:`run_loop`).
 """
 
 from .tracking import (KP, KV, ComputedTorque, ReferenceTrajectory, TrackingResult, circle, error_ode_solution,
