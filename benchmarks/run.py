@@ -67,12 +67,12 @@ def kernel_rows(quick):
             u = np.zeros(len(mech.inputs))
             inner = 200 if quick else 2000
             t_kernel = median_time(lambda: model.kernel(q, qd, u, p), 7, inner)
-            T = model.evaluate(q, qd, p)
+            T = model.evaluate(q, qd, None, p)
             if mech.k:
                 t_fd = median_time(lambda: multipliers(*(lambda T: (T.M, T.h, T.G, T.J, T.gamma))(
-                    model.evaluate(q, qd, p))), 7, inner // 10)
+                    model.evaluate(q, qd, None, p))), 7, inner // 10)
             else:
-                t_fd = median_time(lambda: solve_spd(*(lambda T: (T.M, -T.h - T.G))(model.evaluate(q, qd, p))),
+                t_fd = median_time(lambda: solve_spd(*(lambda T: (T.M, -T.h - T.G))(model.evaluate(q, qd, None, p))),
                                    7, inner // 10)
             rows.append(dict(model=label, backend=backend, n=mech.n, constraints=mech.k,
                              nonzeros=meta["n_out"], raw_ops=meta["raw_ops"], cse_ops=meta["cse_ops"],
@@ -108,8 +108,8 @@ def compiled_rows(quick):
     # inverse_dynamics add their argument checks (pmdyn.validation), a few microseconds per call
     row = dict(rhs_compiled_us=median_time(lambda: fast.rhs_unchecked(0.0, y), 7, inner) * 1e6,
                rhs_numpy_us=median_time(lambda: slow.rhs_unchecked(0.0, y), 7, inner // 10) * 1e6,
-               inverse_compiled_us=median_time(lambda: fast.inverse_unchecked(y, xdd), 7, inner) * 1e6,
-               inverse_numpy_us=median_time(lambda: fast.inverse_dynamics_reference(y[:6], y[6:], xdd), 7,
+               inverse_compiled_us=median_time(lambda: fast.inverse_unchecked(None, y, xdd), 7, inner) * 1e6,
+               inverse_numpy_us=median_time(lambda: fast.inverse_dynamics_reference(None, y[:6], y[6:], xdd), 7,
                                             inner // 10) * 1e6)
     for label, form in (("compiled", fast), ("numpy", slow)):
         def run():

@@ -62,7 +62,7 @@ def test_cli_run_matches_pinocchio(peers, tmp_path, model, case):
     spec = specification(model)
     inputs = None
     if offset is not None:             # the static inputs at x0 (pmdyn's inverse dynamics) plus an offset
-        inputs = TaskSpace(model).inverse_dynamics(x0, np.zeros_like(x0), np.zeros_like(x0))[0] + offset
+        inputs = TaskSpace(model).inverse_dynamics(0.0, x0, np.zeros_like(x0), np.zeros_like(x0))[0] + offset
     out = tmp_path / f"{model}-{case}.csv"
     args = ["simulate", "--model", model, "--x0", *map(repr, x0.tolist()), "--t-end", repr(t_end),
             "--samples", str(samples), "--method", "dop853", "--rtol", "1e-12", "--atol", "1e-12", "-o", str(out)]

@@ -61,7 +61,7 @@ def test_zero_initial_error_tracks_to_integration_accuracy(task):
     ref = lissajous()
     ctl = ComputedTorque(task, ref)
     x0, xd0, _ = ref(0.0)
-    res = simulate_tracking(ctl, x0, xd0, t_end=1.0, samples=51)
+    res = simulate_tracking(ctl, x0, xd0, t_end=1.0, samples=50)
     assert res.error.max() < 1e-7
     assert np.abs(res.actuator_error).max() < 1e-7
 
@@ -76,7 +76,7 @@ def test_actuator_error_follows_the_linear_error_ode(task, ref):
     x0 = ref(0.0)[0].copy()
     x0[:3] /= 1.3
     t_end = 0.9                      # the rectangle's first corner is at 1 s
-    res = simulate_tracking(ctl, x0, np.zeros(6), t_end=t_end, samples=91)
+    res = simulate_tracking(ctl, x0, np.zeros(6), t_end=t_end, samples=90)
     th_d0, thd_d0, _, _ = ctl.desired(0.0)
     e0, ed0 = th_d0 - ik(task.params, x0)[0], thd_d0
     expected = error_ode_solution(res.t, e0, ed0)
@@ -88,7 +88,7 @@ def test_zero_order_hold_runs_and_stays_close(task):
     ref = lissajous()
     ctl = ComputedTorque(task, ref)
     x0, xd0, _ = ref(0.0)
-    res = simulate_tracking(ctl, x0, xd0, t_end=0.2, samples=21, hold=1e-3)
+    res = simulate_tracking(ctl, x0, xd0, t_end=0.2, samples=20, hold=1e-3)
     assert 0 < res.error.max() < 1e-3
     assert np.isfinite(res.forces).all()
     with pytest.raises(ParameterError, match="hold"):

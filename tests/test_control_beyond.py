@@ -22,7 +22,7 @@ def test_osc_follows_error_ode_with_exact_plant(task):
     x_r, xd_r, _ = ref(0.0)
     e0 = np.array([0.01, -0.02, 0.015, 0.01, -0.005, 0.02])
     ed0 = np.array([0.1, 0.0, -0.05, 0.02, 0.0, -0.1])
-    res = simulate_tracking(OperationalSpace(task, ref), x_r - e0, xd_r - ed0, t_end=0.15, samples=31)
+    res = simulate_tracking(OperationalSpace(task, ref), x_r - e0, xd_r - ed0, t_end=0.15, samples=30)
     e = res.desired - res.pose
     expected = error_ode_solution(res.t, e0, ed0)
     assert np.abs(e - expected).max() < 1e-8
@@ -34,7 +34,7 @@ def test_actuator_ctc_does_not_follow_task_error_ode(task):
     ref = circle()
     x_r, xd_r, _ = ref(0.0)
     e0 = np.array([0.01, -0.02, 0.015, 0.01, -0.005, 0.02])
-    res = simulate_tracking(ComputedTorque(task, ref), x_r - e0, xd_r, t_end=0.15, samples=31)
+    res = simulate_tracking(ComputedTorque(task, ref), x_r - e0, xd_r, t_end=0.15, samples=30)
     e = res.desired - res.pose
     assert np.abs(e - error_ode_solution(res.t, e0, np.zeros(6))).max() > 1e-5
 
@@ -59,7 +59,7 @@ def test_zoh_loop_converges_to_continuous(task):
     """The sampled loop with an exact plant approaches the continuous closed loop as the rate grows (first order
     in the sampling time: the hold lags by half a sample)."""
     ref = circle()
-    cont = simulate_tracking(ComputedTorque(task, ref), ref(0.0)[0], t_end=0.2, samples=201)
+    cont = simulate_tracking(ComputedTorque(task, ref), ref(0.0)[0], t_end=0.2, samples=200)
     gaps = []
     for rate in (1000.0, 4000.0):
         res = run_loop(ComputedTorque(task, ref), t_end=0.2, rate=rate)
@@ -155,7 +155,7 @@ def test_six_rss_osc_error_ode_and_mpc_limits():
     ref = circle(radius=0.05, height=0.35)
     x_r, xd_r, _ = ref(0.0)
     e0 = np.array([0.005, -0.004, 0.003, 0.01, -0.005, 0.02])
-    res = simulate_tracking(OperationalSpace(task, ref), x_r - e0, xd_r, t_end=0.1, samples=21)
+    res = simulate_tracking(OperationalSpace(task, ref), x_r - e0, xd_r, t_end=0.1, samples=20)
     assert np.abs((res.desired - res.pose) - error_ode_solution(res.t, e0, np.zeros(6))).max() < 1e-8
     limit = 300.0                       # N m: below the 700 N m the PD laws need from rest
     mpc = ModelPredictive(task, ref, limit)

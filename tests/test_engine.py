@@ -96,7 +96,7 @@ def test_double_pendulum_matches_sympy_mechanics():
                                                                                      t2: sp.Symbol("a2")}))
     for _ in range(5):
         q, qd = rng.uniform(-np.pi, np.pi, 2), rng.uniform(-3, 3, 2)
-        T = model.evaluate(q, qd, p)
+        T = model.evaluate(q, qd, None, p)
         ours = np.linalg.solve(T.M, -T.h - T.G)
         ref = np.array(qdd_fn(*q, *qd), dtype=float).ravel()
         assert np.allclose(ours, ref, rtol=1e-10, atol=1e-10)
@@ -163,7 +163,7 @@ def test_four_bar_matches_sympy_mechanics():
     rng = np.random.default_rng(2)
     for _ in range(5):
         q, qd = _consistent_four_bar_state(model, p, rng.uniform(-np.pi, np.pi), rng.uniform(-4, 4))
-        T = model.evaluate(q, qd, p)
+        T = model.evaluate(q, qd, None, p)
         qdd, lam = multipliers(T.M, T.h, T.G, T.J, T.gamma)
         sol = np.linalg.solve(np.array(MMf(q, qd), dtype=float), np.array(FFf(q, qd), dtype=float).ravel())
         qdd_ref = sol[3:6]
@@ -186,7 +186,7 @@ def test_mass_matrix_symmetric_positive_definite(builder):
     rng = np.random.default_rng(3)
     for _ in range(20):
         q, qd = rng.uniform(-3, 3, mech.n), rng.uniform(-3, 3, mech.n)
-        M = model.evaluate(q, qd, p).M
+        M = model.evaluate(q, qd, None, p).M
         assert np.allclose(M, M.T, rtol=0, atol=1e-14)
         assert np.linalg.eigvalsh(M).min() > 0
 
@@ -222,7 +222,7 @@ def test_fast_path_equals_reference(builder, backend):
     rng = np.random.default_rng(5)
     for _ in range(10):
         q, qd = rng.uniform(-3, 3, mech.n), rng.uniform(-3, 3, mech.n)
-        a, b = model.evaluate(q, qd, p), model.reference(q, qd, p)
+        a, b = model.evaluate(q, qd, None, p), model.reference(q, qd, None, p)
         for name in ("M", "h", "G", "Q", "J", "gamma"):
             x, y = getattr(a, name), getattr(b, name)
             assert np.allclose(x, y, rtol=1e-12, atol=1e-12 * max(1.0, np.max(np.abs(y), initial=0))), name
@@ -270,7 +270,7 @@ def test_energy_conserved_in_unforced_closed_loop_simulation():
         _, J = model.constraints(q, p)
         qd = np.array([y[1], 0.0, 0.0])
         qd[1:] = -np.linalg.solve(J[:, 1:], J[:, :1] @ qd[:1])
-        T = model.evaluate(q, qd, p)
+        T = model.evaluate(q, qd, None, p)
         Mx, bx, S, c = proj.reduce(T.M, T.h, T.G, T.J, T.gamma)
         return [y[1], solve_spd(Mx, bx)[0]]
 
@@ -302,7 +302,7 @@ def test_singular_constraint_jacobian_raises():
     mech, vals = four_bar()
     model = Model(mech)
     p = model.parameters(vals)
-    T = model.evaluate([0.3, 1.0, 1.5], [0.0, 0.0, 0.0], p)
+    T = model.evaluate([0.3, 1.0, 1.5], [0.0, 0.0, 0.0], None, p)
     J = T.J.copy()
     J[1] = J[0]                                                     # two identical constraint rows
     with pytest.raises(SingularityError, match="condition number|singular") as info:
@@ -327,8 +327,8 @@ def test_cache_regenerates_when_the_model_changes():
     assert a.kernel.entry == a2.kernel.entry                       # same description: cache hit
     assert a.kernel.entry != b.kernel.entry                        # changed description: new entry
     p = [9.81, 1.0, 2.0]                                           # g, l, m (sorted by name)
-    Ga = a.evaluate([0.4], [0.0], p).G
-    Gb = b.evaluate([0.4], [0.0], p).G
+    Ga = a.evaluate([0.4], [0.0], None, p).G
+    Gb = b.evaluate([0.4], [0.0], None, p).G
     assert np.allclose(Ga, -Gb) and abs(Ga[0]) > 1
 
 
@@ -357,7 +357,7 @@ def test_cache_survives_a_killed_generation(tmp_path):
     os.environ["PMDYN_CACHE_DIR"] = str(tmp_path)
     try:
         model = Model(_pendulum(-1))
-        G = model.evaluate([0.4], [0.0], [9.81, 1.0, 2.0]).G
+        G = model.evaluate([0.4], [0.0], None, [9.81, 1.0, 2.0]).G
         assert np.isclose(G[0], 2.0 * 9.81 * np.cos(0.4))           # m g l cos t, computed by hand
         assert not list(tmp_path.glob("tmp-*")), "stale temporary directories were not cleaned"
     finally:

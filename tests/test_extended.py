@@ -130,12 +130,12 @@ def test_computed_torque_tracks_the_six_rss_through_the_same_code(six):
     ref = circle(radius=0.05, height=0.35, period=1.0)
     ctl = ComputedTorque(six, ref)
     x0, xd0, _ = ref(0.0)
-    res = simulate_tracking(ctl, x0, xd0, t_end=0.5, samples=11)
+    res = simulate_tracking(ctl, x0, xd0, t_end=0.5, samples=10)
     assert res.error.max() < 1e-8 and np.abs(res.actuator_error).max() < 1e-8
     # from an offset start the crank-angle error follows the linear error ODE (exact feedback linearisation)
     x1 = x0.copy()
     x1[2] -= 0.01
-    res = simulate_tracking(ctl, x1, np.zeros(6), t_end=0.3, samples=16)
+    res = simulate_tracking(ctl, x1, np.zeros(6), t_end=0.3, samples=15)
     th_d0, thd_d0, _, _ = ctl.desired(0.0)
     e0 = th_d0 - six_rss.ik(six.params, x1)[0]
     np.testing.assert_allclose(res.actuator_error, error_ode_solution(res.t, e0, thd_d0), rtol=0, atol=1e-7)
@@ -174,7 +174,7 @@ def test_scene_of_each_mechanism_is_placed_by_its_description(model, x0):
 def test_constant_inputs_through_simulate_and_the_cli(tmp_path):
     # the static torques that hold the 6-RSS at a pose keep it there: the forced run stays at rest
     six = SixRSSTask()
-    tau, _ = six.inverse_dynamics(SIX_RSS_HOME, np.zeros(6), np.zeros(6))
+    tau, _ = six.inverse_dynamics(None, SIX_RSS_HOME, np.zeros(6), np.zeros(6))
     held = simulate(SIX_RSS_HOME, model="six-rss", t_end=0.2, samples=4, inputs=tau, rtol=1e-10, atol=1e-10)
     assert np.abs(held.pose - SIX_RSS_HOME).max() < 1e-8 and held.settings["inputs"] == tau.tolist()
     free = simulate(SIX_RSS_HOME, model="six-rss", t_end=0.2, samples=4)
@@ -259,8 +259,8 @@ def test_a_third_mechanism_runs_through_every_layer(two_rpr, tmp_path):
     assert num.n_indep == 2 and num.n_inputs == 2 and num.projection.n == 6
     y = np.array([0.1, 0.8, 0.3, -0.2])
     np.testing.assert_allclose(fast.rhs(0.0, y), num.rhs(0.0, y), rtol=1e-10, atol=1e-12)
-    np.testing.assert_allclose(fast.inverse_dynamics(y[:2], y[2:], [0.5, -1.0])[0],
-                               num.inverse_dynamics_reference(y[:2], y[2:], [0.5, -1.0])[0], rtol=1e-10)
+    np.testing.assert_allclose(fast.inverse_dynamics(None, y[:2], y[2:], [0.5, -1.0])[0],
+                               num.inverse_dynamics_reference(None, y[:2], y[2:], [0.5, -1.0])[0], rtol=1e-10)
     # energy is conserved in the free motion; task- and actuator-space runs agree
     traj = simulate(x0, model="two-rpr", t_end=0.3, samples=6, method="dop853", rtol=1e-10, atol=1e-10, checks=True)
     assert traj.header == ["t", "x", "z", "l_1", "l_2", "energy"] and traj.checks.max() < 1e-9
@@ -282,7 +282,7 @@ def test_a_third_mechanism_runs_through_every_layer(two_rpr, tmp_path):
         np.array([-0.1 * w * w * math.cos(w * t), -0.1 * w * w * math.sin(w * t)])))
     ctl = ComputedTorque(fast, ref)
     start = ref(0.0)[0] + [0.02, -0.03]
-    res = simulate_tracking(ctl, start, np.zeros(2), t_end=0.4, samples=9)
+    res = simulate_tracking(ctl, start, np.zeros(2), t_end=0.4, samples=8)
     th_d0, thd_d0, _, _ = ctl.desired(0.0)
     e0 = th_d0 - ctl.kinematics(start, np.zeros(2))[0]
     np.testing.assert_allclose(res.actuator_error, error_ode_solution(res.t, e0, thd_d0), rtol=0, atol=1e-7)
@@ -326,8 +326,8 @@ def test_a_formulation_written_against_the_older_extended_task_still_works():
         y = old.initial_state(SIX_RSS_HOME, [0, 0, 0.1, 0, 0, 0])
         old.forces = new.forces = np.ones(6)
         np.testing.assert_allclose(old.rhs(0.0, y), new.rhs(0.0, y), rtol=1e-12, atol=1e-12)
-        np.testing.assert_allclose(old.inverse_dynamics(SIX_RSS_HOME, np.zeros(6), np.zeros(6))[0],
-                                   new.inverse_dynamics(SIX_RSS_HOME, np.zeros(6), np.zeros(6))[0], rtol=1e-12)
+        np.testing.assert_allclose(old.inverse_dynamics(None, SIX_RSS_HOME, np.zeros(6), np.zeros(6))[0],
+                                   new.inverse_dynamics(None, SIX_RSS_HOME, np.zeros(6), np.zeros(6))[0], rtol=1e-12)
         assert old.checks(0.0, y)[0] < 1e-12
 
 
@@ -358,10 +358,10 @@ def test_one_computed_torque_tracks_all_three_mechanisms(model):
     form = TaskSpace(model)
     ctl = ComputedTorque(form, ref)
     x0, xd0, _ = ref(0.0)
-    on = simulate_tracking(ctl, x0, xd0, t_end=0.3, samples=7)
+    on = simulate_tracking(ctl, x0, xd0, t_end=0.3, samples=6)
     assert np.abs(on.actuator_error).max() < 1e-8
     start = x0 + offset
-    res = simulate_tracking(ctl, start, xd0, t_end=0.3, samples=7)
+    res = simulate_tracking(ctl, start, xd0, t_end=0.3, samples=6)
     th_d0, thd_d0, _, _ = ctl.desired(0.0)
     th0, thd0 = ctl.kinematics(start, xd0)[:2]
     expected = error_ode_solution(res.t, th_d0 - th0, thd_d0 - thd0)

@@ -98,7 +98,7 @@ API_CASES = {
     "inverse_dynamics: xddot nan": (_inv(xddot=[0, 0, NAN, 0, 0, 0]), PoseError, "xddot[2] (d2z/dt2) must be finite"),
     "inverse_dynamics: x scalar (was 'zero-dimensional arrays')": (_inv(x=1.0), PoseError, "got a single number"),
     "inverse_dynamics: xdot (6, 1)": (_inv(xdot=np.zeros((6, 1))), PoseError, "got shape (6, 1)"),
-    "inverse_dynamics_reference: xddot of 3": (lambda task: task.inverse_dynamics_reference(X0, [0] * 6, [0] * 3),
+    "inverse_dynamics_reference: xddot of 3": (lambda task: task.inverse_dynamics_reference(None, X0, [0] * 6, [0] * 3),
                                                PoseError, "xddot must be 6 numbers"),
     "inverse_dynamics: huge rates overflow": (_inv(xdot=[1e200] * 6), InputError, "is not finite"),
     "rhs: state of 6": (lambda task: task.rhs(0.0, X0), InputError, "y must be 12 numbers"),
@@ -120,7 +120,7 @@ API_CASES = {
     "control: forces with xdot of 5": (lambda task: ComputedTorque(task, circle()).forces(0.0, X0, np.zeros(5)),
                                        PoseError, "xdot must be 6 numbers"),
     "control: tracking samples 1.5": (lambda task: simulate_tracking(ComputedTorque(task, circle()), X0, samples=1.5),
-                                      InputError, "samples must be a whole number >= 2"),
+                                      InputError, "samples must be a whole number >= 1"),
     "control: tracking rtol nan": (lambda task: simulate_tracking(ComputedTorque(task, circle()), X0, rtol=NAN),
                                    InputError, "rtol must be finite"),
     "integrators: rkf45 atol nan": (lambda task: rkf45(lambda t, y: -y, (0, 1), [1.0], atol=NAN), ValueError,
@@ -147,8 +147,8 @@ def test_valid_input_is_unchanged(task):
     assert np.array_equal(a.state, b.state) and a.status == "ok"
     y = task.initial_state(X0)
     assert np.array_equal(task.rhs(0.0, y), task.rhs_unchecked(0.0, y))
-    f1, q1 = task.inverse_dynamics(X0, [0] * 6, [0, 0, 1.0, 0, 0, 0])
-    f2, q2 = task.inverse_unchecked(y, np.array([0, 0, 1.0, 0, 0, 0]))
+    f1, q1 = task.inverse_dynamics(None, X0, [0] * 6, [0, 0, 1.0, 0, 0, 0])
+    f2, q2 = task.inverse_unchecked(None, y, np.array([0, 0, 1.0, 0, 0, 0]))
     assert np.array_equal(f1, f2) and np.array_equal(q1, q2)
 
 
@@ -425,7 +425,7 @@ _CHILD = textwrap.dedent("""
     from pmdyn.codegen.model import Model
     warnings.simplefilter("always")
     m = Model(_pendulum(-1))
-    print("G", m.evaluate([0.4], [0.0], [9.81, 1.0, 2.0]).G[0], m.kernel.kind, flush=True)
+    print("G", m.evaluate([0.4], [0.0], None, [9.81, 1.0, 2.0]).G[0], m.kernel.kind, flush=True)
 """)
 G_EXPECTED = 2.0 * 9.81 * math.cos(0.4)
 
@@ -577,7 +577,7 @@ PROPERTY = settings(max_examples=60, deadline=None, derandomize=True, database=N
 def test_property_inverse_dynamics_never_returns_nan(task, x, xdot, xddot):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)   # overflow on the way to a refused result is fine
-        _no_nan_out(lambda: task.inverse_dynamics(x, xdot, xddot))
+        _no_nan_out(lambda: task.inverse_dynamics(None, x, xdot, xddot))
 
 
 @PROPERTY

@@ -24,7 +24,7 @@ def test_twist_inverse_equals_the_extended_space_inverse(twist):
     task = twist.task
     for x, xd, xdd in _states(12, 5):
         f, Qx = twist(x, xd, xdd)
-        f_ref, Qx_ref = task.inverse_dynamics_reference(x, xd, xdd)
+        f_ref, Qx_ref = task.inverse_dynamics_reference(None, x, xd, xdd)
         assert np.max(np.abs(f - f_ref)) <= 1e-10 * max(1.0, np.max(np.abs(f_ref)))
         assert np.max(np.abs(Qx - Qx_ref)) <= 1e-10 * max(1.0, np.max(np.abs(Qx_ref)))
 

@@ -59,8 +59,8 @@ def test_compiled_inverse_dynamics_equals_reference_and_inverts_rhs(task):
     rng = np.random.default_rng(1)
     for y, _ in _states(10, 2):
         xdd = rng.normal(0, 2, 6)
-        f, Qx = task.inverse_dynamics(y[:6], y[6:], xdd)
-        f_ref, Qx_ref = task.inverse_dynamics_reference(y[:6], y[6:], xdd)
+        f, Qx = task.inverse_dynamics(None, y[:6], y[6:], xdd)
+        f_ref, Qx_ref = task.inverse_dynamics_reference(None, y[:6], y[6:], xdd)
         assert np.allclose(f, f_ref, rtol=1e-11, atol=1e-9)
         assert np.allclose(Qx, Qx_ref, rtol=1e-11, atol=1e-9)
         task.forces = f
@@ -108,7 +108,7 @@ def test_compiled_path_raises_the_errors_of_the_numpy_path(params):
     with pytest.raises(KinematicsError, match="stroke"):
         t.rhs(0.3, y)
     with pytest.raises(KinematicsError, match="stroke"):
-        t.inverse_dynamics(y[:6], y[6:], np.zeros(6))
+        t.inverse_dynamics(None, y[:6], y[6:], np.zeros(6))
     ok = ExtendedTask(params)
     with pytest.raises(ParameterError, match="forces"):
         ok.forces = [1.0, np.nan, 0, 0, 0, 0]

@@ -123,8 +123,8 @@ def test_inverse_dynamics_inverts_the_forward_dynamics(task):
     rng = np.random.default_rng(11)
     for x in _random_poses(4, 12):
         xd, xdd = rng.uniform(-0.3, 0.3, 6), rng.uniform(-2, 2, 6)
-        tau, Qx = task.inverse_dynamics(x, xd, xdd)
-        tau_ref, Qx_ref = task.inverse_dynamics_reference(x, xd, xdd)
+        tau, Qx = task.inverse_dynamics(None, x, xd, xdd)
+        tau_ref, Qx_ref = task.inverse_dynamics_reference(None, x, xd, xdd)
         assert np.allclose(tau, tau_ref, rtol=1e-10, atol=1e-9)
         y = np.r_[x, xd]
         assert np.allclose(task.accelerations(0.0, y, forces=tau)[0], xdd, rtol=1e-9, atol=1e-9)

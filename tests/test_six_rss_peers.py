@@ -62,7 +62,7 @@ def _states(n, seed):
 def _heave_torques(task):
     def torques(t):
         X, Xd, Xdd = heave_profile(np.atleast_1d(t), t_f=T_HEAVE)
-        return task.inverse_dynamics(X[0], Xd[0], Xdd[0])[0]
+        return task.inverse_dynamics(0.0, X[0], Xd[0], Xdd[0])[0]
     return torques
 
 
@@ -179,7 +179,7 @@ def test_heave_matches_and_follows_the_profile(peer, task, companion):
 def test_constant_asymmetric_torques_match(peer, task, companion):
     """Static torques at z = 0.35 plus +-10..40 N m offsets: the platform translates and rotates."""
     x0 = np.array([0.0, 0.0, 0.35, 0.0, 0.0, 0.0])
-    tau = task.inverse_dynamics(x0, np.zeros(6), np.zeros(6))[0] + np.array([30.0, -20.0, 10.0, 40.0, -30.0, 20.0])
+    tau = task.inverse_dynamics(0.0, x0, np.zeros(6), np.zeros(6))[0] + np.array([30.0, -20.0, 10.0, 40.0, -30.0, 20.0])
     run = ps.simulate_rk4(peer, x0, t_end=0.3, dt=DT, torques=tau, samples=30)
     ref, ref_theta = _reference(task, x0, 0.3, 30, tau)
     ref_c, _ = _reference(companion, x0, 0.3, 30, tau)

@@ -122,7 +122,7 @@ def test_kernel_fast_path_equals_reference(model, p):
         q = rng.uniform(-0.6, 0.6, 18) + np.r_[np.zeros(12), 1.2 * np.ones(6)]
         qd = rng.uniform(-1, 1, 18)
         u = rng.uniform(-100, 100, 6)
-        a, b = model.evaluate(q, qd, p, u), model.reference(q, qd, p, u)
+        a, b = model.evaluate(q, qd, u, p), model.reference(q, qd, u, p)
         for name in ("M", "h", "G", "Q", "J", "gamma"):
             x, y = getattr(a, name), getattr(b, name)
             assert np.allclose(x, y, rtol=1e-12, atol=1e-12 * max(1, np.abs(y).max())), name
@@ -185,7 +185,7 @@ def test_composed_derivation_equals_the_body_formulas(model, p, params):
     q = rng.uniform(-0.5, 0.5, 18) + np.r_[np.zeros(12), np.ones(6)]
     states.append((q, rng.uniform(-1, 1, 18)))                   # off the manifold: the same identity
     for q, qd in states:
-        T = model.evaluate(q, qd, p)
+        T = model.evaluate(q, qd, None, p)
         M, h, G = _numeric_terms(bodies, q, qd, params.gravity)
         assert np.allclose(T.M, M, rtol=0, atol=1e-11 * np.abs(M).max())
         assert np.allclose(T.G, G, rtol=0, atol=1e-11 * np.abs(G).max())
@@ -196,7 +196,7 @@ def test_mass_matrix_symmetric_positive_definite(model, p, params):
     rng = np.random.default_rng(8)
     for k in range(8):
         q = _ik_q(params, _random_pose(rng)) if k < 6 else rng.uniform(-0.5, 0.5, 18) + np.r_[[0] * 12, [1] * 6]
-        M = model.evaluate(q, rng.uniform(-1, 1, 18), p).M
+        M = model.evaluate(q, rng.uniform(-1, 1, 18), None, p).M
         assert np.array_equal(M, M.T)
         ev = np.linalg.eigvalsh(M)
         assert ev.min() > 1e-6 * ev.max()              # measured min/max ~ 1e-3: well conditioned, not borderline
@@ -224,7 +224,7 @@ def test_actuator_and_task_velocity_maps_match_the_closed_form_ik(params):
         q, qd, factored = task.expand(yt)
         assert np.allclose(factored[0], ik_jacobian(params, x), atol=1e-10)
         assert np.allclose(qd, qd_ik, atol=1e-10)
-        T = task.model.evaluate(q, qd, task.p)
+        T = task.model.evaluate(q, qd, None, task.p)
         ldd, phidd, psidd = ik_acceleration(params, x, xd, np.zeros(6))
         assert np.allclose(task.bias(yt, T.gamma, factored), np.r_[phidd, psidd, ldd], atol=1e-10)
 

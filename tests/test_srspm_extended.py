@@ -44,7 +44,7 @@ def test_kernel_fast_path_equals_reference(params):
         q = rng.uniform(-1, 1, 24) + np.r_[0, 0, 1, np.zeros(15), np.ones(6)]
         qd = rng.uniform(-1, 1, 24)
         u = rng.uniform(-100, 100, 6)
-        a, b = model.evaluate(q, qd, p, u), model.reference(q, qd, p, u)
+        a, b = model.evaluate(q, qd, u, p), model.reference(q, qd, u, p)
         for name in ("M", "h", "G", "Q", "J", "gamma"):
             x, y = getattr(a, name), getattr(b, name)
             assert np.allclose(x, y, rtol=1e-12, atol=1e-12 * max(1, np.abs(y).max())), name
@@ -54,7 +54,7 @@ def test_mass_matrix_spd_and_block_sparsity(params, task):
     rng = np.random.default_rng(8)
     for _ in range(10):
         x, q = _random_state(rng, params)
-        T = task.model.evaluate(q, rng.uniform(-1, 1, 24), task.p)
+        T = task.model.evaluate(q, rng.uniform(-1, 1, 24), None, task.p)
         assert np.allclose(T.M, T.M.T, atol=1e-13)
         assert np.linalg.eigvalsh(T.M).min() > 0
         # the legs are not coupled to each other nor to the platform: leg i only touches phi_i, psi_i, l_i
@@ -188,7 +188,7 @@ def test_inverse_dynamics_inverts_forward_dynamics(params):
     act = ExtendedActuator(params)
     y = act.initial_state([0.05, -0.02, 1.05, 0.02, -0.01, 0.03], [0.1, 0.0, -0.2, 0.0, 0.05, 0.0])
     q, qd, factored = act.expand(y, 0.0)
-    T = act.model.evaluate(q, qd, act.p)
+    T = act.model.evaluate(q, qd, None, act.p)
     ldd_wanted = np.array([0.3, -0.2, 0.1, 0.0, 0.5, -0.4])
     forces = act.projection.inverse(T.M, T.h, T.G, T.J, T.gamma, ldd_wanted, factored=factored)
     ldd = act.accelerations(0.0, y, forces=forces)[0]
@@ -196,7 +196,7 @@ def test_inverse_dynamics_inverts_forward_dynamics(params):
     # holding the platform still at rest takes positive (pushing) leg forces of the right size
     y0 = act.initial_state(X0)
     q, qd, factored = act.expand(y0, 0.0)
-    T = act.model.evaluate(q, qd, act.p)
+    T = act.model.evaluate(q, qd, None, act.p)
     hold = act.projection.inverse(T.M, T.h, T.G, T.J, T.gamma, np.zeros(6), factored=factored)
     assert np.allclose(act.accelerations(0.0, y0, forces=hold)[0], 0, atol=1e-9)
     total_weight = (params.platform_mass + 6 * (params.rod_mass + params.cylinder_mass)) * params.gravity

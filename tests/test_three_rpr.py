@@ -138,8 +138,8 @@ def test_compiled_path_matches_the_numpy_path(params):
         fast.inputs = num.inputs = rng.uniform(-20.0, 20.0, 3)
         np.testing.assert_allclose(fast.rhs(0.0, y), num.rhs(0.0, y), rtol=1e-12, atol=1e-12)
         xdd = rng.uniform(-3, 3, 3)
-        np.testing.assert_allclose(fast.inverse_dynamics(y[:3], y[3:], xdd)[0],
-                                   num.inverse_dynamics_reference(y[:3], y[3:], xdd)[0], rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(fast.inverse_dynamics(None, y[:3], y[3:], xdd)[0],
+                                   num.inverse_dynamics_reference(None, y[:3], y[3:], xdd)[0], rtol=1e-12, atol=1e-12)
 
 
 def test_energy_is_conserved_in_free_fall():
@@ -159,7 +159,7 @@ def test_inverse_dynamics_inverts_the_forward_dynamics(task):
     rng = np.random.default_rng(8)
     for x in _poses(4, 5):
         xd, xdd = rng.uniform(-0.5, 0.5, 3), rng.uniform(-3, 3, 3)
-        f = task.inverse_dynamics(x, xd, xdd)[0]
+        f = task.inverse_dynamics(None, x, xd, xdd)[0]
         assert np.allclose(_acc(task, x, xd, f), xdd, rtol=0, atol=1e-10)
 
 
@@ -198,7 +198,7 @@ def test_runs_match_pinocchio(peer, task, params, case):
     pr, sys = peer
     forces = None
     if case == "leg-forces":
-        forces = task.inverse_dynamics(X0, np.zeros(3), np.zeros(3))[0] + np.array([4.0, -3.0, 2.0])
+        forces = task.inverse_dynamics(0.0, X0, np.zeros(3), np.zeros(3))[0] + np.array([4.0, -3.0, 2.0])
     run = pr.simulate_rk4(sys, X0, t_end=0.3, dt=1e-3, forces=forces, samples=30)
     ref = _reference(params, X0, 0.3, 30, forces)
     dev = float(np.max(np.abs(run.pose - ref)))
@@ -222,7 +222,7 @@ def test_computed_torque_tracks_a_circle(task):
 
     ctl = ComputedTorque(task, task_trajectory("3rpr-circle", 1.0, circle))
     start = circle(0.0)[0] + np.array([0.01, -0.01, 0.02])
-    res = simulate_tracking(ctl, start, circle(0.0)[1], t_end=1.0, samples=11)
+    res = simulate_tracking(ctl, start, circle(0.0)[1], t_end=1.0, samples=10)
     th_d0, thd_d0, _, _ = ctl.desired(0.0)
     th0, thd0 = m3.ik(task.params, start)[0], ctl.kinematics(start, circle(0.0)[1])[1]
     np.testing.assert_allclose(res.actuator_error, error_ode_solution(res.t, th_d0 - th0, thd_d0 - thd0), rtol=0,

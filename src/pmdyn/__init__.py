@@ -18,6 +18,16 @@ Layers (imports flow one way, top to bottom):
 The user-facing names are exported here (``pmdyn.simulate``, ``pmdyn.ExtendedTask``, ``pmdyn.models()``, ...)
 and loaded on first use.
 
+Argument order (one rule for every public entry): **time, state, inputs, parameters**. Time ``t`` (s) comes
+first wherever it is an argument, as in scipy's ``f(t, y)``, and may be None where it only locates a failure in
+an error message; the state follows with coordinates before their rates and accelerations; then the inputs
+(actuator forces or torques); then the run-time parameters. So ``Formulation.rhs(t, y)``,
+``Formulation.accelerations(t, y, forces)``, ``TaskSpace.inverse_dynamics(t, x, xdot, xddot)``,
+``TaskSpace.inverse_unchecked(t, y, xddot)``, ``ComputedTorque.forces(t, x, xdot)`` and
+``Model.evaluate(q, qd, u, p)`` (the generated kernel's own order ``(q, qd, u, p)``; ``u=None`` is zero input).
+Counts of outputs are intervals: ``samples=N`` gives N + 1 output times, t = 0 included, in
+:func:`pmdyn.simulate`, :func:`pmdyn.simulate_tracking` and the peers' ``simulate_rk4``.
+
 Citations of the form "conventions §x" or "conventions §x item y" in the docstrings and tests refer to the
 book's Appendix D (book/d-conventions.md), which restates the conventions of the thesis's companion code and
 its differences from the thesis text.

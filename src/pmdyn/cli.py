@@ -3,6 +3,7 @@
     pmdyn simulate --model srspm --formulation ecs-task --x0 0 0 1.1 0 0 0 --t-end 1 --samples 100 \\
                    --method rkf45 --rtol 1e-6 --atol 1e-6 --output traj.csv
     pmdyn simulate --model six-rss --x0 0 0 0.3 0 0 0 --t-end 0.5 --output six-rss.csv
+    pmdyn simulate --model 3rpr --x0 0.05 -0.05 0.1 --inputs 4 -3 2 --t-end 0.3 --output 3rpr.csv
     pmdyn models                       # the registered mechanisms, their coordinates and formulations
     pmdyn params --reading companion --output srspm.json
     pmdyn track --reference square2 --controller mpc --output run.csv   # sampled closed loop (pmdyn.tracking_cli)
@@ -29,28 +30,36 @@ EXIT_OK, EXIT_STOPPED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 def _parser():
     ap = argparse.ArgumentParser(prog="pmdyn", description="Lagrangian dynamics of parallel manipulators")
     sub = ap.add_subparsers(dest="command", required=True)
-    s = sub.add_parser("simulate", help="simulate a free (or constantly forced) motion and write the trajectory as CSV")
+    s = sub.add_parser("simulate", help="simulate a free (or constantly forced) motion of a registered mechanism and "
+                       "write the trajectory as CSV")
     from .formulations.extended import models
     from .simulation.simulate import formulations
     known = models()
-    s.add_argument("--model", default="srspm", choices=sorted(known))
+    s.add_argument("--model", default="srspm", choices=sorted(known),
+                   help="the mechanism ('pmdyn models' lists each one's coordinates and formulations)")
     names = sorted({f for spec in known.values() for f in formulations(spec)})
     s.add_argument("--formulation", default="ecs-task", choices=names,
                    help="formulation (see 'pmdyn models' for those of each model)")
+    tasks = "; ".join(f"{name}: {' '.join(spec.task_columns)}" for name, spec in sorted(known.items()))
+    inputs = "; ".join(f"{name}: {len(spec.actuator_columns)} {spec.inputs} in {spec.input_unit}"
+                       for name, spec in sorted(known.items()))
     s.add_argument("--x0", nargs="+", type=float, required=True, metavar="X",
-                   help="initial task coordinates (a platform: centre in m and Cayley parameters, 6 numbers)")
+                   help=f"initial task coordinates of the model, one number each ({tasks})")
     s.add_argument("--xdot0", nargs="+", type=float, default=None, metavar="V",
-                   help="initial task-coordinate rates (m/s, 1/s); default at rest")
+                   help="initial rates of the task coordinates (SI units per second), as many as --x0; default at rest")
     s.add_argument("--inputs", nargs="+", type=float, default=None, metavar="U",
-                   help="constant actuator inputs (SRSPM: leg forces in N; 6-RSS: motor torques in N m); default none")
+                   help=f"constant actuator inputs, one per actuated coordinate ({inputs}); default none")
     s.add_argument("--t-end", type=float, default=1.0, help="end time (s)")
-    s.add_argument("--samples", type=int, default=100, help="number of output intervals")
+    s.add_argument("--samples", type=int, default=100,
+                   help="number of output intervals (samples + 1 rows, t = 0 included)")
     s.add_argument("--method", default="rkf45", choices=["rkf45", "dop853", "rk4"])
-    s.add_argument("--rtol", type=float, default=1e-6)
-    s.add_argument("--atol", type=float, default=1e-6)
+    s.add_argument("--rtol", type=float, default=1e-6, help="relative tolerance of rkf45 and dop853")
+    s.add_argument("--atol", type=float, default=1e-6, help="absolute tolerance of rkf45 and dop853")
     s.add_argument("--dt", type=float, default=None, help="fixed step of rk4 (s)")
-    s.add_argument("--params", default=None, help="the model's parameters as JSON, for models that read them "
-                   "(the SRSPM; default: the thesis's, companion reading)")
+    readers = ", ".join(name for name, spec in sorted(known.items()) if hasattr(spec.parameters, "from_json"))
+    s.add_argument("--params", default=None, help="the model's parameters as JSON, for the models whose parameters "
+                   f"have a JSON form ({readers}); default: the model's default parameters (the SRSPM: the "
+                   "thesis's, companion reading)")
     s.add_argument("--output", "-o", required=True, help="CSV file to write ('-': standard output)")
     sub.add_parser("models", help="list the registered mechanisms (names for --model)")
     p = sub.add_parser("params", help="write the SRSPM parameters as JSON")

@@ -60,6 +60,7 @@ __all__ = [
     "rkf45",
     "dop853",
     "rk4",
+    "rk4_step",
     "integrate",
     "METHODS",
     "RKF45_A",
@@ -901,6 +902,42 @@ def rk4(f: RHS, t_span, y0, dt: float, t_eval=None) -> Solution:
         tick.close()
     return Solution(t=T, y=Y, nfev=nfev, nsteps=nsteps, nrejected=0, status="ok",
                     message="reached the last output time", method=method)
+
+
+def rk4_step(f: RHS, t: float, y: np.ndarray, h: float) -> np.ndarray:
+    """One classical RK4 step of size ``h`` from ``(t, y)``, unchecked: the stepping primitive of the
+    fixed-step loops that do something between steps (a held input, a renormalised quaternion, a
+    projection, an output), where :func:`rk4` cannot be used.
+
+    Parameters
+    ----------
+    f : callable
+        ``f(t, y) -> ydot``.
+    t : float
+        Time at the start of the step (s).
+    y : ndarray, shape (n,)
+        State at ``t``.
+    h : float
+        Step size (s).
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        The state at ``t + h``: ``y + h/6 (k1 + 2 k2 + 2 k3 + k4)``. Unlike :func:`rk4`, no check of
+        finiteness or shape (the caller's loop owns them).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> y = rk4_step(lambda t, y: -y, 0.0, np.array([1.0]), 0.1)
+    >>> bool(abs(y[0] - np.exp(-0.1)) < 1e-6)
+    True
+    """
+    k1 = f(t, y)
+    k2 = f(t + h / 2, y + h / 2 * k1)
+    k3 = f(t + h / 2, y + h / 2 * k2)
+    k4 = f(t + h, y + h * k3)
+    return y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
 
 
 # --------------------------------------------------------------------------------------

@@ -82,8 +82,10 @@ class Model:
         return self.mechanism.parameter_vector(values)
 
     # -- fast path ---------------------------------------------------------------------------------
-    def evaluate(self, q, qd, p, u=None):
-        """All coefficients at (q, qd) as dense arrays (:class:`Terms`); inputs u default to zero."""
+    def evaluate(self, q, qd, u, p):
+        """All coefficients at (q, qd) under the inputs u (None: zero) as dense arrays (:class:`Terms`).
+
+        The arguments follow the package's order (:mod:`pmdyn`): state, inputs, parameters, as the kernel's."""
         flat = self.kernel(q, qd, self._zero_inputs if u is None else u, p)
         J = self._bJ.dense(self.constraint_kernel(q, p))
         return Terms(self._bM.dense(flat), self._bh.dense(flat)[:, 0], self._bG.dense(flat)[:, 0],
@@ -110,7 +112,7 @@ class Model:
                 for name, mat in [("M", d.M), ("h", d.h), ("G", d.G), ("Q", d.Q), ("J", d.J),
                                   ("gamma", d.gamma), ("eta", d.eta), ("T", d.T), ("V", d.V)]}
 
-    def reference(self, q, qd, p, u=None):
+    def reference(self, q, qd, u, p):
         """The same coefficients from the plain symbolic expressions (no CSE, no generated code)."""
         f = self._reference_functions
         args = (list(q), list(qd), list(self._zero_inputs if u is None else u), list(p))

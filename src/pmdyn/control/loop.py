@@ -41,6 +41,7 @@ import numpy as np
 from .. import validation as check
 from ..errors import ParameterError
 from ..formulations.extended import TaskSpace
+from ..ode import rk4_step
 from .tracking import ComputedTorque
 
 __all__ = ["perturb", "run_loop", "LoopResult", "SETTLE", "summary", "parse_plant", "NOMINAL_PEAK", "FORCE_LIMIT",
@@ -140,12 +141,9 @@ class LoopResult:
 
 
 def _rk4(f, t, y, h, n):
+    """n RK4 steps of size h under the held input (the step is :func:`pmdyn.ode.rk4_step`)."""
     for _ in range(n):
-        k1 = f(t, y)
-        k2 = f(t + h / 2, y + h / 2 * k1)
-        k3 = f(t + h / 2, y + h / 2 * k2)
-        k4 = f(t + h, y + h * k3)
-        y = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        y = rk4_step(f, t, y, h)
         t += h
     return y
 

@@ -54,7 +54,7 @@ class OperationalSpace(ComputedTorque):
     def forces_unchecked(self, t, x, xdot):
         xr, xdr, xddr = self.trajectory(t)
         xdd = xddr + self.kv * (xdr - xdot) + self.kp * (xr - x)
-        return self.task.inverse_unchecked(np.concatenate([x, xdot]), xdd, t)[0]
+        return self.task.inverse_unchecked(t, np.concatenate([x, xdot]), xdd)[0]
 
 
 def input_map(task, x, xdot, t=None):
@@ -78,11 +78,11 @@ def task_model(task, x, xdot, t=None):
     inverse dynamics; ``A^T`` is the projection of the input matrix, ``S^T B``."""
     y = np.concatenate([x, xdot])
     n = task.n_indep
-    _, h = task.inverse_unchecked(y, np.zeros(n), t)
+    _, h = task.inverse_unchecked(t, y, np.zeros(n))
     M = np.empty((n, n))
     eye = np.eye(n)
     for j in range(n):
-        M[:, j] = task.inverse_unchecked(y, eye[j], t)[1] - h
+        M[:, j] = task.inverse_unchecked(t, y, eye[j])[1] - h
     G, g = input_map(task, x, xdot, t)
     # A^T G = M  ->  A^T = M G^-1
     At = np.linalg.solve(G.T, M.T).T

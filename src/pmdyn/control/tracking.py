@@ -20,7 +20,7 @@ Example
 >>> from pmdyn.control import ComputedTorque, circle, simulate_tracking
 >>> from pmdyn.formulations.srspm import ExtendedTask
 >>> ref = circle()
->>> res = simulate_tracking(ComputedTorque(ExtendedTask(), ref), *ref(0.0)[:2], t_end=0.1, samples=11)
+>>> res = simulate_tracking(ComputedTorque(ExtendedTask(), ref), *ref(0.0)[:2], t_end=0.1, samples=10)
 >>> bool(res.error.max() < 1e-7)
 True
 
@@ -277,7 +277,7 @@ class ComputedTorque:
                 f"{cond:.3g} >= {self.cond_limit:.3g}) at pose x = {np.array2string(x, precision=5)}",
                 matrix="dl/dx", cond=cond, time=t, state=np.concatenate([x, xdot]))
         xdd = Jinv @ (tau - Jd_xd)
-        return self.task.inverse_unchecked(np.concatenate([x, xdot]), xdd, t)[0]
+        return self.task.inverse_unchecked(t, np.concatenate([x, xdot]), xdd)[0]
 
 
 # ---- closed loop ---------------------------------------------------------------------------------------
@@ -308,7 +308,7 @@ def _pieces(t_end, breakpoints):
     return list(zip(edges[:-1], edges[1:]))
 
 
-def simulate_tracking(controller, x0, xdot0=None, t_end=None, samples=315, method="dop853", rtol=1e-10,
+def simulate_tracking(controller, x0, xdot0=None, t_end=None, samples=314, method="dop853", rtol=1e-10,
                       atol=1e-10, hold=None):
     """Integrate the closed loop (plant = ``controller.task``) from the pose x0 and rate xdot0.
 
@@ -316,20 +316,21 @@ def simulate_tracking(controller, x0, xdot0=None, t_end=None, samples=315, metho
     zero-order hold with sampling time dt (s): the forces are computed at t = k dt from the state there and
     kept constant until the next sample (the integration restarts at every sample). Without hold the
     integration restarts at the reference's breakpoints (corners of the rectangle).
-    Outputs at ``samples`` equally spaced times in [0, t_end] (default ``t_end``: the trajectory's duration).
+    Outputs at ``samples + 1`` equally spaced times in [0, t_end] (``samples`` output intervals, as in
+    :func:`pmdyn.simulate`; default ``t_end``: the trajectory's duration).
     """
     if not isinstance(controller, ComputedTorque):
         raise ParameterError(f"controller must be a ComputedTorque, got {type(controller).__name__}")
     task, ref = controller.task, controller.trajectory
     t_end = check.number(ref.duration if t_end is None else t_end, "t_end", low=0.0, low_open=True, unit="s")
-    samples = check.count(samples, "samples", minimum=2)
+    samples = check.count(samples, "samples")
     check.choice(method, "method", ("rkf45", "dop853"))
     rtol, atol = check.tolerances(rtol, atol)
     if hold is not None:
         hold = check.number(hold, "hold", low=0.0, low_open=True, unit="s")
     y = task.initial_state(x0, xdot0)
     n = task.n_indep
-    t_out = np.linspace(0.0, t_end, int(samples))
+    t_out = np.linspace(0.0, t_end, samples + 1)
     Y = np.empty((len(t_out), 2 * n))
     U = np.empty((len(t_out), task.n_inputs))
     Y[0] = y

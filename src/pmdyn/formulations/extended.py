@@ -517,7 +517,7 @@ class Extended(Formulation):
         :meth:`accelerations`)."""
         q, qd, factored = self.expand(y, t)
         u = self._forces if forces is None else forces
-        T = self.model.evaluate(q, qd, self.p, u)
+        T = self.model.evaluate(q, qd, u, self.p)
         where = self._where(t, q)
         Mx, bx, S, c = self.projection.reduce(T.M, T.h, T.G, T.J, T.gamma, T.Q, where, self.cond_limit, factored)
         xdd = solve_spd(Mx, bx, where)
@@ -611,14 +611,14 @@ class TaskSpace(Extended):
             self._fail(code, t, y)
         return fast.out.copy()
 
-    def inverse_dynamics(self, x, xdot, xddot, t=None):
+    def inverse_dynamics(self, t, x, xdot, xddot):
         """The inputs (actuator forces or torques) that give the task accelerations xddot at (x, xdot): the
         computed-torque control law's model term. Returns (u, Q_x) with Q_x = S^T (M qdd + h + G) the task-space
-        generalised force."""
-        y, xddot, t = self._inverse_arguments(x, xdot, xddot, t)
-        return self._inverse_result(*self.inverse_unchecked(y, xddot, t), t)
+        generalised force. ``t`` (s, or None) only locates a failure in its message."""
+        t, y, xddot = self._inverse_arguments(t, x, xdot, xddot)
+        return self._inverse_result(*self.inverse_unchecked(t, y, xddot), t)
 
-    def inverse_unchecked(self, y, xddot, t=None):
+    def inverse_unchecked(self, t, y, xddot):
         """:meth:`inverse_dynamics` at the state y = (x, xdot) without the argument and result checks (the
         controller's inner loop, :class:`pmdyn.control.tracking.ComputedTorque`)."""
         if self.fast is not None and self.fast.has_inverse:
@@ -627,25 +627,25 @@ class TaskSpace(Extended):
                 n = self.n_indep
                 return out[n:n + self.n_inputs].copy(), out[:n].copy()
             self._fail(code, t, y)
-        return self._inverse_numpy(y, xddot, t)
+        return self._inverse_numpy(t, y, xddot)
 
-    def inverse_dynamics_reference(self, x, xdot, xddot, t=None):
+    def inverse_dynamics_reference(self, t, x, xdot, xddot):
         """The numpy path of :meth:`inverse_dynamics`."""
-        y, xddot, t = self._inverse_arguments(x, xdot, xddot, t)
-        return self._inverse_result(*self._inverse_numpy(y, xddot, t), t)
+        t, y, xddot = self._inverse_arguments(t, x, xdot, xddot)
+        return self._inverse_result(*self._inverse_numpy(t, y, xddot), t)
 
-    def _inverse_arguments(self, x, xdot, xddot, t):
+    def _inverse_arguments(self, t, x, xdot, xddot):
         x, xdot, xddot = self.check_task(x, "x"), self.check_task(xdot, "xdot", 1), self.check_task(xddot, "xddot", 2)
         t = None if t is None else check.number(t, "t", unit="s")
-        return np.concatenate([x, xdot]), xddot, t
+        return t, np.concatenate([x, xdot]), xddot
 
     @staticmethod
     def _inverse_result(u, Qx, t):
         return check.finite(u, "inverse dynamics (inputs)", t), check.finite(Qx, "inverse dynamics (Q_x)", t)
 
-    def _inverse_numpy(self, y, xddot, t):
+    def _inverse_numpy(self, t, y, xddot):
         q, qd, factored = self.expand(y, t)
-        T = self.model.evaluate(q, qd, self.p)
+        T = self.model.evaluate(q, qd, None, self.p)
         Qx = self.projection.inverse(T.M, T.h, T.G, T.J, T.gamma, xddot, self._where(t, q), self.cond_limit,
                                      factored)
         A = factored[0].T @ self._input_matrix()
@@ -661,7 +661,7 @@ class TaskSpace(Extended):
 
     def actuator_rates(self, x, xdot):
         """(theta, thetadot) of the actuated coordinates at the task state (x, xdot)."""
-        y = self._inverse_arguments(x, xdot, np.zeros(self.n_indep), None)[0]
+        y = self._inverse_arguments(None, x, xdot, np.zeros(self.n_indep))[1]
         q, qd, _ = self.expand(y)
         return q[self.actuated_index], qd[self.actuated_index]
 

@@ -73,7 +73,7 @@ class SixRSSTask(TaskSpace):
     Example
     -------
     >>> from pmdyn.formulations.six_rss import SixRSSTask
-    >>> tau, _ = SixRSSTask().inverse_dynamics([0, 0, 0.3, 0, 0, 0], [0] * 6, [0] * 6)
+    >>> tau, _ = SixRSSTask().inverse_dynamics(0.0, [0, 0, 0.3, 0, 0, 0], [0] * 6, [0] * 6)
     >>> tau.shape
     (6,)
     """
@@ -128,4 +128,4 @@ def heave_torques(form: SixRSSTask, t, **profile):
     """Motor torques (N m), shape (len(t), 6), along :func:`heave_profile` (exact velocities and
     accelerations; the companion's J xdd + Jdot xdd slip, conventions §8 item 16, is not reproduced)."""
     X, Xd, Xdd = heave_profile(t, **profile)
-    return np.array([form.inverse_dynamics(x, xd, xdd)[0] for x, xd, xdd in zip(X, Xd, Xdd)])
+    return np.array([form.inverse_dynamics(None, x, xd, xdd)[0] for x, xd, xdd in zip(X, Xd, Xdd)])

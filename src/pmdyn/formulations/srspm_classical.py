@@ -409,14 +409,14 @@ class Configuration(_Classical):
     def _accelerations(self, t, y, forces=None):
         q, qd, _ = self.expand(y, t)
         u = self.forces if forces is None else forces
-        T = self.model.evaluate(q, qd, self.p, u)
+        T = self.model.evaluate(q, qd, u, self.p)
         qdd, _ = multipliers(T.M, T.h, T.G, T.J, T.gamma, T.Q, self.cond_limit)
         return qdd, q, qd, qdd, T
 
     def multipliers(self, t, y, forces=None):
         """The Lagrange multipliers lambda (12) at the state y (thesis Eq. 2.6)."""
         q, qd, _ = self.expand(y, t)
-        T = self.model.evaluate(q, qd, self.p, self.forces if forces is None else forces)
+        T = self.model.evaluate(q, qd, self.forces if forces is None else forces, self.p)
         return multipliers(T.M, T.h, T.G, T.J, T.gamma, T.Q, self.cond_limit)[1]
 
 
@@ -476,7 +476,7 @@ class Actuator(_Classical):
         try:
             q, qd, factored = self.expand(y, t)
             u = self.forces if forces is None else forces
-            T = self.model.evaluate(q, qd, self.p, u)
+            T = self.model.evaluate(q, qd, u, self.p)
             Mx, bx, S, c = self.projection.reduce(T.M, T.h, T.G, T.J, T.gamma, T.Q, _where(t), self.cond_limit,
                                                   factored)
             ldd = solve_spd(Mx, bx, _where(t))
@@ -552,7 +552,7 @@ class Task(_Classical):
     def _accelerations(self, t, y, forces=None):
         q, qd, factored = self.expand(y, t)
         u = self.forces if forces is None else forces
-        T = self.model.evaluate(q, qd, self.p, u)
+        T = self.model.evaluate(q, qd, u, self.p)
         S = factored[0]
         c = self.bias(y, T.gamma, factored)
         f = T.Q - T.h - T.G

@@ -525,12 +525,7 @@ def _advance(rhs, ta, tb, y, method, rtol, atol, substeps):
     if method == "rk4":
         h = (tb - ta) / substeps
         for i in range(substeps):
-            t = ta + i * h
-            k1 = rhs(t, y)
-            k2 = rhs(t + h / 2, y + h / 2 * k1)
-            k3 = rhs(t + h / 2, y + h / 2 * k2)
-            k4 = rhs(t + h, y + h * k3)
-            y = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            y = integrators.rk4_step(rhs, ta + i * h, y, h)
         return y, substeps
     if method == "rkf45":
         sol = integrators.rkf45(rhs, (ta, tb), y, t_eval=[tb], rtol=rtol, atol=atol, h0=(tb - ta))

@@ -33,35 +33,17 @@ constraints (its drift is reported, measured < 1e-11 m over a 1 s run at dt = 1 
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..kinematics.rotations import cayley, cayley_rate_body, rot_z, skew
 from ..mechanisms.six_rss import SixRSSParameters, ik
+from .pinocchio_common import IMPORT_ERROR, RK4Result, available, pin, require, run_rk4
 
-try:  # the peer is optional (pip install -e '.[peers]')
-    import pinocchio as pin
-except ImportError as exc:  # pragma: no cover - depends on the environment
-    pin = None
-    IMPORT_ERROR = exc
-else:
-    IMPORT_ERROR = None
 
 __all__ = ["PinocchioSixRSS", "RK4Result", "build", "to_pinocchio", "from_pinocchio", "cranks",
            "task_acceleration", "forward_dynamics", "loop_closure", "simulate_rk4", "available", "IMPORT_ERROR"]
-
-
-def available() -> bool:
-    """True when ``pinocchio`` (PyPI ``pin``) is importable."""
-    return pin is not None
-
-
-def _require():
-    if pin is None:
-        raise ImportError("pmdyn.peers.pinocchio_six_rss needs Pinocchio: pip install -e '.[peers]' "
-                          f"(PyPI name 'pin'); import failed with: {IMPORT_ERROR}")
 
 
 @dataclass
@@ -104,7 +86,7 @@ def build(params: SixRSSParameters | None = None, *, mu=0.0, accuracy=1e-14, max
     >>> sys.model.nv, len(sys.cmodels)                       # doctest: +SKIP
     (42, 12)
     """
-    _require()
+    require(__name__)
     P = params if params is not None else SixRSSParameters.thesis()
     model = pin.Model()
     model.name = "six-rss"
@@ -253,7 +235,7 @@ def _tau(sys, torques):
 
 def forward_dynamics(sys: PinocchioSixRSS, q, v, torques=None):
     """Joint accelerations ``dv/dt`` by ``pin.constraintDynamics`` with motor torques (N m) on the cranks."""
-    _require()
+    require(__name__)
     return pin.constraintDynamics(sys.model, sys.data, q, v, _tau(sys, torques), sys.cmodels, sys.cdatas,
                                   sys.prox)
 
@@ -285,36 +267,15 @@ def loop_closure(sys: PinocchioSixRSS, q, v=None):
     return pos, float(np.max(np.abs(np.vstack(Je) @ np.asarray(v))))
 
 
-@dataclass
-class RK4Result:
-    """Fixed-step RK4 run: output times, pmdyn poses (K, 6), crank angles (K, 6), loop-closure violations
-    (position m, velocity m/s) at the outputs, final (q, v), wall time (s) of the integration loop."""
-
-    t: np.ndarray
-    pose: np.ndarray
-    cranks: np.ndarray
-    violation: np.ndarray
-    q: np.ndarray
-    v: np.ndarray
-    seconds: float
-    dt: float
-    steps: int
-
-
 def simulate_rk4(sys: PinocchioSixRSS, x0, xdot0=None, *, t_end=1.0, dt=1e-3, torques=None,
                  samples=100) -> RK4Result:
     """Fixed-step RK4 of the closed-loop dynamics from the pmdyn pose x0 (rates xdot0).
 
     ``torques`` (N m) is None (free fall), a constant (6,) array, or a function ``torques(t) -> (6,)``
     evaluated at the RK4 stage times. Outputs every ``t_end / samples`` (a multiple of dt): ``samples``
-    intervals, ``samples + 1`` points."""
-    _require()
-    n = int(round(t_end / dt))
-    if abs(n * dt - t_end) > 1e-12 * max(1.0, t_end):
-        raise ValueError(f"t_end = {t_end} is not a multiple of dt = {dt}")
-    every = n // samples
-    if every * samples != n:
-        raise ValueError(f"{n} steps cannot be split into {samples} output intervals")
+    intervals, ``samples + 1`` points, as an :class:`~pmdyn.peers.pinocchio_common.RK4Result`
+    (``run.cranks``: the crank angles; violations as (position m, velocity m/s))."""
+    require(__name__)
     model, data, cm, cd, prox = sys.model, sys.data, sys.cmodels, sys.cdatas, sys.prox
     const = None if callable(torques) else _tau(sys, torques)
     qf, vf = sys.q_ff, sys.v_ff
@@ -339,10 +300,7 @@ def simulate_rk4(sys: PinocchioSixRSS, x0, xdot0=None, *, t_end=1.0, dt=1e-3, to
         qd[rest_q] = v[rest_v]
         return np.concatenate([qd, a])
 
-    q, v = to_pinocchio(sys, x0, xdot0)
-    y = np.concatenate([q, v])
     K = samples + 1
-    T = np.linspace(0.0, n * dt, K)
     pose, th, viol = np.zeros((K, 6)), np.zeros((K, 6)), np.zeros((K, 2))
 
     def record(k, y):
@@ -350,20 +308,10 @@ def simulate_rk4(sys: PinocchioSixRSS, x0, xdot0=None, *, t_end=1.0, dt=1e-3, to
         th[k] = y[:nq][sys.q_theta]
         viol[k] = loop_closure(sys, y[:nq], y[nq:])
 
-    record(0, y)
-    seconds = 0.0
-    t0 = time.perf_counter()
-    for step in range(1, n + 1):
-        t = (step - 1) * dt
-        k1 = f(t, y)
-        k2 = f(t + 0.5 * dt, y + 0.5 * dt * k1)
-        k3 = f(t + 0.5 * dt, y + 0.5 * dt * k2)
-        k4 = f(t + dt, y + dt * k3)
-        y = y + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    def after_step(y):
         y[h0:h0 + 4] /= np.sqrt(y[h0:h0 + 4] @ y[h0:h0 + 4])
-        if step % every == 0:
-            seconds += time.perf_counter() - t0
-            record(step // every, y)
-            t0 = time.perf_counter()
-    seconds += time.perf_counter() - t0
-    return RK4Result(T, pose, th, viol, y[:nq].copy(), y[nq:].copy(), seconds, dt, n)
+        return y
+
+    y, T, seconds, n = run_rk4(f, np.concatenate(to_pinocchio(sys, x0, xdot0)), t_end=t_end, dt=dt,
+                               samples=samples, record=record, after_step=after_step)
+    return RK4Result(T, pose, th, viol, y[:nq].copy(), y[nq:].copy(), seconds, dt, n, "cranks")

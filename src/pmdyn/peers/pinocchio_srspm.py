@@ -29,7 +29,6 @@ and/or a Gauss-Newton projection after each step.
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -37,28 +36,11 @@ import numpy as np
 from ..kinematics.rotations import cayley, cayley_rate_body, skew
 from ..kinematics.srspm import ik, ik_velocity
 from ..mechanisms.srspm_parameters import SRSPMParameters
+from .pinocchio_common import IMPORT_ERROR, RK4Result, available, pin, require, run_rk4
 
-try:  # the peer is optional (pip install -e '.[peers]')
-    import pinocchio as pin
-except ImportError as exc:  # pragma: no cover - depends on the environment
-    pin = None
-    IMPORT_ERROR = exc
-else:
-    IMPORT_ERROR = None
 
 __all__ = ["PinocchioSRSPM", "build", "to_pinocchio", "from_pinocchio", "task_acceleration", "forward_dynamics",
            "loop_closure", "project", "simulate_rk4", "RK4Result", "available", "IMPORT_ERROR"]
-
-
-def available() -> bool:
-    """True when ``pinocchio`` (PyPI ``pin``) is importable."""
-    return pin is not None
-
-
-def _require():
-    if pin is None:
-        raise ImportError("pmdyn.peers.pinocchio_srspm needs Pinocchio: pip install -e '.[peers]' "
-                          f"(PyPI name 'pin'); import failed with: {IMPORT_ERROR}")
 
 
 @dataclass
@@ -97,7 +79,7 @@ def build(params: SRSPMParameters | None = None, *, baumgarte=(0.0, 0.0), mu=0.0
         ``pin.ProximalSettings``. With mu = 0 the KKT system is solved exactly (the 18 constraints are
         independent away from singularities); mu > 0 regularises and iterates to ``accuracy``.
     """
-    _require()
+    require(__name__)
     P = params if params is not None else SRSPMParameters.thesis()
     model = pin.Model()
     model.name = "srspm"
@@ -264,35 +246,14 @@ def project(sys: PinocchioSRSPM, q, v, tol=1e-14, max_iter=4):
     return q, v
 
 
-@dataclass
-class RK4Result:
-    """Fixed-step RK4 run: output times, pmdyn poses (K, 6), leg lengths (K, 6), loop-closure violations
-    (position m, velocity m/s) at the outputs, final (q, v), wall time (s) of the integration loop."""
-
-    t: np.ndarray
-    pose: np.ndarray
-    legs: np.ndarray
-    violation: np.ndarray
-    q: np.ndarray
-    v: np.ndarray
-    seconds: float
-    dt: float
-    steps: int
-
-
 def simulate_rk4(sys: PinocchioSRSPM, x0, xdot0=None, *, t_end=1.0, dt=1e-3, forces=None, samples=100,
                  projection=False) -> RK4Result:
     """Fixed-step RK4 of the closed-loop dynamics from the pmdyn pose x0 (rates xdot0), constant leg
     forces (N) on the PZ joints. ``projection`` = project onto the loop-closure manifold after each step
     (otherwise only the Baumgarte gains given to :func:`build` act). Outputs every ``t_end / samples``
-    (must be a multiple of dt)."""
-    _require()
-    n = int(round(t_end / dt))
-    if abs(n * dt - t_end) > 1e-12 * max(1.0, t_end):
-        raise ValueError(f"t_end = {t_end} is not a multiple of dt = {dt}")
-    every = n // samples
-    if every * samples != n:
-        raise ValueError(f"{n} steps cannot be split into {samples} output intervals")
+    (must be a multiple of dt): an :class:`~pmdyn.peers.pinocchio_common.RK4Result` (``run.legs``: the
+    leg lengths; violations as (position m, velocity m/s))."""
+    require(__name__)
     model, data, cm, cd, prox = sys.model, sys.data, sys.cmodels, sys.cdatas, sys.prox
     tau = _tau(sys, forces)
     qf, vf = sys.q_ff, sys.v_ff
@@ -303,7 +264,7 @@ def simulate_rk4(sys: PinocchioSRSPM, x0, xdot0=None, *, t_end=1.0, dt=1e-3, for
     legs_v = np.r_[sys.v_phi, sys.v_psi, sys.v_l]
     cdyn = pin.constraintDynamics
 
-    def f(y):
+    def f(t, y):
         q = y[:nq].copy()
         q[h0:h1] /= np.sqrt(q[h0:h1] @ q[h0:h1])
         v = y[nq:]
@@ -318,10 +279,7 @@ def simulate_rk4(sys: PinocchioSRSPM, x0, xdot0=None, *, t_end=1.0, dt=1e-3, for
         qd[legs_q] = v[legs_v]
         return np.concatenate([qd, a])
 
-    q, v = to_pinocchio(sys, x0, xdot0)
-    y = np.concatenate([q, v])
     K = samples + 1
-    T = np.linspace(0.0, n * dt, K)
     pose, L, viol = np.zeros((K, 6)), np.zeros((K, 6)), np.zeros((K, 2))
 
     def record(k, y):
@@ -329,22 +287,13 @@ def simulate_rk4(sys: PinocchioSRSPM, x0, xdot0=None, *, t_end=1.0, dt=1e-3, for
         L[k] = y[:nq][sys.q_l]
         viol[k] = loop_closure(sys, y[:nq], y[nq:])
 
-    record(0, y)
-    seconds = 0.0
-    t0 = time.perf_counter()
-    for step in range(1, n + 1):
-        k1 = f(y)
-        k2 = f(y + 0.5 * dt * k1)
-        k3 = f(y + 0.5 * dt * k2)
-        k4 = f(y + dt * k3)
-        y = y + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    def after_step(y):
         y[h0:h1] /= np.sqrt(y[h0:h1] @ y[h0:h1])
         if projection:
             qq, vv = project(sys, y[:nq], y[nq:])
             y = np.concatenate([qq, vv])
-        if step % every == 0:
-            seconds += time.perf_counter() - t0
-            record(step // every, y)
-            t0 = time.perf_counter()
-    seconds += time.perf_counter() - t0
-    return RK4Result(T, pose, L, viol, y[:nq].copy(), y[nq:].copy(), seconds, dt, n)
+        return y
+
+    y, T, seconds, n = run_rk4(f, np.concatenate(to_pinocchio(sys, x0, xdot0)), t_end=t_end, dt=dt,
+                               samples=samples, record=record, after_step=after_step)
+    return RK4Result(T, pose, L, viol, y[:nq].copy(), y[nq:].copy(), seconds, dt, n, "legs")

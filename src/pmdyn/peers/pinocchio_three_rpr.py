@@ -18,34 +18,16 @@ y play no role in planar motion; they are set equal to ``I`` (any positive value
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..mechanisms.three_rpr import ThreeRPRParameters, ik, ik_velocity
+from .pinocchio_common import IMPORT_ERROR, RK4Result, available, pin, require, run_rk4
 
-try:  # the peer is optional (pip install -e '.[peers]')
-    import pinocchio as pin
-except ImportError as exc:  # pragma: no cover - depends on the environment
-    pin = None
-    IMPORT_ERROR = exc
-else:
-    IMPORT_ERROR = None
 
 __all__ = ["PinocchioThreeRPR", "RK4Result", "build", "to_pinocchio", "forward_dynamics", "loop_closure",
            "simulate_rk4", "available", "IMPORT_ERROR"]
-
-
-def available() -> bool:
-    """True when ``pinocchio`` (PyPI ``pin``) is importable."""
-    return pin is not None
-
-
-def _require():
-    if pin is None:
-        raise ImportError("pmdyn.peers.pinocchio_three_rpr needs Pinocchio: pip install -e '.[peers]' "
-                          f"(PyPI name 'pin'); import failed with: {IMPORT_ERROR}")
 
 
 @dataclass
@@ -74,7 +56,7 @@ def build(params: ThreeRPRParameters | None = None, *, mu=1e-10, accuracy=1e-15,
     """Build the 3-RPR's Pinocchio model from ``params`` (default ``ThreeRPRParameters.example()``).
 
     ``mu, accuracy, max_iter``: ``pin.ProximalSettings`` (mu > 0 for the redundant out-of-plane rows)."""
-    _require()
+    require(__name__)
     P = params if params is not None else ThreeRPRParameters.example()
     model = pin.Model()
     model.name = "3rpr"
@@ -127,7 +109,7 @@ def to_pinocchio(sys: PinocchioThreeRPR, x, xdot=None):
 
 def forward_dynamics(sys: PinocchioThreeRPR, q, v, forces=None):
     """Joint accelerations by ``pin.constraintDynamics`` with leg forces (N) on the PX joints."""
-    _require()
+    require(__name__)
     tau = np.zeros(sys.model.nv)
     if forces is not None:
         tau[sys.rho] = np.asarray(forces, float)
@@ -143,49 +125,23 @@ def loop_closure(sys: PinocchioThreeRPR, q):
     return float(np.max(np.abs(gaps)))
 
 
-@dataclass
-class RK4Result:
-    """Fixed-step RK4 run: output times, poses (K, 3), leg lengths (K, 3), loop closure (K,) (m), wall time."""
-
-    t: np.ndarray
-    pose: np.ndarray
-    legs: np.ndarray
-    violation: np.ndarray
-    seconds: float
-    dt: float
-    steps: int
-
-
 def simulate_rk4(sys: PinocchioThreeRPR, x0, xdot0=None, *, t_end=0.5, dt=1e-3, forces=None, samples=50):
     """Fixed-step RK4 of the closed-loop dynamics (q, v) from the pose x0 under leg forces (N): None, a
-    constant (3,) or a function ``forces(t)``; ``samples`` output intervals (``samples + 1`` points)."""
-    _require()
-    n = int(round(t_end / dt))
-    every = n // samples
-    if abs(n * dt - t_end) > 1e-12 * max(1.0, t_end) or every * samples != n:
-        raise ValueError(f"t_end = {t_end} must be a multiple of dt = {dt} split into {samples} intervals")
+    constant (3,) or a function ``forces(t)``; ``samples`` output intervals (``samples + 1`` points).
+    Returns an :class:`~pmdyn.peers.pinocchio_common.RK4Result` (``run.legs``: the leg lengths)."""
+    require(__name__)
     nq = sys.model.nq
 
     def f(t, y):
         u = forces(t) if callable(forces) else forces
         return np.concatenate([y[nq:], forward_dynamics(sys, y[:nq], y[nq:], u)])
 
-    y = np.concatenate(to_pinocchio(sys, x0, xdot0))
     K = samples + 1
     pose, legs, viol = np.zeros((K, 3)), np.zeros((K, 3)), np.zeros(K)
 
-    def record(k):
+    def record(k, y):
         pose[k], legs[k], viol[k] = y[sys.pose], y[sys.rho], loop_closure(sys, y[:nq])
 
-    record(0)
-    t0 = time.perf_counter()
-    for step in range(1, n + 1):
-        t = (step - 1) * dt
-        k1 = f(t, y)
-        k2 = f(t + dt / 2, y + dt / 2 * k1)
-        k3 = f(t + dt / 2, y + dt / 2 * k2)
-        k4 = f(t + dt, y + dt * k3)
-        y = y + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        if step % every == 0:
-            record(step // every)
-    return RK4Result(np.linspace(0.0, n * dt, K), pose, legs, viol, time.perf_counter() - t0, dt, n)
+    y, T, seconds, n = run_rk4(f, np.concatenate(to_pinocchio(sys, x0, xdot0)), t_end=t_end, dt=dt,
+                               samples=samples, record=record)
+    return RK4Result(T, pose, legs, viol, y[:nq].copy(), y[nq:].copy(), seconds, dt, n, "legs")
