@@ -12,7 +12,7 @@ SRC = Path(pmdyn.__file__).parent
 # the layers, bottom to top: a module may import its own layer and those below (package __init__ files, which
 # re-export, are exempt)
 LAYERS = [
-    {"errors", "validation", "numerics", "files", "report", "plotting", "data"},
+    {"errors", "validation", "numerics", "files", "report", "plotting", "data", "lazy"},
     {"description"},
     {"mechanisms", "symbolic"},
     {"codegen"},

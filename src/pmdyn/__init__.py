@@ -18,6 +18,12 @@ Layers (imports flow one way, top to bottom):
 The user-facing names are exported here (``pmdyn.simulate``, ``pmdyn.ExtendedTask``, ``pmdyn.models()``, ...)
 and loaded on first use.
 
+Examples
+--------
+>>> import pmdyn
+>>> pmdyn.SRSPMParameters.__name__, {"3rpr", "six-rss", "srspm"} <= set(pmdyn.models())
+('SRSPMParameters', True)
+
 Argument order (one rule for every public entry): **time, state, inputs, parameters**. Time ``t`` (s) comes
 first wherever it is an argument, as in scipy's ``f(t, y)``, and may be None where it only locates a failure in
 an error message; the state follows with coordinates before their rates and accelerations; then the inputs
@@ -34,6 +40,8 @@ its differences from the thesis text.
 """
 
 __version__ = "0.1.0"
+
+from .lazy import exports as _exports  # noqa: E402 - after the version, before the exports
 
 # The user-facing names, loaded on first use (``import pmdyn`` stays light): ``pmdyn.simulate``,
 # ``pmdyn.ExtendedTask``, ``pmdyn.models()``, ...
@@ -53,20 +61,7 @@ _EXPORTS = {
 __all__ = ["__version__", *_EXPORTS]
 
 
-def __getattr__(name):
-    """The names of :data:`__all__`, imported on first use.
-
-    >>> import pmdyn
-    >>> pmdyn.SRSPMParameters.__name__, {"3rpr", "six-rss", "srspm"} <= set(pmdyn.models())
-    ('SRSPMParameters', True)
-    """
-    if name in _EXPORTS:
-        import importlib
-
-        value = getattr(importlib.import_module(_EXPORTS[name]), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'pmdyn' has no attribute {name!r}")
+__getattr__ = _exports(__name__, _EXPORTS, globals())      # the names of __all__, imported on first use
 
 
 def __dir__():

@@ -24,8 +24,8 @@ Comparisons (``compare``)
 * ``"ratio"`` -- ``1/tol <= ours/thesis <= tol`` (``tol`` a factor > 1);
 * ``"order"`` -- ``|log10(ours/thesis)| <= tol`` (``tol`` in decades).
 
-Example
--------
+Examples
+--------
 >>> rows = [Row(id="Fig. 9.9", kind="figure", item="x", thesis="1.0 s", thesis_value=1.0,
 ...             ours="{ch:t} s", value="ch:t", compare="diff", tol=0.1, verdict="reproduced",
 ...             link="sec-x", where="Ch. 9")]

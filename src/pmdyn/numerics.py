@@ -3,8 +3,8 @@
 * :data:`COND_LIMIT` -- a matrix whose 1-norm condition number exceeds this is treated as singular
 * :func:`condition_number` -- the 1-norm condition number of one matrix or a stack of them
 
-Example
--------
+Examples
+--------
 >>> import numpy as np
 >>> from pmdyn.numerics import condition_number
 >>> condition_number(np.diag([1.0, 1e-3]))
@@ -32,6 +32,12 @@ def condition_number(A, Ainv=None):
     >>> import numpy as np
     >>> condition_number(np.stack([np.eye(2), 2 * np.eye(2)])).tolist()
     [1.0, 1.0]
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> condition_number(np.diag([1.0, 1e-3]))
+    1000.0
     """
     A = np.asarray(A, dtype=float)
     if Ainv is None:

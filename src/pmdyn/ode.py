@@ -31,8 +31,8 @@ Conventions shared by all methods
 This module sits below kinematics, formulations, simulation and control (its older path
 ``pmdyn.simulation.integrators`` is the same module).
 
-Example
--------
+Examples
+--------
 >>> import numpy as np
 >>> from pmdyn.ode import integrate
 >>> sol = integrate(lambda t, y: -y, (0.0, 1.0), [1.0], method="dop853", t_eval=[1.0], rtol=1e-10, atol=1e-12)
@@ -102,6 +102,12 @@ class Solution:
         Human-readable description of how the integration ended.
     method : str
         Name of the integrator that produced the solution.
+
+    Examples
+    --------
+    >>> sol = rk4(lambda t, y: 0 * y + 1.0, (0.0, 1.0), [0.0], dt=0.5, t_eval=[0.0, 1.0])
+    >>> sol.y[:, 0].tolist(), sol.success
+    ([0.0, 1.0], True)
     """
 
     t: np.ndarray
@@ -416,6 +422,13 @@ def rkf45(
         ``hmin`` or ``max_steps`` is exceeded.  ``.partial`` holds the completed rows.
     ValueError
         For invalid arguments.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> sol = rkf45(lambda t, y: -y, (0.0, 1.0), [1.0], t_eval=[0.0, 1.0], rtol=1e-10, atol=1e-12)
+    >>> bool(abs(sol.y[-1, 0] - np.exp(-1.0)) < 1e-9), sol.status
+    (True, 'ok')
     """
     method = "rkf45"
     t0, sign, T = _output_times(t_span, t_eval)
@@ -710,6 +723,13 @@ def dop853(
     ------
     pmdyn.errors.SimulationError
         If ``f`` raises or returns NaN/inf, or scipy's solver fails (step size too small).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> sol = dop853(lambda t, y: np.array([y[1], -y[0]]), (0.0, np.pi), [0.0, 1.0], rtol=1e-11, atol=1e-12)
+    >>> bool(np.allclose(sol.y[-1], [0.0, -1.0], atol=1e-9))
+    True
     """
     from scipy.integrate import DOP853
 
@@ -831,6 +851,13 @@ def rk4(f: RHS, t_span, y0, dt: float, t_eval=None) -> Solution:
     ------
     pmdyn.errors.SimulationError
         If ``f`` raises or returns NaN/inf.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> sol = rk4(lambda t, y: -y, (0.0, 1.0), [1.0], dt=0.01, t_eval=[0.0, 0.5, 1.0])
+    >>> sol.nsteps, sol.nfev, bool(abs(sol.y[-1, 0] - np.exp(-1.0)) < 1e-9)
+    (100, 400, True)
     """
     method = "rk4"
     t0, sign, T = _output_times(t_span, t_eval)
@@ -965,6 +992,12 @@ def integrate(f: RHS, t_span, y0, method: str = "rkf45", **options) -> Solution:
     Returns
     -------
     Solution
+
+    Examples
+    --------
+    >>> sol = integrate(lambda t, y: -y, (0.0, 1.0), [1.0], method="rk4", dt=0.1, t_eval=[0.0, 1.0])
+    >>> sol.method, sol.t.tolist(), sol.nsteps
+    ('rk4', [0.0, 1.0], 10)
     """
     try:
         fn = METHODS[method]

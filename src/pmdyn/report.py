@@ -12,8 +12,8 @@ zero never prints with a sign ("-0.000").
 * :func:`level`   -- a magnitude with ``digits`` significant digits, or "< floor ✓" when it is at round-off level
 * :func:`passes`  -- the boolean behind :func:`below`
 
-Example
--------
+Examples
+--------
 >>> below(3.4e-16, 1e-12)
 '< 1e-12 ✓'
 >>> below([2e-15, 4e-9], 1e-12)

@@ -165,7 +165,14 @@ SLOWDOWN = "about 40x slower (37x measured for the SRSPM free fall)"
 
 
 def compiler():
-    """The C compiler to use ($CC, else cc/gcc/clang on PATH), or None (also if it failed in this process)."""
+    """The C compiler to use ($CC, else cc/gcc/clang on PATH), or None (also if it failed in this process).
+
+    Examples
+    --------
+    >>> c = compiler()
+    >>> c is None or isinstance(c, str)
+    True
+    """
     for cand in (os.environ.get("CC"), "cc", "gcc", "clang"):
         if cand and shutil.which(cand):
             found = shutil.which(cand)

@@ -64,10 +64,10 @@ def input_map(task, x, xdot, t=None):
     y = np.concatenate([x, xdot])
     n = task.n_indep
     inverse = task.inverse_unchecked
-    g = inverse(y, _ZERO[n], t)[0]
+    g = inverse(t, y, _ZERO[n])[0]
     G = np.empty((len(g), n))
     for j, e in enumerate(_EYE[n]):
-        G[:, j] = inverse(y, e, t)[0]
+        G[:, j] = inverse(t, y, e)[0]
     G -= g[:, None]
     return G, g
 

@@ -10,8 +10,8 @@ GNU ``time``), never ours: the book and the tests compare with them.
 * :func:`companion_timings`  -- the 1000 wall times of one C++ program (s), by :data:`TIMED_PROGRAMS` key
 * :func:`companion_file`     -- the path of one shipped file
 
-Example
--------
+Examples
+--------
 >>> from pmdyn.data import companion_freefall, companion_timings
 >>> ff = companion_freefall()
 >>> ff.t.shape, ff.pose.shape, ff.rates.shape

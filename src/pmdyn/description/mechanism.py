@@ -29,6 +29,15 @@ class Body:
     rotation : 3x3 sympy Matrix, body frame to world frame, a function of the coordinates
     points : optional 3x3 Matrix whose columns are three non-collinear body-frame points, used only by the
         three-point angular-velocity method (thesis Sec. 3.2, after Angeles); default: the unit axes.
+
+    Examples
+    --------
+    >>> import sympy as sp
+    >>> m, th = sp.symbols("m theta")
+    >>> from pmdyn.description.rotations import rot_z
+    >>> bob = Body("bob", m, sp.zeros(3), sp.Matrix([sp.cos(th), sp.sin(th), 0]), rot_z(th))
+    >>> bob.name, bob.mass
+    ('bob', m)
     """
 
     name: str
@@ -68,6 +77,16 @@ class Mechanism:
     forces : n-vector of applied generalised forces Q(q, qdot, u) (default zero). Velocities are
         written with the symbols of :meth:`speeds`.
     parameters : ordered sequence of parameter Symbols (default: every other free symbol, sorted by name)
+
+    Examples
+    --------
+    >>> import sympy as sp
+    >>> from pmdyn.description.rotations import rot_y
+    >>> th, m, g = sp.symbols("theta m g")
+    >>> bob = Body("bob", m, sp.zeros(3), sp.Matrix([sp.sin(th), 0, -sp.cos(th)]), rot_y(th))
+    >>> pendulum = Mechanism("pendulum", (th,), (bob,), sp.Matrix([0, 0, -g]))
+    >>> pendulum.n, pendulum.k, pendulum.speeds()
+    (1, 0, (theta_d,))
     """
 
     name: str
@@ -184,11 +203,26 @@ _INERTIA_ENTRIES = {"xx": (0, 0), "yy": (1, 1), "zz": (2, 2), "xy": (0, 1), "xz"
 
 
 def inertia_symbols(prefix):
-    """A symmetric body-frame inertia tensor of six symbols ``<prefix>_xx`` ... ``<prefix>_yz``."""
+    """A symmetric body-frame inertia tensor of six symbols ``<prefix>_xx`` ... ``<prefix>_yz``.
+
+    Examples
+    --------
+    >>> I = inertia_symbols("I_p")
+    >>> I.shape, I[0, 1]
+    ((3, 3), I_p_xy)
+    """
     s = {k: sp.Symbol(f"{prefix}_{k}", real=True) for k in _INERTIA_ENTRIES}
     return sp.Matrix([[s["xx"], s["xy"], s["xz"]], [s["xy"], s["yy"], s["yz"]], [s["xz"], s["yz"], s["zz"]]])
 
 
 def inertia_values(prefix, inertia):
-    """The values of the symbols of :func:`inertia_symbols` for a numeric 3x3 inertia, by symbol name."""
+    """The values of the symbols of :func:`inertia_symbols` for a numeric 3x3 inertia, by symbol name.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> values = inertia_values("I_p", np.diag([1.0, 2.0, 3.0]))
+    >>> values["I_p_yy"], values["I_p_xy"]
+    (2.0, 0.0)
+    """
     return {f"{prefix}_{k}": float(inertia[r][c]) for k, (r, c) in _INERTIA_ENTRIES.items()}

@@ -10,21 +10,14 @@
 
 from .constrained import COND_LIMIT, BlockSolver, Formulation, Projection, multipliers, solve_spd
 
-_LAZY = {
+from ..lazy import exports as _exports
+
+_LAZY = {name: f".{module}" for name, module in {
     "Specification": "extended", "TaskSpace": "extended", "ActuatorSpace": "extended",
     "ActuatorKinematics": "extended", "models": "extended", "specification": "extended", "register": "extended",
     "extended_model": "extended", "ExtendedTask": "srspm", "ExtendedActuator": "srspm", "SixRSSTask": "six_rss",
     "SixRSSActuator": "six_rss",
-}
+}.items()}
 
 __all__ = ["COND_LIMIT", "BlockSolver", "Formulation", "Projection", "multipliers", "solve_spd", *_LAZY]
-
-
-def __getattr__(name):
-    if name in _LAZY:
-        import importlib
-
-        value = getattr(importlib.import_module(f"{__name__}.{_LAZY[name]}"), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = _exports(__name__, _LAZY, globals())

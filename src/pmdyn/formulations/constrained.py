@@ -42,7 +42,16 @@ def _inv(name, A, limit, context=""):
 
 
 def multipliers(M, h, G, J, gamma, Q=None, cond_limit=COND_LIMIT):
-    """Constrained forward dynamics with Lagrange multipliers. Returns (qdd, lambda)."""
+    """Constrained forward dynamics with Lagrange multipliers. Returns (qdd, lambda).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> # a unit point mass in the plane held on the line y = 0 (J = [0, 1]) under gravity -9.81 e_y
+    >>> qdd, lam = multipliers(np.eye(2), np.zeros(2), np.array([0.0, 9.81]), np.array([[0.0, 1.0]]), np.zeros(1))
+    >>> qdd.tolist(), lam.round(6).tolist()
+    ([0.0, 0.0], [9.81])
+    """
     f = -h - G if Q is None else Q - h - G
     try:
         L = np.linalg.cholesky(M)
@@ -188,7 +197,15 @@ class Projection:
 
 
 def solve_spd(Mx, bx, context=""):
-    """Solve M_x xdd = b_x for a symmetric positive-definite M_x, raising SingularityError otherwise."""
+    """Solve M_x xdd = b_x for a symmetric positive-definite M_x, raising SingularityError otherwise.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> xdd = solve_spd(np.array([[2.0, 1.0], [1.0, 4.0]]), np.array([3.0, 5.0]))
+    >>> bool(np.allclose(xdd, [1.0, 1.0], rtol=1e-14))
+    True
+    """
     try:
         L = np.linalg.cholesky(Mx)
     except np.linalg.LinAlgError:

@@ -19,8 +19,8 @@ limits. Every size (coordinates, constraints, task and actuator dimensions, inpu
 The specifications of the shipped mechanisms are registered by name (:func:`models`, :func:`specification`);
 :func:`register` adds another.
 
-Example
--------
+Examples
+--------
 >>> from pmdyn.formulations.extended import models, specification
 >>> {"six-rss", "srspm"} <= set(models())
 True
@@ -108,6 +108,13 @@ class Specification:
     To add a mechanism, build its ``Specification`` and :func:`register` it: ``simulate(model=name)``, the
     ``pmdyn`` command, :class:`~pmdyn.control.tracking.ComputedTorque` and
     :func:`~pmdyn.viz.mechanism.mechanism_scene` then accept it.
+
+    Examples
+    --------
+    >>> from pmdyn.formulations.extended import specification
+    >>> spec = specification("3rpr")
+    >>> spec.task_columns, spec.actuator_columns, spec.inputs
+    (('x', 'y', 'alpha'), ('rho_1', 'rho_2', 'rho_3'), 'forces')
     """
 
     name: str
@@ -221,7 +228,14 @@ _MODELS = {}
 
 def extended_model(spec, backend=None, **options) -> Model:
     """The generated model of a specification's description (kernels loaded once per process, backend and
-    description ``options``, e.g. the 6-RSS's ``coupler``)."""
+    description ``options``, e.g. the 6-RSS's ``coupler``).
+
+    Examples
+    --------
+    >>> model = extended_model("3rpr")
+    >>> model.n, model.k
+    (9, 6)
+    """
     spec = specification(spec)
     key = (spec.name, backend or "default", tuple(sorted(options.items())))
     if key not in _MODELS:
@@ -302,8 +316,8 @@ class ActuatorKinematics:
 
     A guard of the IK that fails raises :class:`~pmdyn.errors.KinematicsError` naming the leg and the reason.
 
-    Example
-    -------
+    Examples
+    --------
     >>> from pmdyn.formulations.extended import ActuatorKinematics
     >>> kin = ActuatorKinematics("srspm")
     >>> th, thd, thdd, J = kin([0, 0, 1.1, 0, 0, 0], [0, 0, 0.1, 0, 0, 0])
@@ -563,8 +577,8 @@ class TaskSpace(Extended):
     IK, kernels and block reduction, :func:`task_kernel`); :meth:`accelerations` is the numpy path, which the
     tests compare with it and which words the errors. ``compiled=False`` selects the numpy path throughout.
 
-    Example
-    -------
+    Examples
+    --------
     >>> from pmdyn.formulations.extended import TaskSpace
     >>> form = TaskSpace("six-rss")
     >>> y0 = form.initial_state([0, 0, 0.3, 0, 0, 0])
@@ -671,8 +685,8 @@ class ActuatorSpace(Extended):
     coordinates are tracked by Newton-Raphson from the last solution (thesis Method 3); :meth:`initial_state`
     starts the tracker on the closed-form IK branch of a task pose.
 
-    Example
-    -------
+    Examples
+    --------
     >>> from pmdyn.formulations.extended import ActuatorSpace
     >>> form = ActuatorSpace("srspm")
     >>> y0 = form.initial_state([0, 0, 1.1, 0, 0, 0])

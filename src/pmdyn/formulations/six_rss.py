@@ -70,8 +70,8 @@ class SixRSSTask(TaskSpace):
     :func:`pmdyn.mechanisms.six_rss.extended_mechanism`). ``compiled=False`` (older spelling ``fast=False``)
     selects the numpy path.
 
-    Example
-    -------
+    Examples
+    --------
     >>> from pmdyn.formulations.six_rss import SixRSSTask
     >>> tau, _ = SixRSSTask().inverse_dynamics(0.0, [0, 0, 0.3, 0, 0, 0], [0] * 6, [0] * 6)
     >>> tau.shape

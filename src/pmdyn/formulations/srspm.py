@@ -12,8 +12,8 @@ Both are :mod:`pmdyn.formulations.extended`'s :class:`~pmdyn.formulations.extend
 side and inverse dynamics run as one generated C function each (:func:`reduced_task_kernel`,
 :mod:`pmdyn.codegen.reduced`), which the tests compare with the numpy path.
 
-Example
--------
+Examples
+--------
 >>> from pmdyn.formulations.srspm import ExtendedTask
 >>> form = ExtendedTask()
 >>> y0 = form.initial_state([0, 0, 1.1, 0, 0, 0])

@@ -7,8 +7,8 @@ are the task coordinates (the platform pose ``x, y, alpha``) and which are actua
 :class:`~pmdyn.formulations.extended.ActuatorSpace`, :func:`pmdyn.simulate`, the ``pmdyn`` command,
 :class:`~pmdyn.control.tracking.ComputedTorque` and :func:`~pmdyn.viz.mechanism.mechanism_scene` then accept it.
 
-Example
--------
+Examples
+--------
 >>> from pmdyn.formulations.extended import TaskSpace
 >>> form = TaskSpace("3rpr")
 >>> form.n_indep, form.n_inputs, form.spec.actuated

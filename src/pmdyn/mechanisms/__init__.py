@@ -5,15 +5,8 @@
 * :mod:`pmdyn.mechanisms.six_rss` -- the 6-RSS (:class:`SixRSSParameters`)
 """
 
-_LAZY = {"SRSPMParameters": "srspm_parameters", "SixRSSParameters": "six_rss"}
+from ..lazy import exports as _exports
+
+_LAZY = {"SRSPMParameters": ".srspm_parameters", "SixRSSParameters": ".six_rss"}
 __all__ = list(_LAZY)
-
-
-def __getattr__(name):
-    if name in _LAZY:
-        import importlib
-
-        value = getattr(importlib.import_module(f"{__name__}.{_LAZY[name]}"), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = _exports(__name__, _LAZY, globals())

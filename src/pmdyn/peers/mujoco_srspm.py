@@ -64,13 +64,9 @@ from ..kinematics.rotations import cayley_rate_body
 from ..kinematics.srspm import ik, ik_velocity
 from ..mechanisms.srspm_parameters import SRSPMParameters
 
-try:  # the peer is optional (pip install -e '.[peers]')
-    import mujoco
-except ImportError as exc:  # pragma: no cover - depends on the environment
-    mujoco = None
-    IMPORT_ERROR = exc
-else:
-    IMPORT_ERROR = None
+from .common import optional, require
+
+mujoco, IMPORT_ERROR = optional("mujoco")
 
 __all__ = ["MujocoSRSPM", "MujocoRun", "build", "mjcf", "to_mujoco", "set_state", "from_mujoco", "legs",
            "set_forces", "forward", "task_acceleration", "loop_closure", "simulate", "available",
@@ -85,12 +81,6 @@ SOLIMP = (0.9999, 0.9999, 0.001, 0.5, 2.0)
 def available() -> bool:
     """True when ``mujoco`` is importable."""
     return mujoco is not None
-
-
-def _require():
-    if mujoco is None:
-        raise ImportError("pmdyn.peers.mujoco_srspm needs MuJoCo: pip install -e '.[peers]' "
-                          f"(PyPI name 'mujoco'); import failed with: {IMPORT_ERROR}")
 
 
 def _f(v) -> str:
@@ -189,7 +179,7 @@ def build(params: SRSPMParameters | None = None, *, dt=1e-4, integrator="RK4", s
     solimp : the loops' impedance, default :data:`SOLIMP` (d = 0.9999).
     tolerance, iterations : of the Newton constraint solver.
     """
-    _require()
+    require(__name__, "mujoco")
     P = params if params is not None else SRSPMParameters.thesis()
     solref = (2.0 * dt, 1.0) if solref is None else tuple(map(float, solref))
     xml = mjcf(P, dt=dt, integrator=integrator, solref=solref, solimp=solimp, tolerance=tolerance,
@@ -294,7 +284,7 @@ def set_forces(sys: MujocoSRSPM, forces=None, data=None):
 def forward(sys: MujocoSRSPM, x, xdot=None, forces=None):
     """``mj_forward`` at the pmdyn state: returns (qpos, qvel, qacc) (joint accelerations of the soft-constrained
     dynamics at a state that closes the loops exactly)."""
-    _require()
+    require(__name__, "mujoco")
     d = set_state(sys, x, xdot)
     set_forces(sys, forces, d)
     mujoco.mj_forward(sys.model, d)
@@ -349,7 +339,7 @@ class MujocoRun:
 def simulate(sys: MujocoSRSPM, x0, xdot0=None, *, t_end=1.0, forces=None, samples=100) -> MujocoRun:
     """Step the model (its own time step and integrator) from the pmdyn pose x0 (rates xdot0) under constant
     leg forces (N), recording every ``t_end / samples`` (a multiple of the step)."""
-    _require()
+    require(__name__, "mujoco")
     m = sys.model
     dt = float(m.opt.timestep)
     n = int(round(t_end / dt))

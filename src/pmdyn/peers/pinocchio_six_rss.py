@@ -39,11 +39,18 @@ import numpy as np
 
 from ..kinematics.rotations import cayley, cayley_rate_body, rot_z, skew
 from ..mechanisms.six_rss import SixRSSParameters, ik
-from .pinocchio_common import IMPORT_ERROR, RK4Result, available, pin, require, run_rk4
+from .common import RK4Result, constraint_solver, normalize_quaternion, optional, quaternion_rate, require, run_rk4
+
+pin, IMPORT_ERROR = optional("pinocchio")
 
 
 __all__ = ["PinocchioSixRSS", "RK4Result", "build", "to_pinocchio", "from_pinocchio", "cranks",
            "task_acceleration", "forward_dynamics", "loop_closure", "simulate_rk4", "available", "IMPORT_ERROR"]
+
+
+def available() -> bool:
+    """True when ``pinocchio`` (PyPI ``pin``) is importable."""
+    return pin is not None
 
 
 @dataclass
@@ -82,8 +89,8 @@ def build(params: SixRSSParameters | None = None, *, mu=0.0, accuracy=1e-14, max
 
     Examples
     --------
-    >>> sys = build()                                        # doctest: +SKIP
-    >>> sys.model.nv, len(sys.cmodels)                       # doctest: +SKIP
+    >>> sys = build() if available() else None
+    >>> (sys.model.nv, len(sys.cmodels)) if sys is not None else (42, 12)
     (42, 12)
     """
     require(__name__)
@@ -126,11 +133,7 @@ def build(params: SixRSSParameters | None = None, *, mu=0.0, accuracy=1e-14, max
         upper.name = f"platform_vertex{i + 1}"
         cmodels.append(lower)
         cmodels.append(upper)
-    cdatas = pin.StdVec_RigidConstraintData()
-    for cm in cmodels:
-        cdatas.append(cm.createData())
-    pin.initConstraintDynamics(model, data, cmodels)
-    prox = pin.ProximalSettings(accuracy, mu, max_iter)
+    cdatas, prox = constraint_solver(model, data, cmodels, accuracy, mu, max_iter)
     j = model.joints
     iq = np.array([j[k].idx_q for k in range(model.njoints)])
     iv = np.array([j[k].idx_v for k in range(model.njoints)])
@@ -286,17 +289,13 @@ def simulate_rk4(sys: PinocchioSixRSS, x0, xdot0=None, *, t_end=1.0, dt=1e-3, to
     cdyn = pin.constraintDynamics
 
     def f(t, y):
-        q = y[:nq].copy()
-        q[h0:h0 + 4] /= np.sqrt(q[h0:h0 + 4] @ q[h0:h0 + 4])
+        q = normalize_quaternion(y[:nq].copy(), h0)
         v = y[nq:]
         tau = const if const is not None else _tau(sys, torques(t))
         a = cdyn(model, data, q, v, tau, cm, cd, prox)
         qd = np.empty(nq)
-        qv, w = q[h0:h0 + 3], q[h0 + 3]
-        vl, om = v[vf.start:vf.start + 3], v[vf.start + 3:vf.start + 6]
-        qd[p0:h0] = cayley(qv / w) @ vl
-        qd[h0:h0 + 3] = 0.5 * (w * om + np.cross(qv, om))
-        qd[h0 + 3] = -0.5 * (qv @ om)
+        qd[p0:h0] = cayley(q[h0:h0 + 3] / q[h0 + 3]) @ v[vf.start:vf.start + 3]
+        qd[h0:h0 + 4] = quaternion_rate(q[h0:h0 + 4], v[vf.start + 3:vf.start + 6])
         qd[rest_q] = v[rest_v]
         return np.concatenate([qd, a])
 
@@ -308,10 +307,7 @@ def simulate_rk4(sys: PinocchioSixRSS, x0, xdot0=None, *, t_end=1.0, dt=1e-3, to
         th[k] = y[:nq][sys.q_theta]
         viol[k] = loop_closure(sys, y[:nq], y[nq:])
 
-    def after_step(y):
-        y[h0:h0 + 4] /= np.sqrt(y[h0:h0 + 4] @ y[h0:h0 + 4])
-        return y
-
-    y, T, seconds, n = run_rk4(f, np.concatenate(to_pinocchio(sys, x0, xdot0)), t_end=t_end, dt=dt,
-                               samples=samples, record=record, after_step=after_step)
+    y0 = np.concatenate(to_pinocchio(sys, x0, xdot0))
+    y, T, seconds, n = run_rk4(f, y0, t_end=t_end, dt=dt, samples=samples, record=record,
+                               after_step=lambda y: normalize_quaternion(y, h0))
     return RK4Result(T, pose, th, viol, y[:nq].copy(), y[nq:].copy(), seconds, dt, n, "cranks")

@@ -36,11 +36,18 @@ import numpy as np
 from ..kinematics.rotations import cayley, cayley_rate_body, skew
 from ..kinematics.srspm import ik, ik_velocity
 from ..mechanisms.srspm_parameters import SRSPMParameters
-from .pinocchio_common import IMPORT_ERROR, RK4Result, available, pin, require, run_rk4
+from .common import RK4Result, constraint_solver, normalize_quaternion, optional, quaternion_rate, require, run_rk4
+
+pin, IMPORT_ERROR = optional("pinocchio")
 
 
 __all__ = ["PinocchioSRSPM", "build", "to_pinocchio", "from_pinocchio", "task_acceleration", "forward_dynamics",
            "loop_closure", "project", "simulate_rk4", "RK4Result", "available", "IMPORT_ERROR"]
+
+
+def available() -> bool:
+    """True when ``pinocchio`` (PyPI ``pin``) is importable."""
+    return pin is not None
 
 
 @dataclass
@@ -110,11 +117,7 @@ def build(params: SRSPMParameters | None = None, *, baumgarte=(0.0, 0.0), mu=0.0
         cm.corrector.Kp[:] = kp
         cm.corrector.Kd[:] = kd
         cmodels.append(cm)
-    cdatas = pin.StdVec_RigidConstraintData()
-    for cm in cmodels:
-        cdatas.append(cm.createData())
-    pin.initConstraintDynamics(model, data, cmodels)
-    prox = pin.ProximalSettings(accuracy, mu, max_iter)
+    cdatas, prox = constraint_solver(model, data, cmodels, accuracy, mu, max_iter)
     j = model.joints
     iq = lambda jid: j[jid].idx_q  # noqa: E731
     iv = lambda jid: j[jid].idx_v  # noqa: E731
@@ -265,17 +268,12 @@ def simulate_rk4(sys: PinocchioSRSPM, x0, xdot0=None, *, t_end=1.0, dt=1e-3, for
     cdyn = pin.constraintDynamics
 
     def f(t, y):
-        q = y[:nq].copy()
-        q[h0:h1] /= np.sqrt(q[h0:h1] @ q[h0:h1])
+        q = normalize_quaternion(y[:nq].copy(), h0)
         v = y[nq:]
         a = cdyn(model, data, q, v, tau, cm, cd, prox)
         qd = np.empty(nq)
-        x, yy, z, w = q[h0:h1]
-        vl, om = v[vf.start:vf.start + 3], v[vf.start + 3:vf.start + 6]
-        qd[p0:p1] = _quat_matrix(q[h0:h1]) @ vl
-        qv = np.array([x, yy, z])
-        qd[h0:h0 + 3] = 0.5 * (w * om + np.cross(qv, om))
-        qd[h0 + 3] = -0.5 * (qv @ om)
+        qd[p0:p1] = _quat_matrix(q[h0:h1]) @ v[vf.start:vf.start + 3]
+        qd[h0:h1] = quaternion_rate(q[h0:h1], v[vf.start + 3:vf.start + 6])
         qd[legs_q] = v[legs_v]
         return np.concatenate([qd, a])
 
@@ -288,7 +286,7 @@ def simulate_rk4(sys: PinocchioSRSPM, x0, xdot0=None, *, t_end=1.0, dt=1e-3, for
         viol[k] = loop_closure(sys, y[:nq], y[nq:])
 
     def after_step(y):
-        y[h0:h1] /= np.sqrt(y[h0:h1] @ y[h0:h1])
+        normalize_quaternion(y, h0)
         if projection:
             qq, vv = project(sys, y[:nq], y[nq:])
             y = np.concatenate([qq, vv])

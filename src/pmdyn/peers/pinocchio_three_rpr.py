@@ -23,11 +23,18 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..mechanisms.three_rpr import ThreeRPRParameters, ik, ik_velocity
-from .pinocchio_common import IMPORT_ERROR, RK4Result, available, pin, require, run_rk4
+from .common import RK4Result, constraint_solver, optional, require, run_rk4
+
+pin, IMPORT_ERROR = optional("pinocchio")
 
 
 __all__ = ["PinocchioThreeRPR", "RK4Result", "build", "to_pinocchio", "forward_dynamics", "loop_closure",
            "simulate_rk4", "available", "IMPORT_ERROR"]
+
+
+def available() -> bool:
+    """True when ``pinocchio`` (PyPI ``pin``) is importable."""
+    return pin is not None
 
 
 @dataclass
@@ -81,11 +88,7 @@ def build(params: ThreeRPRParameters | None = None, *, mu=1e-10, accuracy=1e-15,
                                       pin.SE3(np.eye(3), np.r_[P.platform_points[i], 0.0]), pin.ReferenceFrame.LOCAL)
         cm.name = f"pivot{i + 1}"
         cmodels.append(cm)
-    cdatas = pin.StdVec_RigidConstraintData()
-    for cm in cmodels:
-        cdatas.append(cm.createData())
-    pin.initConstraintDynamics(model, data, cmodels)
-    prox = pin.ProximalSettings(accuracy, mu, max_iter)
+    cdatas, prox = constraint_solver(model, data, cmodels, accuracy, mu, max_iter)
     j = model.joints
     return PinocchioThreeRPR(P, model, data, cmodels, cdatas, prox, rz,
                              np.array([j[px].idx_q, j[py].idx_q, j[rz].idx_q]),

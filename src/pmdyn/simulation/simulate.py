@@ -1,8 +1,8 @@
 """The ``simulate`` API: one call from an initial pose to a trajectory of any registered mechanism
 (:func:`pmdyn.formulations.extended.models`: the SRSPM, the 6-RSS, ...) in any of its formulations.
 
-Example
--------
+Examples
+--------
 >>> from pmdyn.simulation import simulate
 >>> traj = simulate([0, 0, 0.3, 0, 0, 0], model="six-rss", t_end=0.05, samples=5)
 >>> traj.columns[:7], traj.legs.shape
@@ -47,6 +47,11 @@ def formulations(model="srspm") -> dict:
 
     >>> sorted(formulations("six-rss"))
     ['ecs-actuator', 'ecs-task']
+
+    Examples
+    --------
+    >>> sorted(formulations("3rpr"))
+    ['ecs-actuator', 'ecs-task']
     """
     spec = specification(model)
     if spec.formulations:
@@ -65,6 +70,13 @@ class Trajectory:
     integrated state of the formulation; ``checks`` (K, 3) the thesis's e1, e2, e3 (if requested); ``status``
     "ok", "stopped" (e.g. a singular configuration) or "interrupted" (Ctrl-C) with ``message``; integration
     statistics; ``model`` and ``columns``, the names of the task and actuated coordinates in the CSV.
+
+    Examples
+    --------
+    >>> import pmdyn
+    >>> traj = pmdyn.simulate([0.05, -0.05, 0.1], model="3rpr", t_end=0.02, samples=2)
+    >>> type(traj).__name__, traj.t.tolist(), traj.pose.shape, traj.columns[:4]
+    ('Trajectory', [0.0, 0.01, 0.02], (3, 3), ('x', 'y', 'alpha', 'rho_1'))
     """
 
     t: np.ndarray
@@ -120,7 +132,18 @@ class Trajectory:
 
 def read_csv(path):
     """Read a trajectory CSV written by :meth:`Trajectory.to_csv` (a ``# partial:`` line is skipped): returns a
-    dict of column arrays."""
+    dict of column arrays.
+
+    Examples
+    --------
+    >>> import io, os, tempfile, pmdyn
+    >>> traj = pmdyn.simulate([0.05, -0.05, 0.1], model="3rpr", t_end=0.02, samples=2)
+    >>> path = os.path.join(tempfile.mkdtemp(), "run.csv")
+    >>> traj.to_csv(path)
+    >>> columns = read_csv(path)
+    >>> columns["t"].tolist(), bool((columns["x"] == traj.pose[:, 0]).all())
+    ([0.0, 0.01, 0.02], True)
+    """
     with open(path, newline="") as fh:
         lines = [ln for ln in fh if not ln.startswith("#")]
     names = lines[0].strip().split(",") if lines else CSV_HEADER
@@ -137,6 +160,12 @@ def make_formulation(name="ecs-task", params=None, backend=None, compiled=True, 
     >>> from pmdyn.simulation import make_formulation
     >>> make_formulation("ecs-task", model="six-rss").n_indep
     6
+
+    Examples
+    --------
+    >>> form = make_formulation("ecs-task", model="3rpr")
+    >>> type(form).__name__, form.n_indep
+    ('TaskSpace', 3)
     """
     spec = specification(model)
     table = formulations(spec)

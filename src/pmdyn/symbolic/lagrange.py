@@ -191,6 +191,16 @@ def derive(mech: Mechanism, angular="rotation", simplify_mass=True) -> Dynamics:
     angular : "rotation" or "three_point", the angular-velocity Jacobian method
     simplify_mass : apply :func:`simplify_entry` to each entry of M and to each body's contribution to h
         (small expressions by construction)
+
+    Examples
+    --------
+    >>> import sympy as sp
+    >>> from pmdyn.description import Body, Mechanism, rot_y
+    >>> th, m, g, l = sp.symbols("theta m g l")
+    >>> bob = Body("bob", m, sp.zeros(3), l * sp.Matrix([sp.sin(th), 0, -sp.cos(th)]), rot_y(th))
+    >>> d = derive(Mechanism("pendulum", (th,), (bob,), sp.Matrix([0, 0, -g])))
+    >>> d.M[0, 0], d.G[0]
+    (l**2*m, g*l*m*sin(theta))
     """
     q = mech.coordinates
     qd = mech.speeds()
@@ -259,5 +269,13 @@ def mass_matrix_rate(M, q, qd):
 
 
 def count_ops(exprs):
-    """Total operation count of a collection of expressions (sympy's count_ops, visual=False)."""
+    """Total operation count of a collection of expressions (sympy's count_ops, visual=False).
+
+    Examples
+    --------
+    >>> import sympy as sp
+    >>> x, y = sp.symbols("x y")
+    >>> count_ops([x + y, x * y * 2])
+    3
+    """
     return int(sum(sp.count_ops(e) for e in exprs))

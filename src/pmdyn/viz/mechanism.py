@@ -12,8 +12,8 @@ without an entry gets a sphere at every body's centre of mass.
   :func:`~pmdyn.viz.meshcat_scene.animate` and :func:`~pmdyn.viz.still.still_image`
 * :func:`register_visuals` -- the look of another model
 
-Example
--------
+Examples
+--------
 >>> import numpy as np
 >>> from pmdyn.viz.mechanism import mechanism_frames, mechanism_scene
 >>> scene = mechanism_scene("six-rss")

@@ -1,15 +1,19 @@
-"""What the Pinocchio peers share: the optional import and its guard, the fixed-step RK4 run and its result.
+"""What the peers share: the optional import of their engine and its guard; for the Pinocchio peers the
+constraint solver set-up, the free flyer's quaternion, the fixed-step RK4 run and its result.
 
 :mod:`pmdyn.peers.pinocchio_srspm`, :mod:`pmdyn.peers.pinocchio_six_rss` and
 :mod:`pmdyn.peers.pinocchio_three_rpr` each build a closed-loop model and a right-hand side ``f(t, y)`` of the
 plain vector ODE in Pinocchio's ``(q, v)``; :func:`run_rk4` steps it with :func:`pmdyn.ode.rk4_step` (so
 there is one RK4 in the package), applies the peer's per-step correction (a renormalised quaternion, a
 projection onto the loop-closure manifold) and records ``samples + 1`` outputs (``samples`` intervals, as in
-:func:`pmdyn.simulate`). The peers keep a module-level ``pin`` (this module's) for their own calls.
+:func:`pmdyn.simulate`). Each peer imports its engine through :func:`optional` into a module-level ``pin`` (or
+``mujoco``) for its own calls; :func:`available` and :func:`require` name the engine they ask about.
 """
 
 from __future__ import annotations
 
+import functools
+import importlib
 import time
 from dataclasses import dataclass
 
@@ -17,40 +21,97 @@ import numpy as np
 
 from ..ode import rk4_step
 
-try:  # the peer is optional (pip install -e '.[peers]')
-    import pinocchio as pin
-except ImportError as exc:  # pragma: no cover - depends on the environment
-    pin = None
-    IMPORT_ERROR = exc
-else:
-    IMPORT_ERROR = None
-
-__all__ = ["RK4Result", "available", "require", "output_steps", "run_rk4", "pin", "IMPORT_ERROR"]
-
-
-def available() -> bool:
-    """True when ``pinocchio`` (PyPI ``pin``) is importable.
+@functools.cache
+def optional(name):
+    """``(module, None)`` if the engine ``name`` imports, else ``(None, the ImportError)`` (imported once).
 
     Examples
     --------
-    >>> from pmdyn.peers import pinocchio_common
-    >>> isinstance(pinocchio_common.available(), bool)
+    >>> optional("no_such_engine")[0] is None
     True
     """
-    return pin is not None
+    try:  # the peers are optional (pip install -e '.[peers]')
+        return importlib.import_module(name), None
+    except ImportError as exc:  # pragma: no cover - depends on the environment
+        return None, exc
 
 
-def require(module: str = __name__):
-    """Raise ImportError, naming ``module`` (the peer that needs it), when Pinocchio is not importable.
+#: engine -> its PyPI name
+PYPI = {"pinocchio": "pin", "mujoco": "mujoco"}
+
+__all__ = ["RK4Result", "optional", "available", "require", "constraint_solver", "normalize_quaternion",
+           "quaternion_rate", "output_steps", "run_rk4", "PYPI"]
+
+
+def available(engine="pinocchio") -> bool:
+    """True when the peer engine (``"pinocchio"``, PyPI ``pin``; ``"mujoco"``) is importable.
 
     Examples
     --------
-    >>> from pmdyn.peers.pinocchio_common import available, require
+    >>> isinstance(available(), bool), isinstance(available("mujoco"), bool)
+    (True, True)
+    """
+    return optional(engine)[0] is not None
+
+
+def require(module: str = __name__, engine="pinocchio"):
+    """Raise ImportError, naming ``module`` (the peer that needs it), when ``engine`` is not importable.
+
+    Examples
+    --------
     >>> require("pmdyn.peers.pinocchio_srspm") if available() else None
     """
-    if pin is None:
-        raise ImportError(f"{module} needs Pinocchio: pip install -e '.[peers]' "
-                          f"(PyPI name 'pin'); import failed with: {IMPORT_ERROR}")
+    error = optional(engine)[1]
+    if error is not None:
+        raise ImportError(f"{module} needs {'Pinocchio' if engine == 'pinocchio' else 'MuJoCo'}: pip install -e "
+                          f"'.[peers]' (PyPI name {PYPI[engine]!r}); import failed with: {error}")
+
+
+def constraint_solver(model, data, cmodels, accuracy, mu, max_iter):
+    """``(cdatas, prox)``: the loop constraints' data and the proximal settings, after
+    ``pin.initConstraintDynamics`` (the common end of the Pinocchio peers' ``build``).
+
+    Examples
+    --------
+    >>> pin = optional("pinocchio")[0]
+    >>> if pin is not None:
+    ...     m = pin.Model()
+    ...     cdatas, prox = constraint_solver(m, m.createData(), pin.StdVec_RigidConstraintModel(), 1e-14, 0.0, 10)
+    ...     assert len(cdatas) == 0
+    """
+    pin = optional("pinocchio")[0]
+    cdatas = pin.StdVec_RigidConstraintData()
+    for cm in cmodels:
+        cdatas.append(cm.createData())
+    pin.initConstraintDynamics(model, data, cmodels)
+    return cdatas, pin.ProximalSettings(accuracy, mu, max_iter)
+
+
+def normalize_quaternion(y, start):
+    """Scale ``y[start:start + 4]`` (a free flyer's quaternion) to unit length, in place; returns y.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> normalize_quaternion(np.array([0.0, 0.0, 0.0, 2.0]), 0).tolist()
+    [0.0, 0.0, 0.0, 1.0]
+    """
+    y[start:start + 4] /= np.sqrt(y[start:start + 4] @ y[start:start + 4])
+    return y
+
+
+def quaternion_rate(quat, omega):
+    """``d quat / dt`` of the quaternion ``(x, y, z, w)`` under the body angular velocity omega:
+    ``quat (x) (0, omega) / 2``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> quaternion_rate(np.array([0.0, 0.0, 0.0, 1.0]), np.array([0.0, 0.0, 2.0])).tolist()
+    [0.0, 0.0, 1.0, -0.0]
+    """
+    qv, w = quat[:3], quat[3]
+    return np.r_[0.5 * (w * omega + np.cross(qv, omega)), -0.5 * (qv @ omega)]
 
 
 @dataclass

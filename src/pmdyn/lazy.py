@@ -1,0 +1,32 @@
+"""Names a package exports and imports on first use (``import pmdyn`` stays light).
+
+The one implementation behind the ``__getattr__`` of :mod:`pmdyn`, :mod:`pmdyn.formulations` and
+:mod:`pmdyn.mechanisms`.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+__all__ = ["exports"]
+
+
+def exports(package: str, table: dict, namespace: dict):
+    """A module ``__getattr__`` importing ``table[name]`` (a module path, absolute or relative to ``package``)
+    on first access of ``name`` and caching it in the package's ``namespace`` (its ``globals()``).
+
+    Examples
+    --------
+    >>> namespace = {}
+    >>> getattr_ = exports("pmdyn", {"condition_number": ".numerics"}, namespace)
+    >>> getattr_("condition_number").__name__, "condition_number" in namespace
+    ('condition_number', True)
+    """
+    def __getattr__(name):
+        if name in table:
+            value = getattr(importlib.import_module(table[name], package), name)
+            namespace[name] = value
+            return value
+        raise AttributeError(f"module {package!r} has no attribute {name!r}")
+
+    return __getattr__
