@@ -70,6 +70,8 @@ def task(value, name, labels, order=0):
     shape ``(len(labels),)``; a platform pose (labels x, y, z, c1, c2, c3) is checked by :func:`pose`. Raises
     :class:`~pmdyn.errors.PoseError`.
 
+    Examples
+    --------
     >>> task([1, 2], "x0", ("s", "phi")).tolist()
     [1.0, 2.0]
     """

@@ -41,7 +41,17 @@ BACKENDS = ("c", "python")
 
 @dataclass(frozen=True)
 class Block:
-    """The layout of one output inside the kernel's flat result vector."""
+    """The layout of one output inside the kernel's flat result vector.
+
+    Examples
+    --------
+    >>> import sympy as sp
+    >>> x = sp.Symbol("x")
+    >>> kern = generate("doc-example", "diag", [("x", [x])], [("D", sp.diag(x, 2 * x), True)], backend="python")
+    >>> block = kern.blocks["D"]
+    >>> block.shape, block.dense(kern(1.5)).tolist()
+    ((2, 2), [[1.5, 0.0], [0.0, 3.0]])
+    """
 
     name: str
     shape: tuple
@@ -246,6 +256,14 @@ def lower(name, inputs, outputs, func="kernel", prologue=()):
     Returns a dict with the blocks, the C and Python sources, the raw and CSE'd operation counts and the
     time of each step; :func:`generate` writes these sources, and the book uses it to measure the size of
     single objects (e.g. M alone) the way the thesis's Tables 4.1 and 5.1 do.
+
+    Examples
+    --------
+    >>> import sympy as sp
+    >>> x, y = sp.symbols("x y")
+    >>> low = lower("demo", [("x", [x]), ("y", [y])], [("f", sp.Matrix([x * y, x + y]), False)])
+    >>> [b.name for b in low["blocks"]]
+    ['f']
     """
     first = inputs[0][1] if inputs else ()
     blocks, exprs = _layout(outputs, first)
@@ -290,6 +308,15 @@ def generate(key, name, inputs, outputs, backend=None, prologue=()):
     outputs : list of (name, sympy Matrix, symmetric) or a callable returning it
     prologue : ordered (symbol, expression) definitions the outputs use (:func:`lower`), or a callable
         returning them (called after ``outputs``, only when the kernel is generated)
+
+    Examples
+    --------
+    >>> import sympy as sp
+    >>> x, y = sp.symbols("x y")
+    >>> kern = generate("doc-example", "demo", [("x", [x]), ("y", [y])],
+    ...                 [("f", sp.Matrix([x * y, x + y]), False)], backend="python")
+    >>> kern(2.0, 3.0).tolist()
+    [6.0, 5.0]
     """
     backend = _requested_backend(backend)
     want_c = backend in ("auto", "c")
@@ -346,6 +373,14 @@ class Kernel:
     """A loaded kernel: ``kernel(*inputs)`` returns the flat vector of computed entries.
 
     ``kernel.block(name)`` describes where an output sits; ``kernel.dense(name, flat)`` scatters it.
+
+    Examples
+    --------
+    >>> import sympy as sp
+    >>> x = sp.Symbol("x")
+    >>> kern = generate("doc-example", "square", [("x", [x])], [("f", sp.Matrix([x ** 2]), False)], backend="python")
+    >>> type(kern).__name__, kern.kind, kern(3.0).tolist()
+    ('Kernel', 'python', [9.0])
     """
 
     def __init__(self, entry: Path, meta: dict):

@@ -61,6 +61,13 @@ class ReferenceTrajectory:
     ``position(t)`` returns the platform centre, its rate and acceleration (each shape (3,)); with
     ``task=True`` it returns the whole task-coordinate vectors instead (any mechanism's, e.g. a planar one's
     (x, y, phi)), see :func:`task_trajectory`.
+
+    Examples
+    --------
+    >>> ref = circle(radius=0.05, height=0.35)                  # a ReferenceTrajectory
+    >>> x, xd, xdd = ref(0.0)
+    >>> type(ref).__name__, x.shape, ref.breakpoints
+    ('ReferenceTrajectory', (6,), ())
     """
 
     name: str
@@ -88,6 +95,8 @@ def task_trajectory(name, duration, position, breakpoints=()):
     """A reference in any mechanism's task coordinates: ``position(t) -> (x_d, xd_d, xdd_d)``, arrays of the
     task dimension (e.g. a planar manipulator's (x, y, phi)).
 
+    Examples
+    --------
     >>> import numpy as np
     >>> from pmdyn.control.tracking import task_trajectory
     >>> ref = task_trajectory("still", 1.0, lambda t: (np.array([0.1, 0.2, 0.0]), np.zeros(3), np.zeros(3)))
@@ -111,6 +120,12 @@ def circle(radius=0.3, height=1.0, period=math.pi):
 
     Defaults: radius 0.3 m at z = 1 m, one revolution in pi s, starting at (-r, 0, z), clockwise seen from +z.
     (The thesis text says radius 0.4 m in 1.57 s.)
+
+    Examples
+    --------
+    >>> x, xd, xdd = circle()(0.0)
+    >>> x.tolist()                                             # starts at (-r, 0, z)
+    [-0.3, 0.0, 1.0, 0.0, 0.0, 0.0]
     """
     w = 2.0 * math.pi / period
     return ReferenceTrajectory("circle", period,
@@ -119,7 +134,14 @@ def circle(radius=0.3, height=1.0, period=math.pi):
 
 def lissajous(duration=math.pi):
     """The thesis's 3-D Lissajous curve (§7.2.2, Table A.2): ``x = 0.4 sin(2t - pi/2)``, ``y = 0.2 sin(8t)``,
-    ``z = 1 + (0.4/3) sin(4t - pi/2)``; run for pi s by default (one period)."""
+    ``z = 1 + (0.4/3) sin(4t - pi/2)``; run for pi s by default (one period).
+
+    Examples
+    --------
+    >>> ref = lissajous()
+    >>> bool(abs(ref(0.0)[0][0] + 0.4) < 1e-15), len(ref(0.0))
+    (True, 3)
+    """
     return ReferenceTrajectory("lissajous", duration,
                                _sines([0.4, 0.2, 0.4 / 3], [2.0, 8.0, 4.0], [math.pi / 2, 0.0, math.pi / 2], [0, 0, 1.0]))
 
@@ -131,7 +153,14 @@ def rectangle(side_time=1.0, corners=RECTANGLE_CORNERS, height=1.0):
     """Straight sides at constant speed through ``corners`` (m, in the plane z = ``height``) and back to the
     first, ``side_time`` s per side; ``xdd_d = 0``, the velocity jumps at the corners (right-continuous).
     Periodic beyond one lap. Default: the companion code's (0.5, 0.5) -> (-0.5, 0.5) -> (-0.5, -0.5) ->
-    (0.5, -0.5) -> (0.5, 0.5)."""
+    (0.5, -0.5) -> (0.5, 0.5).
+
+    Examples
+    --------
+    >>> ref = rectangle()
+    >>> ref(0.0)[0][:3].tolist(), ref.duration
+    ([0.5, 0.5, 1.0], 4.0)
+    """
     side_time = float(side_time)
     if not side_time > 0 or not math.isfinite(side_time):
         raise ParameterError(f"side_time must be a positive number of seconds, got {side_time!r}")
@@ -154,7 +183,15 @@ def rectangle(side_time=1.0, corners=RECTANGLE_CORNERS, height=1.0):
 
 def error_ode_solution(t, e0, ed0, kp=KP):
     """The critically damped error ``e(t) = (e0 + (ed0 + w e0) t) exp(-w t)``, ``w = sqrt(kp)``
-    (solution of ``e'' + 2 w e' + w^2 e = 0``); ``t`` shape (K,), ``e0, ed0`` shape (6,); returns (K, 6)."""
+    (solution of ``e'' + 2 w e' + w^2 e = 0``); ``t`` shape (K,), ``e0, ed0`` shape (6,); returns (K, 6).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> e = error_ode_solution(np.array([0.0, 1.0]), np.ones(6), np.zeros(6), kp=4.0)
+    >>> e.shape, e[0].tolist() == [1.0] * 6, bool(np.allclose(e[1], 3 * np.exp(-2.0)))
+    ((2, 6), True, True)
+    """
     w = math.sqrt(kp)
     t = np.asarray(t, float)[:, None]
     return (np.asarray(e0) + (np.asarray(ed0) + w * np.asarray(e0)) * t) * np.exp(-w * t)
@@ -283,7 +320,16 @@ class ComputedTorque:
 # ---- closed loop ---------------------------------------------------------------------------------------
 @dataclass
 class TrackingResult:
-    """A closed-loop run; arrays sampled at ``t`` (K,)."""
+    """A closed-loop run; arrays sampled at ``t`` (K,).
+
+    Examples
+    --------
+    >>> from pmdyn.formulations.srspm import ExtendedTask
+    >>> ref = circle()
+    >>> res = simulate_tracking(ComputedTorque(ExtendedTask(), ref), *ref(0.0)[:2], t_end=0.01, samples=1)
+    >>> type(res).__name__, res.pose.shape, res.forces.shape
+    ('TrackingResult', (2, 6), (2, 6))
+    """
 
     t: np.ndarray              # s
     pose: np.ndarray           # (K, 6) actual pose
@@ -318,6 +364,15 @@ def simulate_tracking(controller, x0, xdot0=None, t_end=None, samples=314, metho
     integration restarts at the reference's breakpoints (corners of the rectangle).
     Outputs at ``samples + 1`` equally spaced times in [0, t_end] (``samples`` output intervals, as in
     :func:`pmdyn.simulate`; default ``t_end``: the trajectory's duration).
+
+    Examples
+    --------
+    >>> from pmdyn.control.tracking import ComputedTorque, simulate_tracking, circle
+    >>> from pmdyn.formulations.srspm import ExtendedTask
+    >>> ref = circle()
+    >>> res = simulate_tracking(ComputedTorque(ExtendedTask(), ref), *ref(0.0)[:2], t_end=0.02, samples=2)
+    >>> res.t.tolist(), res.pose.shape                          # samples intervals: samples + 1 outputs
+    ([0.0, 0.01, 0.02], (3, 6))
     """
     if not isinstance(controller, ComputedTorque):
         raise ParameterError(f"controller must be a ComputedTorque, got {type(controller).__name__}")

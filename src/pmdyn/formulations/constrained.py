@@ -74,7 +74,17 @@ def multipliers(M, h, G, J, gamma, Q=None, cond_limit=COND_LIMIT):
 
 class BlockSolver:
     """Solves J_y z = b for the square dependent-coordinate block J_y of a constraint Jacobian, using its
-    block-diagonal structure (found once from the sparsity pattern) when it has one."""
+    block-diagonal structure (found once from the sparsity pattern) when it has one.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> # J_y = diag(2, 4) given by its nonzero pattern (rows, cols) over the dependent columns 0 and 1
+    >>> solver = BlockSolver(np.array([0, 1]), np.array([0, 1]), 2, np.array([0, 1]))
+    >>> solve = solver.inverse(np.diag([2.0, 4.0]))
+    >>> solve(np.array([2.0, 4.0])).tolist()
+    [1.0, 1.0]
+    """
 
     def __init__(self, rows, cols, n_rows, dep):
         dep = np.asarray(dep)
@@ -144,7 +154,16 @@ class BlockSolver:
 
 class Projection:
     """The split of coordinates into independent (``indep``) and dependent ones, with the block solver of
-    the dependent part of the constraint Jacobian (whose sparsity pattern is given by ``rows, cols``)."""
+    the dependent part of the constraint Jacobian (whose sparsity pattern is given by ``rows, cols``).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> # three coordinates, q_0 independent, one constraint q_1 + q_2 - q_0 = 0 and one q_2 = 0 (J rows)
+    >>> proj = Projection(3, [0], np.array([0, 0, 0, 1]), np.array([0, 1, 2, 2]), 2)
+    >>> proj.indep.tolist(), proj.dep.tolist()
+    ([0], [1, 2])
+    """
 
     def __init__(self, n, indep, rows, cols, n_constraints):
         self.n = n
@@ -234,7 +253,18 @@ class Formulation:
     A subclass defines ``n_indep`` (the state is ``(x, xdot)``, ``2 n_indep`` numbers), ``_accelerations(t, y,
     forces)`` and, if it has a faster one, ``rhs_unchecked``. :meth:`rhs` and :meth:`accelerations` check
     their arguments and results once per call; :meth:`rhs_unchecked` is the integrator's right-hand side,
-    which skips them (the integrators check their state and every derivative themselves)."""
+    which skips them (the integrators check their state and every derivative themselves).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pmdyn.formulations.extended import TaskSpace
+    >>> form = TaskSpace("3rpr")                                 # a Formulation
+    >>> y0 = form.initial_state([0.05, -0.05, 0.1])
+    >>> xdd = form.accelerations(0.0, y0)[0]                     # (t, state, inputs=None)
+    >>> bool(np.allclose(form.rhs(0.0, y0)[3:], xdd, rtol=1e-9, atol=1e-9))    # compiled vs numpy path
+    True
+    """
 
     n_indep = 6
 

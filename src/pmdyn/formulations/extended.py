@@ -182,6 +182,8 @@ _REGISTRY: dict = {}
 def register(spec: Specification, replace=False):
     """Add a mechanism's specification to the registry (:func:`models`); returns it.
 
+    Examples
+    --------
     >>> from pmdyn.formulations.extended import register, specification
     >>> register(specification("srspm")) is specification("srspm")
     True
@@ -198,6 +200,8 @@ def register(spec: Specification, replace=False):
 def specification(model) -> Specification:
     """The :class:`Specification` of a model name (see :func:`models`), or ``model`` itself if it is one.
 
+    Examples
+    --------
     >>> from pmdyn.formulations.extended import specification
     >>> specification("srspm").actuated
     ('l_1', 'l_2', 'l_3', 'l_4', 'l_5', 'l_6')
@@ -214,6 +218,8 @@ def specification(model) -> Specification:
 def models() -> dict:
     """Every registered model: {name: :class:`Specification`} (the shipped ones loaded on first call).
 
+    Examples
+    --------
     >>> from pmdyn.formulations.extended import models
     >>> models()["srspm"].title
     'semi-regular Stewart platform manipulator (6-UPS)'

@@ -94,7 +94,15 @@ class SixRSSTask(TaskSpace):
 
 class SixRSSActuator(ActuatorSpace):
     """6-RSS ECS mapped to actuator space: the state is (theta, thetadot), the crank angles
-    (:class:`~pmdyn.formulations.extended.ActuatorSpace` on :data:`SPEC`)."""
+    (:class:`~pmdyn.formulations.extended.ActuatorSpace` on :data:`SPEC`).
+
+    Examples
+    --------
+    >>> act = SixRSSActuator()
+    >>> y0 = act.initial_state([0, 0, 0.3, 0, 0, 0])           # the crank angles and their rates
+    >>> y0.shape, act.n_inputs
+    ((12,), 6)
+    """
 
     name = "six-rss-actuator"
 

@@ -84,6 +84,16 @@ class ExtendedTask(TaskSpace):
 
     ``compiled=False`` selects the numpy path (``fast=`` is its older spelling). :meth:`inverse_dynamics`
     returns the leg forces (N) and the task-space force Q_x.
+
+    Examples
+    --------
+    >>> task = ExtendedTask()
+    >>> y0 = task.initial_state([0, 0, 1.1, 0, 0, 0])
+    >>> bool(task.rhs(0.0, y0)[8] < 0)                          # from rest the platform falls
+    True
+    >>> forces, _ = task.inverse_dynamics(0.0, [0, 0, 1.1, 0, 0, 0], [0] * 6, [0] * 6)
+    >>> bool((forces > 0).all())                               # holding it up takes pushing legs
+    True
     """
 
     name = "ecs-task"
@@ -94,7 +104,15 @@ class ExtendedTask(TaskSpace):
 
 class ExtendedActuator(ActuatorSpace):
     """The SRSPM's ECS mapped to actuator space: the state is (l, ldot), the leg lengths. The dependent
-    coordinates (pose, U-joint angles) are tracked by Newton-Raphson from the last solution (thesis Method 3)."""
+    coordinates (pose, U-joint angles) are tracked by Newton-Raphson from the last solution (thesis Method 3).
+
+    Examples
+    --------
+    >>> act = ExtendedActuator()
+    >>> y0 = act.initial_state([0, 0, 1.1, 0, 0, 0])           # the leg lengths and their rates
+    >>> y0.shape, bool(abs(act.pose(act.configuration(y0[:6]))[2] - 1.1) < 1e-12)
+    ((12,), True)
+    """
 
     name = "ecs-actuator"
 

@@ -253,19 +253,20 @@ class ConfigurationModel(Model):
         self.derivation_seconds["total"] = time.perf_counter() - t0
         return d
 
-    def _values(self, q, qd, p, u=()):
+    def _values(self, q, qd, u, p):
         m = self.mechanism
         vals = dict(zip(m.coordinates, map(float, q)))
         vals.update(zip(m.speeds(), map(float, qd)))
-        vals.update(zip(m.inputs, map(float, u) if len(u) else [0.0] * len(m.inputs)))
+        vals.update(zip(m.inputs, map(float, u) if u is not None and len(u) else [0.0] * len(m.inputs)))
         vals.update(zip(m.parameters, map(float, p)))
         return vals
 
-    def reference(self, q, qd, p, u=()):
-        """M, h, G, Q, J, gamma from the plain symbolic expressions (graph evaluation, no CSE, no codegen)."""
+    def reference(self, q, qd, u, p):
+        """M, h, G, Q, J, gamma from the plain symbolic expressions (graph evaluation, no CSE, no codegen);
+        the arguments in the order of :meth:`~pmdyn.codegen.model.Model.evaluate` (u None: zero)."""
         d = self.dynamics
         mats = [d.M, d.h, d.G, d.Q, d.J, d.gamma]
-        flat = evaluate_graph([e for mat in mats for e in mat], self._values(q, qd, p, u))
+        flat = evaluate_graph([e for mat in mats for e in mat], self._values(q, qd, u, p))
         out, k = [], 0
         for mat in mats:
             size = mat.rows * mat.cols
@@ -276,7 +277,7 @@ class ConfigurationModel(Model):
 
     def reference_energy(self, q, qd, p):
         d = self.dynamics
-        T, V = evaluate_graph([d.T, d.V], self._values(q, qd, p))
+        T, V = evaluate_graph([d.T, d.V], self._values(q, qd, None, p))
         return T, V
 
 

@@ -583,6 +583,17 @@ def forward_kinematics(params, legs, *, seed=GENERIC_SEED, real_tol=REAL_TOL, ac
         Bad leg lengths (names the leg and the cause).
     HomotopyError
         If the generic start instance does not have 40 solutions (never for the default seed).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pmdyn.mechanisms.srspm_parameters import SRSPMParameters
+    >>> from pmdyn.kinematics.srspm import ik
+    >>> P = SRSPMParameters.thesis()
+    >>> x = np.array([0.02, -0.01, 1.1, 0.01, 0.0, 0.02])
+    >>> found = forward_kinematics(P, ik(P, x)[0])   # doctest: +SKIP  (seconds: run by tests/test_srspm_fk.py)
+    >>> bool(np.min(np.abs(found.poses - x).max(axis=1)) < 1e-9)     # doctest: +SKIP
+    True
     """
     from ..mechanisms.srspm_parameters import SRSPMParameters
 

@@ -56,6 +56,12 @@ class SixRSSParameters:
     link (kg m^2); ``crank_com`` / ``coupler_com`` the COM distance from the lower end of the link (m);
     the platform mass and inertia about its centre; ``gravity`` (m/s^2, along ``-z``).
     Geometry inputs ``r_b, r_t, gamma_b, gamma_t`` are kept for the tables.
+
+    Examples
+    --------
+    >>> P = SixRSSParameters.thesis()
+    >>> P.base_points.shape, P.platform_points.shape, P.gravity
+    ((6, 3), (6, 3), 9.8)
     """
 
     base_points: np.ndarray

@@ -176,6 +176,15 @@ class SRSPMParameters:
     -----
     Arrays are stored as read-only float64 copies. Equality compares every field exactly; the hash is
     consistent with it, so an instance can key a cache.
+
+    Examples
+    --------
+    >>> from pmdyn.mechanisms.srspm_parameters import SRSPMParameters
+    >>> P = SRSPMParameters.thesis()
+    >>> P.base_points.shape, P.gravity
+    ((6, 3), 9.8)
+    >>> SRSPMParameters.from_json(P.to_json()) == P
+    True
     """
 
     base_points: np.ndarray

@@ -47,7 +47,15 @@ def reduce_trig(e):
 
 def simplify_entry(e):
     """Cheap, predictable simplification of one entry: trigonometric reduction (sin^2 + cos^2 = 1),
-    rational cancelling, then collecting; the smaller of the result and the input is returned."""
+    rational cancelling, then collecting; the smaller of the result and the input is returned.
+
+    Examples
+    --------
+    >>> import sympy as sp
+    >>> x = sp.Symbol("x")
+    >>> simplify_entry(sp.sin(x) ** 2 + sp.cos(x) ** 2 + x)
+    x + 1
+    """
     e = sp.sympify(e)
     if e.is_number or e == 0:
         return e
@@ -65,7 +73,17 @@ def simplify_entry(e):
 
 
 def linear_jacobian(body: Body, q):
-    """Jv = d(position)/dq, 3 x n."""
+    """Jv = d(position)/dq, 3 x n.
+
+    Examples
+    --------
+    >>> import sympy as sp
+    >>> from pmdyn.description import Body, rot_z
+    >>> th, l = sp.symbols("theta l")
+    >>> bob = Body("bob", 1, sp.zeros(3), l * sp.Matrix([sp.cos(th), sp.sin(th), 0]), rot_z(th))
+    >>> linear_jacobian(bob, [th]).T.tolist()
+    [[-l*sin(theta), l*cos(theta), 0]]
+    """
     return sp.Matrix(body.position).jacobian(list(q))
 
 
@@ -76,6 +94,15 @@ def angular_jacobian(body: Body, q, method="rotation"):
     ``method="three_point"``: from the velocities of three non-collinear body points (thesis Sec. 3.2,
     after Angeles): with P the matrix of the points relative to their centroid, dP = Omega P and
     vect(dP) = D omega with D = (tr(P) I - P)/2, so omega_world = D^-1 vect(dP); rotated into the body frame.
+
+    Examples
+    --------
+    >>> import sympy as sp
+    >>> from pmdyn.description import Body, rot_z
+    >>> th = sp.Symbol("theta")
+    >>> bob = Body("bob", 1, sp.zeros(3), sp.zeros(3, 1), rot_z(th))
+    >>> angular_jacobian(bob, [th]).T.tolist()            # a turn about z
+    [[0, 0, 1]]
     """
     q = list(q)
     R = sp.Matrix(body.rotation)
@@ -165,7 +192,18 @@ def _cse_cost(exprs):
 
 @dataclass
 class Dynamics:
-    """The symbolic coefficients of a mechanism (dense sympy matrices; zero entries are exact zeros)."""
+    """The symbolic coefficients of a mechanism (dense sympy matrices; zero entries are exact zeros).
+
+    Examples
+    --------
+    >>> import sympy as sp
+    >>> from pmdyn.description import Body, Mechanism, rot_y
+    >>> th, m, g = sp.symbols("theta m g")
+    >>> bob = Body("bob", m, sp.zeros(3), sp.Matrix([sp.sin(th), 0, -sp.cos(th)]), rot_y(th))
+    >>> d = derive(Mechanism("pendulum", (th,), (bob,), sp.Matrix([0, 0, -g])))
+    >>> type(d).__name__, d.V
+    ('Dynamics', -g*m*cos(theta))
+    """
 
     mechanism: Mechanism
     q: tuple
@@ -252,6 +290,13 @@ def christoffel_coriolis(M, q, qd):
     """The Coriolis matrix of thesis Eq. 4.6: C_ij = 1/2 sum_k (dM_ij/dq_k + dM_ik/dq_j - dM_jk/dq_i) qd_k.
 
     Builds all n^3 partial derivatives of M: use it for small systems and for size comparisons only.
+
+    Examples
+    --------
+    >>> import sympy as sp
+    >>> q, qd = sp.symbols("q qd")
+    >>> christoffel_coriolis(sp.Matrix([[q ** 2]]), [q], [qd])
+    Matrix([[q*qd]])
     """
     q = list(q)
     n = len(q)
@@ -264,7 +309,15 @@ def christoffel_coriolis(M, q, qd):
 
 
 def mass_matrix_rate(M, q, qd):
-    """dM/dt = sum_k dM/dq_k qd_k."""
+    """dM/dt = sum_k dM/dq_k qd_k.
+
+    Examples
+    --------
+    >>> import sympy as sp
+    >>> q, qd = sp.symbols("q qd")
+    >>> mass_matrix_rate(sp.Matrix([[q ** 2]]), [q], [qd])
+    Matrix([[2*q*qd]])
+    """
     return sum((M.diff(qk) * qdk for qk, qdk in zip(q, qd)), sp.zeros(*M.shape))
 
 

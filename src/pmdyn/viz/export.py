@@ -58,6 +58,12 @@ def write_bundle(directory, name=BUNDLE_NAME):
 
     Its licence notices go beside it as ``<name>.LICENSE.txt``, and the scene pages' shared replay script as
     :data:`PLAYER_NAME`. Returns the bundle's path.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> os.path.basename(write_bundle(tempfile.mkdtemp()))
+    'meshcat.min.js'
     """
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
@@ -184,6 +190,15 @@ def export_html(scene, animation_or_pose, path, *, js_url=BUNDLE_NAME, title=Non
     -------
     pathlib.Path
         The page written.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> from pmdyn.viz.scene import Scene, SceneObject, Sphere
+    >>> path = os.path.join(tempfile.mkdtemp(), "ball.html")
+    >>> written = export_html(Scene("ball", [SceneObject("ball", Sphere(0.1))]), None, path)
+    >>> os.path.exists(path)
+    True
     """
     import umsgpack
     if re.match(r"^([a-zA-Z][a-zA-Z0-9+.-]*:|/)", js_url):
@@ -202,7 +217,18 @@ def export_html(scene, animation_or_pose, path, *, js_url=BUNDLE_NAME, title=Non
 
 
 def read_commands(path):
-    """The meshcat commands stored in a page written by :func:`export_html`, decoded (typed arrays as numpy)."""
+    """The meshcat commands stored in a page written by :func:`export_html`, decoded (typed arrays as numpy).
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> from pmdyn.viz.scene import Scene, SceneObject, Sphere
+    >>> path = export_html(Scene("ball", [SceneObject("ball", Sphere(0.1))]), None,
+    ...                    os.path.join(tempfile.mkdtemp(), "ball.html"))
+    >>> commands = read_commands(path)
+    >>> len(commands) > 0, sorted(commands[0])[:1]
+    (True, ['object'])
+    """
     import umsgpack
     text = Path(path).read_text(encoding="utf-8")
     m = re.search(rf'<script id="{_SCENE_DATA_ID}" type="application/json">(.*?)</script>', text, re.S)
@@ -228,6 +254,11 @@ def html_src(path, *, extra_dir="_extra", page_dir="book"):
         The ``html_extra_path`` folder, same base as ``path`` (a notebook runs in ``book/``: ``_extra``).
     page_dir : str
         Folder of the page in the HTML output (``book`` for the chapters, ``.`` for a page at the root).
+
+    Examples
+    --------
+    >>> html_src("_extra/scenes/fall.html")                 # a chapter's scene, from book/
+    '../scenes/fall.html'
     """
     rel = os.path.relpath(os.path.abspath(path), os.path.abspath(extra_dir)).replace(os.sep, "/")
     if rel.startswith("../") or rel == "..":
@@ -240,6 +271,11 @@ def embed(src, height=480, *, title="3D scene"):
 
     ``src`` is used as is: a URL relative to the built page (see :func:`html_src`), never absolute. The
     iframe has class ``pmdyn-scene`` (the book's browser check looks for it) inside a ``div.pmdyn-scene-frame``.
+
+    Examples
+    --------
+    >>> embed("../scenes/fall.html", height=300).data[:7]
+    '<div cl'
     """
     from IPython.display import HTML
     src = str(src).replace(os.sep, "/")

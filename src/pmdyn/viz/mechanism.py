@@ -48,6 +48,12 @@ class BodyFrames:
     ``frames(x)`` returns ``{body name: (4, 4)}`` (or ``(K, 4, 4)``): rotation and centre of mass from the
     description, at the full coordinates of the model's closed-form IK. ``frames.at(q)`` takes the full
     coordinates instead (e.g. from an actuator-space run).
+
+    Examples
+    --------
+    >>> frames = BodyFrames("3rpr")
+    >>> sorted(frames([0.05, -0.05, 0.1]))[:2]
+    ['cylinder1', 'cylinder2']
     """
 
     def __init__(self, model, params=None, backend=None):
@@ -173,6 +179,12 @@ def mechanism_scene(model, params=None, pose=None, *, name=None):
     coordinates; default: the centre of the first of :data:`HOME` or zeros).
 
     Body ``b`` is the object ``b`` (placed by :func:`mechanism_frames`); its visuals are ``b/0``, ``b/1``, ...
+
+    Examples
+    --------
+    >>> scene = mechanism_scene("3rpr")
+    >>> "platform" in scene
+    True
     """
     spec = specification(model)
     frames_of = _frames(spec, params)
@@ -200,7 +212,14 @@ def mechanism_scene(model, params=None, pose=None, *, name=None):
 
 def mechanism_frames(model, pose, params=None):
     """World transforms ``{body: (4, 4) or (K, 4, 4)}`` of the moving objects of :func:`mechanism_scene` at the
-    task coordinates ``pose`` (shape (n_x,) or (K, n_x), e.g. ``Trajectory.pose``)."""
+    task coordinates ``pose`` (shape (n_x,) or (K, n_x), e.g. ``Trajectory.pose``).
+
+    Examples
+    --------
+    >>> frames = mechanism_frames("3rpr", [0.05, -0.05, 0.1])
+    >>> frames["platform"].shape
+    (4, 4)
+    """
     spec = specification(model)
     return _frames(spec, params)(pose)
 

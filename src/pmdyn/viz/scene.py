@@ -29,21 +29,39 @@ __all__ = ["Box", "Sphere", "Cylinder", "Prism", "Triad", "SceneObject", "Scene"
 # ---------------------------------------------------------------------------------------- geometry
 @dataclass(frozen=True)
 class Box:
-    """A box of edge lengths ``size = (sx, sy, sz)`` centred on its frame origin."""
+    """A box of edge lengths ``size = (sx, sy, sz)`` centred on its frame origin.
+
+    Examples
+    --------
+    >>> Box((1.0, 2.0, 3.0)).size
+    (1.0, 2.0, 3.0)
+    """
 
     size: tuple
 
 
 @dataclass(frozen=True)
 class Sphere:
-    """A sphere of ``radius`` centred on its frame origin."""
+    """A sphere of ``radius`` centred on its frame origin.
+
+    Examples
+    --------
+    >>> Sphere(0.05).radius
+    0.05
+    """
 
     radius: float
 
 
 @dataclass(frozen=True)
 class Cylinder:
-    """A solid cylinder along the local ``+z`` axis, from ``z = 0`` to ``z = length`` (a link's frame)."""
+    """A solid cylinder along the local ``+z`` axis, from ``z = 0`` to ``z = length`` (a link's frame).
+
+    Examples
+    --------
+    >>> Cylinder(length=0.5, radius=0.02).length
+    0.5
+    """
 
     length: float
     radius: float
@@ -54,6 +72,12 @@ class Prism:
     """A flat plate: the polygon ``vertices`` (n, 2) of the local ``xy`` plane extruded from ``z0`` to ``z1``.
 
     The polygon must be convex and listed counter-clockwise (a fan triangulation is used).
+
+    Examples
+    --------
+    >>> plate = Prism(((0.0, 0.0), (1.0, 0.0), (0.0, 1.0)), 0.0, 0.02)
+    >>> len(plate.vertices), plate.z1
+    (3, 0.02)
     """
 
     vertices: tuple
@@ -66,7 +90,13 @@ class Prism:
 
 @dataclass(frozen=True)
 class Triad:
-    """A coordinate frame drawn as three lines of length ``scale``: x red, y green, z blue."""
+    """A coordinate frame drawn as three lines of length ``scale``: x red, y green, z blue.
+
+    Examples
+    --------
+    >>> Triad().scale
+    0.3
+    """
 
     scale: float = 0.3
 
@@ -76,7 +106,14 @@ GEOMETRIES = (Box, Sphere, Cylinder, Prism, Triad)
 
 # ---------------------------------------------------------------------------------------- transforms
 def homogeneous(R=None, p=None):
-    """4x4 (or (..., 4, 4)) homogeneous transform of a rotation ``R`` (..., 3, 3) and a translation ``p`` (..., 3)."""
+    """4x4 (or (..., 4, 4)) homogeneous transform of a rotation ``R`` (..., 3, 3) and a translation ``p`` (..., 3).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> homogeneous(np.eye(3), [1.0, 2.0, 3.0])[:3, 3].tolist()
+    [1.0, 2.0, 3.0]
+    """
     R = np.eye(3) if R is None else np.asarray(R, dtype=float)
     p = np.zeros(3) if p is None else np.asarray(p, dtype=float)
     shape = np.broadcast_shapes(R.shape[:-2], p.shape[:-1])
@@ -99,6 +136,13 @@ def link_rotation(u):
     ``phi = atan2(u_x, u_z)``, ``psi = atan2(-u_y, sqrt(u_x^2 + u_z^2))``: the U-joint convention of the SRSPM
     (``u = R_y(phi) R_x(psi) e_z``), so a link's frame is the SRSPM leg frame. Defined for every ``u`` but
     ``+-e_y`` (there ``phi`` is arbitrary and 0 is taken).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> R = link_rotation(np.array([1.0, 0.0, 0.0]))
+    >>> bool(np.allclose(R[:, 2], [1.0, 0.0, 0.0]))
+    True
     """
     u = np.asarray(u, dtype=float)
     phi = np.arctan2(u[..., 0], u[..., 2])
@@ -140,6 +184,13 @@ def link_transform(p_start, p_end, *, rotation=None):
     ------
     ParameterError
         If the two points coincide (direction undefined).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> T = link_transform(np.zeros(3), np.array([0.0, 0.0, 2.0]))
+    >>> T[:3, 3].tolist(), T[:3, 2].tolist()
+    ([0.0, 0.0, 0.0], [0.0, 0.0, 1.0])
     """
     p0 = np.asarray(p_start, dtype=float)
     d = np.asarray(p_end, dtype=float) - p0
@@ -211,6 +262,12 @@ class SceneObject:
     transform : ndarray (4, 4)
         Pose relative to the parent (the world for a top-level object): the initial pose of a moving object,
         the fixed one of any other.
+
+    Examples
+    --------
+    >>> obj = SceneObject("ball", Sphere(0.1), color=0xFF0000)
+    >>> obj.name, obj.transform.shape
+    ('ball', (4, 4))
     """
 
     name: str
@@ -240,6 +297,12 @@ class Scene:
         Name of the scene's root in a renderer (e.g. the meshcat path ``/meshcat/<name>``).
     objects : iterable of SceneObject
     camera : (3,) world position of the default viewpoint; target : (3,) the point looked at.
+
+    Examples
+    --------
+    >>> scene = Scene("demo", [SceneObject("ball", Sphere(0.1))])
+    >>> "ball" in scene, scene.name
+    (True, 'demo')
     """
 
     def __init__(self, name, objects=(), *, camera=(4.0, -3.0, 2.5), target=(0.0, 0.0, 0.8)):

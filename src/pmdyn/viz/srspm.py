@@ -60,6 +60,13 @@ def srspm_scene(params, pose=None, *, name="srspm", triad=False, cylinder_radius
         Add the world frame triad (meshcat draws its own axes at the origin anyway).
     cylinder_radius, rod_radius, plate_thickness, joint_size : float
         Visual sizes (m): tube and rod radii, plate thickness, U-joint block edge and spherical-joint diameter.
+
+    Examples
+    --------
+    >>> from pmdyn.mechanisms.srspm_parameters import SRSPMParameters
+    >>> scene = srspm_scene(SRSPMParameters.thesis(), [0, 0, 1.1, 0, 0, 0])
+    >>> "platform" in scene, scene.name
+    (True, 'srspm')
     """
     pose = HOME_POSE if pose is None else np.asarray(pose, dtype=float)
     b = params.base_points
@@ -116,6 +123,13 @@ def srspm_frames(params, pose, legs=None):
     ------
     KinematicsError
         From the IK (unreachable pose, gimbal singularity); ParameterError for ``legs`` of the wrong shape.
+
+    Examples
+    --------
+    >>> from pmdyn.mechanisms.srspm_parameters import SRSPMParameters
+    >>> frames = srspm_frames(SRSPMParameters.thesis(), [[0, 0, 1.1, 0, 0, 0], [0, 0, 1.2, 0, 0, 0]])
+    >>> frames["platform"].shape, float(frames["platform"][1, 2, 3])
+    ((2, 4, 4), 1.2)
     """
     X = np.asarray(pose, dtype=float)
     theta, phi, psi = ik(params, X)                      # (..., 6)
