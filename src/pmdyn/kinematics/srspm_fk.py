@@ -591,7 +591,8 @@ def forward_kinematics(params, legs, *, seed=GENERIC_SEED, real_tol=REAL_TOL, ac
     >>> from pmdyn.kinematics.srspm import ik
     >>> P = SRSPMParameters.thesis()
     >>> x = np.array([0.02, -0.01, 1.1, 0.01, 0.0, 0.02])
-    >>> found = forward_kinematics(P, ik(P, x)[0])   # doctest: +SKIP  (seconds: run by tests/test_srspm_fk.py)
+    >>> # a few seconds, so not run here (tests/test_srspm_fk.py runs it)
+    >>> found = forward_kinematics(P, ik(P, x)[0])                   # doctest: +SKIP
     >>> bool(np.min(np.abs(found.poses - x).max(axis=1)) < 1e-9)     # doctest: +SKIP
     True
     """

@@ -12,6 +12,7 @@ projection onto the loop-closure manifold) and records ``samples + 1`` outputs (
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import importlib
 import time
@@ -39,7 +40,7 @@ def optional(name):
 #: engine -> its PyPI name
 PYPI = {"pinocchio": "pin", "mujoco": "mujoco"}
 
-__all__ = ["RK4Result", "optional", "available", "require", "constraint_solver", "normalize_quaternion",
+__all__ = ["ClosedLoop", "RK4Result", "optional", "available", "require", "constraint_solver", "normalize_quaternion",
            "quaternion_rate", "output_steps", "run_rk4", "PYPI"]
 
 
@@ -65,6 +66,26 @@ def require(module: str = __name__, engine="pinocchio"):
     if error is not None:
         raise ImportError(f"{module} needs {'Pinocchio' if engine == 'pinocchio' else 'MuJoCo'}: pip install -e "
                           f"'.[peers]' (PyPI name {PYPI[engine]!r}); import failed with: {error}")
+
+
+@dataclass
+class ClosedLoop:
+    """The part of a built closed-loop Pinocchio model every peer has: the mechanism's parameters, the
+    Pinocchio model and data, the loop constraints' models and data and the proximal settings of
+    ``pin.constraintDynamics``. Each peer's model adds its index maps.
+
+    Examples
+    --------
+    >>> [f.name for f in dataclasses.fields(ClosedLoop)]
+    ['params', 'model', 'data', 'cmodels', 'cdatas', 'prox']
+    """
+
+    params: object
+    model: object
+    data: object
+    cmodels: object
+    cdatas: object
+    prox: object
 
 
 def constraint_solver(model, data, cmodels, accuracy, mu, max_iter):
@@ -165,10 +186,11 @@ class RK4Result:
         raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
 
-def output_steps(t_end, dt, samples):
+def output_steps(t_end, dt, samples, tol=1e-12):
     """``(n, every)``: the number of steps of size dt in t_end and the steps per output interval.
 
-    Raises ValueError if t_end is not a multiple of dt or the steps cannot be split into ``samples`` intervals.
+    Raises ValueError if t_end is not a multiple of dt (to ``tol`` relative to max(1, t_end)) or the steps
+    cannot be split into ``samples`` intervals.
 
     Examples
     --------
@@ -176,7 +198,7 @@ def output_steps(t_end, dt, samples):
     (1000, 10)
     """
     n = int(round(t_end / dt))
-    if abs(n * dt - t_end) > 1e-12 * max(1.0, t_end):
+    if abs(n * dt - t_end) > tol * max(1.0, t_end):
         raise ValueError(f"t_end = {t_end} is not a multiple of dt = {dt}")
     every = n // samples
     if every * samples != n:

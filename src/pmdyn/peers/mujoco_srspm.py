@@ -64,7 +64,7 @@ from ..kinematics.rotations import cayley_rate_body
 from ..kinematics.srspm import ik, ik_velocity
 from ..mechanisms.srspm_parameters import SRSPMParameters
 
-from .common import optional, require
+from .common import optional, output_steps, require
 
 mujoco, IMPORT_ERROR = optional("mujoco")
 
@@ -342,12 +342,7 @@ def simulate(sys: MujocoSRSPM, x0, xdot0=None, *, t_end=1.0, forces=None, sample
     require(__name__, "mujoco")
     m = sys.model
     dt = float(m.opt.timestep)
-    n = int(round(t_end / dt))
-    if abs(n * dt - t_end) > 1e-9 * max(1.0, t_end):
-        raise ValueError(f"t_end = {t_end} is not a multiple of dt = {dt}")
-    every = n // samples
-    if every * samples != n:
-        raise ValueError(f"{n} steps cannot be split into {samples} output intervals")
+    n, every = output_steps(t_end, dt, samples, tol=1e-9)
     d = set_state(sys, x0, xdot0)
     set_forces(sys, forces, d)
     K = samples + 1

@@ -39,7 +39,8 @@ import numpy as np
 
 from ..kinematics.rotations import cayley, cayley_rate_body, rot_z, skew
 from ..mechanisms.six_rss import SixRSSParameters, ik
-from .common import RK4Result, constraint_solver, normalize_quaternion, optional, quaternion_rate, require, run_rk4
+from .common import (ClosedLoop, RK4Result, available, constraint_solver, normalize_quaternion, optional,
+                     quaternion_rate, require, run_rk4)
 
 pin, IMPORT_ERROR = optional("pinocchio")
 
@@ -48,21 +49,10 @@ __all__ = ["PinocchioSixRSS", "RK4Result", "build", "to_pinocchio", "from_pinocc
            "task_acceleration", "forward_dynamics", "loop_closure", "simulate_rk4", "available", "IMPORT_ERROR"]
 
 
-def available() -> bool:
-    """True when ``pinocchio`` (PyPI ``pin``) is importable."""
-    return pin is not None
-
-
 @dataclass
-class PinocchioSixRSS:
+class PinocchioSixRSS(ClosedLoop):
     """A built closed-loop 6-RSS: Pinocchio model/data, the 12 loop constraints and index maps."""
 
-    params: SixRSSParameters
-    model: object
-    data: object
-    cmodels: object
-    cdatas: object
-    prox: object
     ff: int
     cranks: list                  # crank joint ids
     couplers: list                # [(translation, ry, rx)] joint ids

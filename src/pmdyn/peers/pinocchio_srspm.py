@@ -36,7 +36,8 @@ import numpy as np
 from ..kinematics.rotations import cayley, cayley_rate_body, skew
 from ..kinematics.srspm import ik, ik_velocity
 from ..mechanisms.srspm_parameters import SRSPMParameters
-from .common import RK4Result, constraint_solver, normalize_quaternion, optional, quaternion_rate, require, run_rk4
+from .common import (ClosedLoop, RK4Result, available, constraint_solver, normalize_quaternion, optional,
+                     quaternion_rate, require, run_rk4)
 
 pin, IMPORT_ERROR = optional("pinocchio")
 
@@ -45,21 +46,10 @@ __all__ = ["PinocchioSRSPM", "build", "to_pinocchio", "from_pinocchio", "task_ac
            "loop_closure", "project", "simulate_rk4", "RK4Result", "available", "IMPORT_ERROR"]
 
 
-def available() -> bool:
-    """True when ``pinocchio`` (PyPI ``pin``) is importable."""
-    return pin is not None
-
-
 @dataclass
-class PinocchioSRSPM:
+class PinocchioSRSPM(ClosedLoop):
     """A built closed-loop model: Pinocchio model/data, the six loop constraints and index maps."""
 
-    params: SRSPMParameters
-    model: object
-    data: object
-    cmodels: object
-    cdatas: object
-    prox: object
     ff: int                               # free-flyer joint id
     legs: list                            # [(ry, rx, pz)] joint ids per leg
     q_ff: slice                           # free-flyer entries in q (7) and v (6)

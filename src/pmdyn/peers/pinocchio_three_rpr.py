@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..mechanisms.three_rpr import ThreeRPRParameters, ik, ik_velocity
-from .common import RK4Result, constraint_solver, optional, require, run_rk4
+from .common import ClosedLoop, RK4Result, available, constraint_solver, optional, require, run_rk4
 
 pin, IMPORT_ERROR = optional("pinocchio")
 
@@ -32,21 +32,10 @@ __all__ = ["PinocchioThreeRPR", "RK4Result", "build", "to_pinocchio", "forward_d
            "simulate_rk4", "available", "IMPORT_ERROR"]
 
 
-def available() -> bool:
-    """True when ``pinocchio`` (PyPI ``pin``) is importable."""
-    return pin is not None
-
-
 @dataclass
-class PinocchioThreeRPR:
+class PinocchioThreeRPR(ClosedLoop):
     """A built closed-loop 3-RPR: Pinocchio model/data, the three loop constraints and index maps."""
 
-    params: ThreeRPRParameters
-    model: object
-    data: object
-    cmodels: object
-    cdatas: object
-    prox: object
     platform: int                 # the RZ joint carrying the platform
     pose: np.ndarray              # q (= v) indices of x, y, alpha
     phi: np.ndarray               # q indices of phi_i, rho_i
