@@ -24,13 +24,16 @@ Examples
 >>> pmdyn.SRSPMParameters.__name__, {"3rpr", "six-rss", "srspm"} <= set(pmdyn.models())
 ('SRSPMParameters', True)
 
-Argument order (one rule for every public entry): **time, state, inputs, parameters**. Time ``t`` (s) comes
-first wherever it is an argument, as in scipy's ``f(t, y)``, and may be None where it only locates a failure in
-an error message; the state follows with coordinates before their rates and accelerations; then the inputs
-(actuator forces or torques); then the run-time parameters. So ``Formulation.rhs(t, y)``,
-``Formulation.accelerations(t, y, forces)``, ``TaskSpace.inverse_dynamics(t, x, xdot, xddot)``,
-``TaskSpace.inverse_unchecked(t, y, xddot)``, ``ComputedTorque.forces(t, x, xdot)`` and
-``Model.evaluate(q, qd, u, p)`` (the generated kernel's own order ``(q, qd, u, p)``; ``u=None`` is zero input).
+Argument order (one rule for every public entry): **time, state, inputs, parameters**. The entries of the
+dynamics take time ``t`` (s) first, as scipy's and :mod:`pmdyn.ode`'s ``f(t, y)``: ``Formulation.rhs(t, y)``,
+``Formulation.accelerations(t, y, forces)``, ``TaskSpace.inverse_dynamics(t, x, xdot, xddot)`` and
+``inverse_dynamics_reference``, ``TaskSpace.inverse_unchecked(t, y, xddot)``, ``ComputedTorque.forces(t, x,
+xdot)``; ``t`` may be None where it only locates a failure in an error message. The state follows, coordinates
+before their rates and accelerations; then the inputs (actuator forces or torques); then the run-time
+parameters: ``Model.evaluate(q, qd, u, p)`` and ``Model.reference(q, qd, u, p)``, the generated kernel's own
+order (``u=None`` is zero input), ``Model.energy(q, qd, p)``, ``Model.constraints(q, p)``. Maps of the state
+alone (``configuration``, ``expand``, the kinematics, ``control.input_map``/``task_model``) take no time, or
+only an optional trailing ``t=`` keyword that words an error.
 Counts of outputs are intervals: ``samples=N`` gives N + 1 output times, t = 0 included, in
 :func:`pmdyn.simulate`, :func:`pmdyn.simulate_tracking` and the peers' ``simulate_rk4``.
 
