@@ -211,7 +211,7 @@ class InputMap:
         self.y[:n], self.y[n:] = x, xdot
         code = self._call(*self._args)
         if code:
-            self.task.inverse_unchecked(self.y.copy(), np.zeros(n), t)      # raises the model's named error
+            self.task.inverse_unchecked(t, self.y.copy(), np.zeros(n))      # raises the model's named error
             raise SingularityError(f"the compiled input map failed (code {code}) but the model's inverse dynamics "
                                    f"did not: info = {self.info[:4].tolist()}")
         return self.G.copy(), self.g.copy()

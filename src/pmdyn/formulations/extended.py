@@ -19,8 +19,8 @@ limits. Every size (coordinates, constraints, task and actuator dimensions, inpu
 The specifications of the shipped mechanisms are registered by name (:func:`models`, :func:`specification`);
 :func:`register` adds another.
 
-Example
--------
+Examples
+--------
 >>> from pmdyn.formulations.extended import models, specification
 >>> {"six-rss", "srspm"} <= set(models())
 True
@@ -108,6 +108,13 @@ class Specification:
     To add a mechanism, build its ``Specification`` and :func:`register` it: ``simulate(model=name)``, the
     ``pmdyn`` command, :class:`~pmdyn.control.tracking.ComputedTorque` and
     :func:`~pmdyn.viz.mechanism.mechanism_scene` then accept it.
+
+    Examples
+    --------
+    >>> from pmdyn.formulations.extended import specification
+    >>> spec = specification("3rpr")
+    >>> spec.task_columns, spec.actuator_columns, spec.inputs
+    (('x', 'y', 'alpha'), ('rho_1', 'rho_2', 'rho_3'), 'forces')
     """
 
     name: str
@@ -175,6 +182,8 @@ _REGISTRY: dict = {}
 def register(spec: Specification, replace=False):
     """Add a mechanism's specification to the registry (:func:`models`); returns it.
 
+    Examples
+    --------
     >>> from pmdyn.formulations.extended import register, specification
     >>> register(specification("srspm")) is specification("srspm")
     True
@@ -191,6 +200,8 @@ def register(spec: Specification, replace=False):
 def specification(model) -> Specification:
     """The :class:`Specification` of a model name (see :func:`models`), or ``model`` itself if it is one.
 
+    Examples
+    --------
     >>> from pmdyn.formulations.extended import specification
     >>> specification("srspm").actuated
     ('l_1', 'l_2', 'l_3', 'l_4', 'l_5', 'l_6')
@@ -207,6 +218,8 @@ def specification(model) -> Specification:
 def models() -> dict:
     """Every registered model: {name: :class:`Specification`} (the shipped ones loaded on first call).
 
+    Examples
+    --------
     >>> from pmdyn.formulations.extended import models
     >>> models()["srspm"].title
     'semi-regular Stewart platform manipulator (6-UPS)'
@@ -221,7 +234,14 @@ _MODELS = {}
 
 def extended_model(spec, backend=None, **options) -> Model:
     """The generated model of a specification's description (kernels loaded once per process, backend and
-    description ``options``, e.g. the 6-RSS's ``coupler``)."""
+    description ``options``, e.g. the 6-RSS's ``coupler``).
+
+    Examples
+    --------
+    >>> model = extended_model("3rpr")
+    >>> model.n, model.k
+    (9, 6)
+    """
     spec = specification(spec)
     key = (spec.name, backend or "default", tuple(sorted(options.items())))
     if key not in _MODELS:
@@ -302,8 +322,8 @@ class ActuatorKinematics:
 
     A guard of the IK that fails raises :class:`~pmdyn.errors.KinematicsError` naming the leg and the reason.
 
-    Example
-    -------
+    Examples
+    --------
     >>> from pmdyn.formulations.extended import ActuatorKinematics
     >>> kin = ActuatorKinematics("srspm")
     >>> th, thd, thdd, J = kin([0, 0, 1.1, 0, 0, 0], [0, 0, 0.1, 0, 0, 0])
@@ -523,7 +543,7 @@ class Extended(Formulation):
         :meth:`accelerations`)."""
         q, qd, factored = self.expand(y, t)
         u = self._forces if forces is None else forces
-        T = self.model.evaluate(q, qd, self.p, u)
+        T = self.model.evaluate(q, qd, u, self.p)
         where = self._where(t, q)
         Mx, bx, S, c = self.projection.reduce(T.M, T.h, T.G, T.J, T.gamma, T.Q, where, self.cond_limit, factored)
         xdd = solve_spd(Mx, bx, where)
@@ -569,8 +589,8 @@ class TaskSpace(Extended):
     IK, kernels and block reduction, :func:`task_kernel`); :meth:`accelerations` is the numpy path, which the
     tests compare with it and which words the errors. ``compiled=False`` selects the numpy path throughout.
 
-    Example
-    -------
+    Examples
+    --------
     >>> from pmdyn.formulations.extended import TaskSpace
     >>> form = TaskSpace("six-rss")
     >>> y0 = form.initial_state([0, 0, 0.3, 0, 0, 0])
@@ -617,14 +637,14 @@ class TaskSpace(Extended):
             self._fail(code, t, y)
         return fast.out.copy()
 
-    def inverse_dynamics(self, x, xdot, xddot, t=None):
+    def inverse_dynamics(self, t, x, xdot, xddot):
         """The inputs (actuator forces or torques) that give the task accelerations xddot at (x, xdot): the
         computed-torque control law's model term. Returns (u, Q_x) with Q_x = S^T (M qdd + h + G) the task-space
-        generalised force."""
-        y, xddot, t = self._inverse_arguments(x, xdot, xddot, t)
-        return self._inverse_result(*self.inverse_unchecked(y, xddot, t), t)
+        generalised force. ``t`` (s, or None) only locates a failure in its message."""
+        t, y, xddot = self._inverse_arguments(t, x, xdot, xddot)
+        return self._inverse_result(*self.inverse_unchecked(t, y, xddot), t)
 
-    def inverse_unchecked(self, y, xddot, t=None):
+    def inverse_unchecked(self, t, y, xddot):
         """:meth:`inverse_dynamics` at the state y = (x, xdot) without the argument and result checks (the
         controller's inner loop, :class:`pmdyn.control.tracking.ComputedTorque`)."""
         if self.fast is not None and self.fast.has_inverse:
@@ -633,25 +653,25 @@ class TaskSpace(Extended):
                 n = self.n_indep
                 return out[n:n + self.n_inputs].copy(), out[:n].copy()
             self._fail(code, t, y)
-        return self._inverse_numpy(y, xddot, t)
+        return self._inverse_numpy(t, y, xddot)
 
-    def inverse_dynamics_reference(self, x, xdot, xddot, t=None):
+    def inverse_dynamics_reference(self, t, x, xdot, xddot):
         """The numpy path of :meth:`inverse_dynamics`."""
-        y, xddot, t = self._inverse_arguments(x, xdot, xddot, t)
-        return self._inverse_result(*self._inverse_numpy(y, xddot, t), t)
+        t, y, xddot = self._inverse_arguments(t, x, xdot, xddot)
+        return self._inverse_result(*self._inverse_numpy(t, y, xddot), t)
 
-    def _inverse_arguments(self, x, xdot, xddot, t):
+    def _inverse_arguments(self, t, x, xdot, xddot):
         x, xdot, xddot = self.check_task(x, "x"), self.check_task(xdot, "xdot", 1), self.check_task(xddot, "xddot", 2)
         t = None if t is None else check.number(t, "t", unit="s")
-        return np.concatenate([x, xdot]), xddot, t
+        return t, np.concatenate([x, xdot]), xddot
 
     @staticmethod
     def _inverse_result(u, Qx, t):
         return check.finite(u, "inverse dynamics (inputs)", t), check.finite(Qx, "inverse dynamics (Q_x)", t)
 
-    def _inverse_numpy(self, y, xddot, t):
+    def _inverse_numpy(self, t, y, xddot):
         q, qd, factored = self.expand(y, t)
-        T = self.model.evaluate(q, qd, self.p)
+        T = self.model.evaluate(q, qd, None, self.p)
         Qx = self.projection.inverse(T.M, T.h, T.G, T.J, T.gamma, xddot, self._where(t, q), self.cond_limit,
                                      factored)
         A = factored[0].T @ self._input_matrix()
@@ -667,7 +687,7 @@ class TaskSpace(Extended):
 
     def actuator_rates(self, x, xdot):
         """(theta, thetadot) of the actuated coordinates at the task state (x, xdot)."""
-        y = self._inverse_arguments(x, xdot, np.zeros(self.n_indep), None)[0]
+        y = self._inverse_arguments(None, x, xdot, np.zeros(self.n_indep))[1]
         q, qd, _ = self.expand(y)
         return q[self.actuated_index], qd[self.actuated_index]
 
@@ -677,8 +697,8 @@ class ActuatorSpace(Extended):
     coordinates are tracked by Newton-Raphson from the last solution (thesis Method 3); :meth:`initial_state`
     starts the tracker on the closed-form IK branch of a task pose.
 
-    Example
-    -------
+    Examples
+    --------
     >>> from pmdyn.formulations.extended import ActuatorSpace
     >>> form = ActuatorSpace("srspm")
     >>> y0 = form.initial_state([0, 0, 1.1, 0, 0, 0])

@@ -253,19 +253,20 @@ class ConfigurationModel(Model):
         self.derivation_seconds["total"] = time.perf_counter() - t0
         return d
 
-    def _values(self, q, qd, p, u=()):
+    def _values(self, q, qd, u, p):
         m = self.mechanism
         vals = dict(zip(m.coordinates, map(float, q)))
         vals.update(zip(m.speeds(), map(float, qd)))
-        vals.update(zip(m.inputs, map(float, u) if len(u) else [0.0] * len(m.inputs)))
+        vals.update(zip(m.inputs, map(float, u) if u is not None and len(u) else [0.0] * len(m.inputs)))
         vals.update(zip(m.parameters, map(float, p)))
         return vals
 
-    def reference(self, q, qd, p, u=()):
-        """M, h, G, Q, J, gamma from the plain symbolic expressions (graph evaluation, no CSE, no codegen)."""
+    def reference(self, q, qd, u, p):
+        """M, h, G, Q, J, gamma from the plain symbolic expressions (graph evaluation, no CSE, no codegen);
+        the arguments in the order of :meth:`~pmdyn.codegen.model.Model.evaluate` (u None: zero)."""
         d = self.dynamics
         mats = [d.M, d.h, d.G, d.Q, d.J, d.gamma]
-        flat = evaluate_graph([e for mat in mats for e in mat], self._values(q, qd, p, u))
+        flat = evaluate_graph([e for mat in mats for e in mat], self._values(q, qd, u, p))
         out, k = [], 0
         for mat in mats:
             size = mat.rows * mat.cols
@@ -276,7 +277,7 @@ class ConfigurationModel(Model):
 
     def reference_energy(self, q, qd, p):
         d = self.dynamics
-        T, V = evaluate_graph([d.T, d.V], self._values(q, qd, p))
+        T, V = evaluate_graph([d.T, d.V], self._values(q, qd, None, p))
         return T, V
 
 
@@ -409,14 +410,14 @@ class Configuration(_Classical):
     def _accelerations(self, t, y, forces=None):
         q, qd, _ = self.expand(y, t)
         u = self.forces if forces is None else forces
-        T = self.model.evaluate(q, qd, self.p, u)
+        T = self.model.evaluate(q, qd, u, self.p)
         qdd, _ = multipliers(T.M, T.h, T.G, T.J, T.gamma, T.Q, self.cond_limit)
         return qdd, q, qd, qdd, T
 
     def multipliers(self, t, y, forces=None):
         """The Lagrange multipliers lambda (12) at the state y (thesis Eq. 2.6)."""
         q, qd, _ = self.expand(y, t)
-        T = self.model.evaluate(q, qd, self.p, self.forces if forces is None else forces)
+        T = self.model.evaluate(q, qd, self.forces if forces is None else forces, self.p)
         return multipliers(T.M, T.h, T.G, T.J, T.gamma, T.Q, self.cond_limit)[1]
 
 
@@ -476,7 +477,7 @@ class Actuator(_Classical):
         try:
             q, qd, factored = self.expand(y, t)
             u = self.forces if forces is None else forces
-            T = self.model.evaluate(q, qd, self.p, u)
+            T = self.model.evaluate(q, qd, u, self.p)
             Mx, bx, S, c = self.projection.reduce(T.M, T.h, T.G, T.J, T.gamma, T.Q, _where(t), self.cond_limit,
                                                   factored)
             ldd = solve_spd(Mx, bx, _where(t))
@@ -552,7 +553,7 @@ class Task(_Classical):
     def _accelerations(self, t, y, forces=None):
         q, qd, factored = self.expand(y, t)
         u = self.forces if forces is None else forces
-        T = self.model.evaluate(q, qd, self.p, u)
+        T = self.model.evaluate(q, qd, u, self.p)
         S = factored[0]
         c = self.bias(y, T.gamma, factored)
         f = T.Q - T.h - T.G
