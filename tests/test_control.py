@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from pmdyn.control import ComputedTorque, circle, error_ode_solution, lissajous, rectangle, simulate_tracking
-from pmdyn.control.tracking import KP, KV, leg_kinematics
+from hand_kinematics import leg_kinematics
+from pmdyn.control.tracking import KP, KV
 from pmdyn.errors import KinematicsError, ParameterError, SingularityError
 from pmdyn.formulations.srspm import ExtendedTask
 from pmdyn.kinematics.srspm import ik, ik_acceleration, ik_velocity, leg_jacobian

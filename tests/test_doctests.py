@@ -39,12 +39,8 @@ PACKAGES = ["pmdyn", "pmdyn.description", "pmdyn.mechanisms", "pmdyn.symbolic", 
             "pmdyn.viz", "pmdyn.peers", "pmdyn.data"]
 
 #: public functions and classes (by defining module) still without an Examples section: may only shrink (the
-#: control loop's modules are being reworked on another branch; the meshcat viewers need a running server)
+#: meshcat viewers need a running server; the still image needs a browser)
 WITHOUT_EXAMPLES = {
-    'pmdyn.control.loop.LoopResult', 'pmdyn.control.loop.perturb', 'pmdyn.control.loop.run_loop',
-    'pmdyn.control.loop.summary', 'pmdyn.control.mpc.ModelPredictive',
-    'pmdyn.control.operational.OperationalSpace', 'pmdyn.control.operational.input_map',
-    'pmdyn.control.operational.task_model', 'pmdyn.control.tracking.leg_kinematics',
     'pmdyn.viz.mechanism.register_visuals', 'pmdyn.viz.meshcat_scene.LiveViewer',
     'pmdyn.viz.meshcat_scene.animate', 'pmdyn.viz.meshcat_scene.show', 'pmdyn.viz.still.still_image',
 }

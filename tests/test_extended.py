@@ -9,7 +9,7 @@ import pytest
 
 from pmdyn import cli
 from pmdyn.control import ComputedTorque, circle, error_ode_solution, simulate_tracking
-from pmdyn.control.tracking import leg_kinematics
+from hand_kinematics import leg_kinematics
 from pmdyn.errors import KinematicsError, ParameterError
 from pmdyn.formulations.extended import (ActuatorKinematics, ActuatorSpace, Specification, TaskSpace, models,
                                          register, specification)

@@ -16,10 +16,10 @@ Beyond the thesis (issue 15):
 """
 
 from .tracking import (KP, KV, ComputedTorque, ReferenceTrajectory, TrackingResult, circle, error_ode_solution,
-                       leg_kinematics, lissajous, rectangle, simulate_tracking, task_trajectory)
+                       lissajous, rectangle, simulate_tracking, task_trajectory)
 
 __all__ = ["ReferenceTrajectory", "task_trajectory", "circle", "lissajous", "rectangle", "ComputedTorque", "TrackingResult",
-           "simulate_tracking", "error_ode_solution", "leg_kinematics", "KP", "KV"]
+           "simulate_tracking", "error_ode_solution", "KP", "KV"]
 
 # ---- beyond the thesis (issue 15) ----
 from .operational import OperationalSpace, input_map, task_model  # noqa: E402

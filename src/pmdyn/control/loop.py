@@ -83,6 +83,14 @@ def perturb(params, platform_mass_scale=1.0, payload=0.0, reading=None, **fields
         ``"table-labels"``, which swaps the two leg bodies' masses) instead of ``params``.
     **fields
         Any other field of the parameters object, replaced as given.
+
+    Examples
+    --------
+    >>> from pmdyn.mechanisms.srspm_parameters import SRSPMParameters
+    >>> p = SRSPMParameters.thesis()
+    >>> q = perturb(p, platform_mass_scale=1.2, payload=2.0)
+    >>> round(q.platform_mass - 1.2 * p.platform_mass, 12)
+    2.0
     """
     if reading is not None:
         params = type(params).thesis(reading, gravity=params.gravity)
@@ -112,7 +120,15 @@ def parse_plant(text, params):
 
 @dataclass
 class LoopResult:
-    """One sampled closed-loop run: one row per control step k at ``t[k] = k / rate``."""
+    """One sampled closed-loop run: one row per control step k at ``t[k] = k / rate``.
+
+    Examples
+    --------
+    >>> from pmdyn.control import OperationalSpace, circle, run_loop
+    >>> from pmdyn.formulations.srspm import ExtendedTask
+    >>> res = run_loop(OperationalSpace(ExtendedTask(), circle()), t_end=0.01, force_limit=100.0)
+    >>> res.pose.shape, res.forces.shape, bool(res.saturated.any()), float(abs(res.forces).max())
+    ((10, 6), (10, 6), True, 100.0)"""
 
     t: np.ndarray            # (K,) s
     pose: np.ndarray         # (K, n) actual pose at t_k
@@ -191,6 +207,14 @@ def run_loop(controller, plant=None, rate=1000.0, delay=0, noise=0.0, seed=None,
         Python loop; True: require it (:class:`~pmdyn.errors.ParameterError` where it does not apply); False: the
         Python loop (the reference). Both give the same results (to rounding) from the same seed: the noise is
         drawn beforehand, one row of the actuated coordinates per step.
+
+    Examples
+    --------
+    >>> from pmdyn.control import ComputedTorque, circle, run_loop
+    >>> from pmdyn.formulations.srspm import ExtendedTask
+    >>> res = run_loop(ComputedTorque(ExtendedTask(), circle()), t_end=0.02, delay=1, noise=1e-5, seed=7)
+    >>> res.t[:3].tolist(), res.controller, bool(res.error.max() < 0.02)   # starts at rest, the reference does not
+    ([0.0, 0.001, 0.002], 'ComputedTorque', True)
     """
     task = controller.task
     plant = task if plant is None else plant
@@ -275,7 +299,15 @@ def run_loop(controller, plant=None, rate=1000.0, delay=0, noise=0.0, seed=None,
 
 def summary(res: LoopResult, settle=SETTLE):
     """The table row of a run: RMS and max position error after ``settle`` (m), peak |force| (N), time in
-    saturation (s), median and p99 compute time per step (s)."""
+    saturation (s), median and p99 compute time per step (s).
+
+    Examples
+    --------
+    >>> from pmdyn.control import OperationalSpace, circle, run_loop
+    >>> from pmdyn.formulations.srspm import ExtendedTask
+    >>> row = summary(run_loop(OperationalSpace(ExtendedTask(), circle()), t_end=0.05), settle=0.0)
+    >>> sorted(row)[:4], row["saturated_s"]
+    (['cpu_median', 'cpu_p99', 'max_error', 'peak_demand'], 0.0)"""
     mask = res.after(settle)
     e = res.error[mask]
     cpu = res.cpu_s[np.isfinite(res.cpu_s)]     # the compiled loop does not measure each step's CPU time

@@ -77,6 +77,18 @@ class ModelPredictive(ComputedTorque):
         OSQP's solve time per call (s).
     violations : list of float
         Per call, ``max(|u| - F, 0) / F`` of the solver's forces before they are clipped to the limits.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pmdyn.control import ModelPredictive, rectangle
+    >>> from pmdyn.formulations.srspm import ExtendedTask
+    >>> ref = rectangle(2.0)
+    >>> mpc = ModelPredictive(ExtendedTask(), ref, force_limit=3000.0)
+    >>> x, xd, _ = ref(0.0)
+    >>> u = mpc.forces(0.0, x, xd)
+    >>> u.shape, bool(np.abs(u).max() <= 3000.0 * (1 + 1e-6))
+    ((6,), True)
     """
 
     def __init__(self, task, trajectory, force_limit, horizon=HORIZON, delta=DELTA, kp=KP, kv=KV, eps=1e-5,

@@ -49,7 +49,16 @@ class OperationalSpace(ComputedTorque):
     """Task-space (operational-space) computed torque: PD on the pose error, the ECS->task model's inverse
     dynamics as the feed-forward and linearising term. Same parameters as
     :class:`~pmdyn.control.tracking.ComputedTorque` (gains ``Kp = kp I``, ``Kv = kv I`` on the 6 task
-    coordinates; the Cayley parameters' error is the rotational part)."""
+    coordinates; the Cayley parameters' error is the rotational part).
+
+    Examples
+    --------
+    >>> from pmdyn.control import OperationalSpace, circle
+    >>> from pmdyn.formulations.srspm import ExtendedTask
+    >>> ref = circle()
+    >>> x, xd, _ = ref(0.0)
+    >>> OperationalSpace(ExtendedTask(), ref).forces(0.0, x, xd).shape
+    (6,)"""
 
     def forces_unchecked(self, t, x, xdot):
         xr, xdr, xddr = self.trajectory(t)
@@ -60,7 +69,17 @@ class OperationalSpace(ComputedTorque):
 def input_map(task, x, xdot, t=None):
     """The affine map from task accelerations to inputs at the state (x, xdot): ``u = G xdd + g`` with
     ``G = A^-T M_x`` and ``g = A^-T h_x`` (shapes (m, n), (m,)), from n + 1 calls of the inverse dynamics
-    (exact: the inverse dynamics is affine in xdd)."""
+    (exact: the inverse dynamics is affine in xdd).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pmdyn.formulations.srspm import ExtendedTask
+    >>> task = ExtendedTask()
+    >>> x, xd, xdd = np.array([0, 0, 1.0, 0, 0, 0]), np.zeros(6), np.full(6, 0.1)
+    >>> G, g = input_map(task, x, xd)
+    >>> bool(np.allclose(G @ xdd + g, task.inverse_dynamics(0.0, x, xd, xdd)[0]))
+    True"""
     y = np.concatenate([x, xdot])
     n = task.n_indep
     inverse = task.inverse_unchecked
@@ -75,7 +94,15 @@ def input_map(task, x, xdot, t=None):
 def task_model(task, x, xdot, t=None):
     """``(M_x, h_x, A)`` of the ECS->task model at (x, xdot): ``M_x xdd + h_x = A^T u`` (A = dl/dx for the
     SRSPM). M_x and h_x are the columns and constant of the task-space generalised force returned by the
-    inverse dynamics; ``A^T`` is the projection of the input matrix, ``S^T B``."""
+    inverse dynamics; ``A^T`` is the projection of the input matrix, ``S^T B``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pmdyn.formulations.srspm import ExtendedTask
+    >>> M, h, A = task_model(ExtendedTask(), np.array([0, 0, 1.0, 0, 0, 0]), np.zeros(6))
+    >>> M.shape, bool(np.all(np.linalg.eigvalsh(M) > 0)), A.shape
+    ((6, 6), True, (6, 6))"""
     y = np.concatenate([x, xdot])
     n = task.n_indep
     _, h = task.inverse_unchecked(t, y, np.zeros(n))

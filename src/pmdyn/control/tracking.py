@@ -40,12 +40,10 @@ from .. import validation as check
 from ..errors import ParameterError, SingularityError
 from ..numerics import COND_LIMIT, condition_number
 from ..formulations.extended import TaskSpace
-from ..kinematics.rotations import cayley, cayley_rate_world
-from ..kinematics.srspm import MIN_LEG_LENGTH, leg_jacobian
 from ..ode import integrate
 
 __all__ = ["ReferenceTrajectory", "task_trajectory", "circle", "lissajous", "rectangle", "ComputedTorque", "TrackingResult",
-           "simulate_tracking", "error_ode_solution", "leg_kinematics", "KP", "KV"]
+           "simulate_tracking", "error_ode_solution", "KP", "KV"]
 
 KP = 2000.0                       # 1/s^2, the thesis's gain (conventions §7)
 KV = 2.0 * math.sqrt(2000.0)      # 1/s, critical damping: omega_n = sqrt(Kp) = 44.72 rad/s
@@ -220,54 +218,6 @@ def error_ode_solution(t, e0, ed0, kp=KP):
     w = math.sqrt(kp)
     t = np.asarray(t, float)[:, None]
     return (np.asarray(e0) + (np.asarray(ed0) + w * np.asarray(e0)) * t) * np.exp(-w * t)
-
-
-def _cross(a, b):
-    """Row-wise cross products of (6, 3) arrays (or a (3,) with a (6, 3)); np.cross costs ~20 us here."""
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
-
-
-# ---- leg kinematics of one pose (the controller's inner loop) -------------------------------------------
-def leg_kinematics(params, x, xdot, xddot=None):
-    """The SRSPM's leg lengths and their rates at one pose: ``(l, ldot, lddot, J)`` with ``J = dl/dx`` (6, 6),
-    written out by hand. The controller uses the generated, mechanism-independent
-    :class:`~pmdyn.formulations.extended.ActuatorKinematics` instead (the tests compare the two).
-
-    The leg-length rows of :func:`~pmdyn.kinematics.srspm.ik`, :func:`~pmdyn.kinematics.srspm.ik_velocity`,
-    :func:`~pmdyn.kinematics.srspm.ik_acceleration` and :func:`~pmdyn.kinematics.srspm.leg_jacobian` in one
-    pass (the tests compare them). ``xddot=None`` gives ``lddot = Jdot xdot``. A leg that is too short or
-    outside the stroke raises the kinematics module's :class:`~pmdyn.errors.KinematicsError`.
-    """
-    if not hasattr(params, "stroke"):
-        raise ParameterError(f"leg_kinematics is the SRSPM's (SRSPMParameters); for {type(params).__name__} use the "
-                             "generated ActuatorKinematics (TaskSpace.kinematics)")
-    x, xdot = np.asarray(x, float), np.asarray(xdot, float)
-    c, cd = x[3:], xdot[3:]
-    r = params.platform_points @ cayley(c).T                 # (6, 3) R a_l
-    d = r + (x[:3] - params.base_points)
-    l = np.sqrt(np.einsum("ij,ij->i", d, d))
-    if not (np.isfinite(l).all() and (l >= MIN_LEG_LENGTH).all()) or (
-            params.stroke is not None and ((l < params.stroke[0]) | (l > params.stroke[1])).any()):
-        leg_jacobian(params, x)                              # raises the worded error
-    u = d / l[:, None]
-    G = cayley_rate_world(c)
-    w = G @ cd
-    wr = _cross(w, r)
-    dd = xdot[:3] + wr
-    ld = np.einsum("ij,ij->i", u, dd)
-    J = np.concatenate([u, _cross(r, u) @ G], axis=1)
-    # alpha_w = G cddot - (2 c.cdot / (1 + c.c)) omega_w (rotations.alpha_world)
-    a = -(2.0 * (c @ cd) / (1.0 + c @ c)) * w
-    ddd = _cross(w, wr)
-    if xddot is not None:
-        xddot = np.asarray(xddot, float)
-        a = a + G @ xddot[3:]
-        ddd = ddd + xddot[:3]
-    ddd = ddd + _cross(a, r)
-    ldd = (np.einsum("ij,ij->i", dd, dd) + np.einsum("ij,ij->i", d, ddd) - ld * ld) / l
-    return l, ld, ldd, J
 
 
 # ---- controller ----------------------------------------------------------------------------------------
