@@ -261,6 +261,19 @@ def _rhs_failure_message(method: str, exc: BaseException, t_call: float, t_last:
     )
 
 
+def stop(message: str, method: str, T, Y, rows: int, nfev: int, nsteps: int, nrej: int,
+         cause: BaseException | None = None, kind=SimulationError, **context):
+    """Raise ``kind`` (a :class:`~pmdyn.errors.SimulationError`) whose ``partial`` is the Solution of the first
+    ``rows`` output rows: how the integrators stop, for a compiled driver to stop the same way."""
+    _raise_failure(message, method, T, Y, rows, nfev, nsteps, nrej, cause, kind, **context)
+
+
+#: The messages of the integrators' failures (:func:`stop`): a right-hand side that raised, and one that
+#: returned a non-finite value.
+rhs_failure_message = _rhs_failure_message
+nonfinite_message = _nonfinite_message
+
+
 #: Accepted steps between two looks of the :class:`_Watch` (progress line, stall and budget checks).
 WATCH_EVERY = 1000
 #: A step size below this fraction of the time span counts as collapsed (checked every WATCH_EVERY steps) ...

@@ -360,12 +360,15 @@ class Kernel:
             fn.argtypes = [ctypes.c_void_p] * (len(self.inputs) + 1)
             self._lib, self._fn = lib, fn
             self._addrs = [b.ctypes.data for b in self._bufs] + [self._out.ctypes.data]
+            #: the C function's address (for a caller in C, e.g. :mod:`pmdyn.codegen.driver`); None in Python
+            self.address = ctypes.cast(fn, ctypes.c_void_p).value
         else:
             spec = importlib.util.spec_from_file_location(f"pmdyn_kernel_{self.entry.name[:16]}",
                                                           self.entry / "kernel.py")
             mod = importlib.util.module_from_spec(spec)
             spec.loader.exec_module(mod)
             self._fn = getattr(mod, meta["func"])
+            self.address = None
 
     def __repr__(self):
         return (f"<Kernel {self.name!r} ({self.kind}): {self.n_out} nonzeros, "

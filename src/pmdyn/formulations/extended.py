@@ -31,8 +31,10 @@ True
 
 from __future__ import annotations
 
+import ctypes
 import hashlib
 import importlib
+import json
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -40,6 +42,7 @@ import numpy as np
 import sympy as sp
 
 from .. import validation as check
+from ..codegen.driver import sample_kernel
 from ..codegen.kernel import generate
 from ..codegen.model import Model
 from ..codegen.reduced import BLOCK_SINGULAR, FORCE_MAP_SINGULAR, GUARD, NOT_SPD, ReducedKernel, generate_reduced
@@ -288,6 +291,61 @@ def task_kernel(model: Model, projection: Projection, inverse_kinematics, limits
             inverse_version=INVERSE_VERSION, cond_limit=cond_limit)
     kern = _REDUCED[key]
     return None if kern is None else ReducedKernel(kern.entry, kern.meta)
+
+
+#: part of the cache key of the generated per-output samples of the C driver: bump when their outputs change
+SAMPLE_VERSION = "pmdyn-task-sample-2"
+_SAMPLERS = {}
+
+
+def closed_form_rates(values, x, xd, prefix="_cfr"):
+    """Every coordinate's closed form and its rate along the closed form's expression graph (forward mode, first
+    order): ``(definitions, {coordinate: value}, {coordinate: rate})`` for ``values`` {coordinate: expression in
+    x}, x moving with the rates xd; each node w of the CSE graph gets w_1 = sum dw/da a_1."""
+    coords = list(values)
+    subs, reduced = sp.cse([values[c] for c in coords], symbols=sp.numbered_symbols(prefix), order="canonical")
+    rate = dict(zip(x, xd))
+
+    def first(f):
+        args = sorted((a for a in f.free_symbols if a in rate), key=sp.default_sort_key)
+        return sp.Add(*[sp.diff(f, a) * rate[a] for a in args])
+
+    defs = []
+    for w, f in subs:
+        w1 = sp.Symbol(f"{w.name}_1", real=True)
+        defs += [(w, f), (w1, first(f))]
+        rate[w] = w1
+    return defs, dict(zip(coords, reduced)), {c: first(e) for c, e in zip(coords, reduced)}
+
+
+def task_sampler(model: Model, projection: Projection, inverse_kinematics, task_index, actuated_index, limits=()):
+    """The outputs of the ECS -> task space at one output row in C (:class:`pmdyn.codegen.driver.Sampler`): every
+    coordinate and its rate at (x, xdot) from the closed-form IK (:func:`closed_form_rates`), then the model's
+    energy kernel; the task and actuated coordinates are picked from q. None without a C backend."""
+    limits = tuple(limits)
+    key = (model.key, model.kernel.kind, tuple(map(int, projection.indep)), tuple(map(int, task_index)),
+           tuple(map(int, actuated_index)), limits)
+    if key not in _SAMPLERS:
+        indep = list(key[2])
+        layout = json.dumps([SAMPLE_VERSION, indep, list(key[3]), list(key[4]), [str(s) for s in limits]])
+        mech = model.mechanism
+        q, qd = list(mech.coordinates), list(mech.speeds())
+        x, xd = [q[i] for i in indep], [qd[i] for i in indep]
+        memo = {}
+
+        def outputs():
+            values, guards = inverse_kinematics()
+            memo["defs"], value, rate = closed_form_rates(values, x, xd)
+            q_out = [value.get(c, c) for c in q]
+            qd_out = [rate.get(c, s) for c, s in zip(q, qd)]
+            return [("q", sp.Matrix(q_out), False), ("qd", sp.Matrix(qd_out), False),
+                    ("guard", sp.Matrix([e for _, _, e in guards]), False)]
+
+        _SAMPLERS[key] = sample_kernel(
+            hashlib.sha256(f"{model.key}|{layout}".encode()).hexdigest(), f"{mech.name}-task-sample", x, xd,
+            mech.parameters, limits, outputs, lambda: memo["defs"], model.energy_kernel, mech.n, key[3], key[4],
+            backend=model.kernel.kind)
+    return _SAMPLERS[key]
 
 
 # ---- generated closed forms: the coordinates and the actuator kinematics at a task state -----------------
@@ -600,6 +658,25 @@ class TaskSpace(Extended):
         err = KinematicsError if code == GUARD else SingularityError
         raise err(f"compiled ECS->task right-hand side failed ({what}){_Where(t, y, slice(0, self.n_indep))}, but the "
                   f"numpy path did not: info = {self.fast.info.tolist()}")
+
+    def driver_rhs(self):
+        """(address, context) of the compiled right-hand side for :mod:`pmdyn.codegen.driver`, or None: the C
+        function ``int rhs(const double *y, double *dydt, double *ctx)`` and its context block (parameters,
+        limits, inputs, info: the inputs set on this object are read from it)."""
+        if self.fast is None:
+            return None
+        return ctypes.cast(self.fast.call_rhs, ctypes.c_void_p).value, self.fast.ctx
+
+    def driver_sampler(self):
+        """(sampler, p, lim) of the generated per-output samples (pose, actuated coordinates, energy) for
+        :mod:`pmdyn.codegen.driver`, or None (generated on first use)."""
+        if self.fast is None:
+            return None
+        s = task_sampler(self.model, self.projection, self.spec.inverse_kinematics, self.task_index,
+                         self.actuated_index, self.spec.limits())
+        if s is None:
+            return None
+        return s, self.fast.p, self.fast.lim
 
     def rhs_unchecked(self, t, y):
         fast = self.fast

@@ -27,6 +27,8 @@ from ..formulations import srspm as _extended
 from ..formulations.extended import specification
 from ..formulations.srspm_classical import CLASSICAL
 from ..ode import integrate
+from .compiled import available as in_gsl
+from .compiled import integrate as integrate_in_gsl
 
 #: The SRSPM's CSV columns; another model's are ``["t", *traj.columns, "energy"]`` (:attr:`Trajectory.header`).
 CSV_HEADER = ["t", "x", "y", "z", "c1", "c2", "c3", "l1", "l2", "l3", "l4", "l5", "l6", "energy"]
@@ -200,7 +202,9 @@ def simulate(x0, xdot0=None, *, model="srspm", formulation="ecs-task", t_end=1.0
         N, the 6-RSS's motor torques in N m); default none (a free motion). Formulations with inputs only
         (the extended-space ones).
     compiled : use the compiled right-hand side where the formulation has one (``ecs-task`` with a C
-        compiler); False selects its numpy path (same results to rounding, for comparisons)
+        compiler); False selects its numpy path (same results to rounding, for comparisons). With GSL's
+        headers and libraries, ``method="rkf45"`` then runs GSL's own driver in C with the outputs generated
+        too (:mod:`pmdyn.simulation.compiled`), the Python port :func:`pmdyn.ode.rkf45` otherwise
 
     Returns
     -------
@@ -265,20 +269,31 @@ def simulate(x0, xdot0=None, *, model="srspm", formulation="ecs-task", t_end=1.0
     settings = dict(x0=x0.tolist(), xdot0=None if xdot0 is None else xdot0.tolist(), t_end=t_end,
                     **({} if inputs is None else {"inputs": form.inputs.tolist()}),
                     samples=samples, method=method, **{k: v for k, v in opts.items()})
+    in_c = method == "rkf45" and compiled and in_gsl(form)   # GSL's driver with the outputs generated in C
+    samples_c = None
     t0 = time.perf_counter()
     try:
-        sol = integrate(form.rhs_unchecked, (0.0, t_end), y0, method=method, t_eval=t_eval, **opts)
+        if in_c:
+            sol, samples_c = integrate_in_gsl(form, y0, t_eval, samples=not checks, **opts)
+        else:
+            sol = integrate(form.rhs_unchecked, (0.0, t_end), y0, method=method, t_eval=t_eval, **opts)
         status, message = "ok", sol.message
     except Interrupted as exc:
         sol, status, message, failure = exc.partial, "interrupted", str(exc), exc
     except SimulationError as exc:
         sol, status, message, failure = exc.partial, "stopped", str(exc), exc
+        samples_c = getattr(sol, "samples", None)
     except KeyboardInterrupt as exc:                 # outside the stepping loop: nothing integrated yet
         raise Interrupted("interrupted before the integration started", partial=None) from exc
     else:
         failure = None
     seconds = time.perf_counter() - t0
-    rows, pose, legs, energy, chk = _sample(form, sol.t, sol.y, x0, checks)
+    if samples_c is not None:
+        n_x, n_a = _sizes(form)
+        rows, chk = len(sol.t), None
+        pose, legs, energy = samples_c[:, :n_x], samples_c[:, n_x:n_x + n_a], samples_c[:, n_x + n_a]
+    else:
+        rows, pose, legs, energy, chk = _sample(form, sol.t, sol.y, x0, checks)
     if rows < len(sol.t):                            # Ctrl-C while sampling: keep the rows done
         status, message = "interrupted", f"interrupted while sampling the outputs, after t = {sol.t[rows - 1]:.6g} s" \
             if rows else "interrupted while sampling the outputs"

@@ -1,0 +1,196 @@
+"""GSL's own rkf45 driver around a compiled right-hand side: the integration loop and the per-output samples in C.
+
+:func:`library` builds (once per content hash, in :mod:`pmdyn.codegen.cache`) the small generic C file
+``driver.c`` of this package, linked with ``-lgsl -lgslcblas``: ``pmdyn_rkf45`` calls
+``gsl_odeiv2_driver_apply`` once per output time (``gsl_odeiv2_step_rkf45``, the standard control, the thesis's
+``hstart``, ``epsabs``, ``epsrel``), calling a generated right-hand side through its address, and evaluates
+generated kernels at every output (the coordinates and rates, then the model's energy: :class:`Sampler`). Without
+GSL's headers or libraries (or a compiler) :func:`library` returns None, once per process, and the caller keeps
+the Python port :func:`pmdyn.ode.rkf45` (same step sequence: GSL semantics).
+
+:func:`run` returns the raw arrays and codes; :mod:`pmdyn.simulation.compiled` turns them into a
+:class:`~pmdyn.ode.Solution` or the named error.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import shutil
+import subprocess
+import time
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from . import cache
+from ..errors import CompilerError
+from .kernel import CFLAGS, compile_c, compiler, generate
+
+DRIVER_VERSION = "pmdyn-gsl-driver-1"
+#: failure codes of the driver besides a right-hand side's own (> 0)
+NONFINITE, SAMPLE_GUARD = -1, -2
+#: GSL status codes the driver can return (gsl_errno.h)
+GSL_SUCCESS, GSL_FAILURE, GSL_EDOM, GSL_EBADFUNC, GSL_EMAXITER, GSL_ENOPROG = 0, -1, 1, 9, 11, 27
+
+_LIB: dict = {}           # "lib": the loaded driver, or None (probed once per process); "why": the reason
+
+
+def _gsl_flags():
+    """(compile flags, link flags) from gsl-config if present, else the plain library names."""
+    cfg = shutil.which("gsl-config")
+    if cfg:
+        try:
+            cflags = subprocess.run([cfg, "--cflags"], capture_output=True, text=True, check=True).stdout.split()
+            libs = subprocess.run([cfg, "--libs"], capture_output=True, text=True, check=True).stdout.split()
+            version = subprocess.run([cfg, "--version"], capture_output=True, text=True, check=True).stdout.strip()
+            return cflags, libs, version
+        except (OSError, subprocess.CalledProcessError):
+            pass
+    return [], ["-lgsl", "-lgslcblas", "-lm"], "unknown"
+
+
+class Driver:
+    """The loaded driver library: ``rkf45`` (the integration) and ``loop`` (a right-hand side timed in a C loop)."""
+
+    def __init__(self, entry: Path, meta: dict):
+        self.entry, self.meta = Path(entry), meta
+        lib = ctypes.CDLL(str(self.entry / "driver.so"))
+        self._lib = lib
+        P, I, L, D = ctypes.c_void_p, ctypes.c_int, ctypes.c_long, ctypes.c_double
+        self.rkf45 = lib.pmdyn_rkf45
+        self.rkf45.restype = I
+        self.rkf45.argtypes = [P, P, I, P, I, P, D, D, D, L, P, P, P, P, P]
+        self.loop = lib.pmdyn_rhs_loop
+        self.loop.restype = D
+        self.loop.argtypes = [P, P, P, P, L]
+
+
+def library():
+    """The driver library (:class:`Driver`), or None without a C compiler or GSL (probed once per process;
+    :func:`unavailable` says why)."""
+    if "lib" in _LIB:
+        return _LIB["lib"]
+    cc = compiler()
+    if cc is None:
+        _LIB.update(lib=None, why="no C compiler")
+        return None
+    source = resources.files("pmdyn.codegen").joinpath("driver.c").read_text()
+    cflags, libs, version = _gsl_flags()
+    key = hashlib.sha256("|".join([DRIVER_VERSION, source, " ".join(CFLAGS), " ".join(cflags + libs), version,
+                                   cc]).encode()).hexdigest()
+
+    def build(tmp: Path):
+        (tmp / "driver.c").write_text(source)
+        t0 = time.perf_counter()
+        compile_c([cc, *CFLAGS, *cflags, "-o", str(tmp / "driver.so"), str(tmp / "driver.c"), *libs],
+                  "the GSL driver")
+        return dict(generator=DRIVER_VERSION, gsl=version, seconds=dict(compile=time.perf_counter() - t0))
+
+    try:
+        lib = cache.load(key, build, Driver, "the GSL driver")
+    except CompilerError as exc:
+        lines = [ln for ln in str(exc).splitlines()[1:] if ln.strip()]
+        _LIB.update(lib=None, why=f"GSL's headers or libraries were not found ({(lines or [str(exc)])[0][:120]})")
+        return None
+    _LIB.update(lib=lib, why="")
+    return lib
+
+
+def unavailable() -> str:
+    """Why :func:`library` is None ("" when it is loaded or not probed yet)."""
+    return _LIB.get("why", "")
+
+
+def address(lib, name) -> int:
+    """The address of the C function ``name`` of a loaded ``ctypes.CDLL``."""
+    return ctypes.cast(getattr(lib, name), ctypes.c_void_p).value
+
+
+class _SamplerC(ctypes.Structure):
+    P, I = ctypes.c_void_p, ctypes.c_int
+    _fields_ = [("coords", P), ("nx", I), ("p", P), ("lim", P), ("n_flat", I), ("dst", P), ("flat", P),
+                ("n", I), ("qq", P), ("energy", P), ("n_energy", I), ("energy_sum", P), ("energy_flat", P),
+                ("n_pose", I), ("pose", P), ("n_legs", I), ("legs", P)]
+
+
+class Sampler:
+    """The outputs of one row in C: a generated *coordinates* kernel (x, xd, p, lim) -> q, qd (and guards), the
+    model's energy kernel (q, qd, p) -> T, V, and the indices of the pose and actuated coordinates in q.
+    ``bind(p, lim)`` gives the structure the driver reads (it keeps the arrays it points to alive)."""
+
+    def __init__(self, coords, energy, n, nx, pose, legs):
+        self.coords, self.energy, self.n, self.nx = coords, energy, n, nx
+        self.pose, self.legs = np.asarray(pose, dtype=np.int32), np.asarray(legs, dtype=np.int32)
+        self.n_cols = len(self.pose) + len(self.legs) + 1
+        b = coords.blocks
+        dst = np.zeros(coords.n_out, dtype=np.int32)
+        for nm, first in (("q", 0), ("qd", n)):
+            dst[b[nm].offset:b[nm].offset + b[nm].size] = first + b[nm].rows
+        g = b["guard"]
+        dst[g.offset:g.offset + g.size] = -1 - g.rows
+        self.dst = dst
+        eb = energy.blocks
+        self.energy_sum = np.array([eb[k].offset for k in ("T", "V") if eb[k].size], dtype=np.int32)
+
+    def bind(self, p, lim):
+        keep = dict(p=np.ascontiguousarray(p, dtype=float), lim=np.ascontiguousarray(lim if len(lim) else [0.0],
+                                                                                        dtype=float),
+                    flat=np.zeros(max(self.coords.n_out, 1)), qq=np.zeros(2 * self.n),
+                    energy_flat=np.zeros(max(self.energy.n_out, 1)))
+        s = _SamplerC(self.coords.address, self.nx, keep["p"].ctypes.data, keep["lim"].ctypes.data, self.dst.size,
+                      self.dst.ctypes.data, keep["flat"].ctypes.data, self.n, keep["qq"].ctypes.data,
+                      self.energy.address, self.energy_sum.size, self.energy_sum.ctypes.data,
+                      keep["energy_flat"].ctypes.data, self.pose.size, self.pose.ctypes.data, self.legs.size,
+                      self.legs.ctypes.data)
+        return s, keep
+
+
+def sample_kernel(key, name, x_symbols, xd_symbols, p_symbols, lim_symbols, outputs, prologue, energy, n, pose,
+                  legs, backend=None):
+    """A :class:`Sampler` from the generated coordinates kernel of inputs (x, xd, p, lim) whose ``outputs()``
+    are [("q", column), ("qd", column), ("guard", column)] with the ``prologue()`` definitions
+    (:func:`pmdyn.codegen.kernel.lower`), and the model's energy kernel; None without a C backend."""
+    kern = generate(key, name, [("x", x_symbols), ("xd", xd_symbols), ("p", p_symbols), ("lim", lim_symbols)],
+                    outputs, backend, prologue=prologue)
+    if kern.address is None or energy.address is None:
+        return None
+    return Sampler(kern, energy, n, len(x_symbols), pose, legs)
+
+
+def run(lib: Driver, rhs_address, ctx, y0, t_eval, h0, atol, rtol, max_steps, sampler: Sampler | None, p, lim):
+    """Integrate with :func:`library`'s ``pmdyn_rkf45``: returns a dict of the states ``y`` (K, n), samples
+    ``out`` (K, n_cols) or None, ``rows`` done, ``nfev``, ``nsteps``, ``nrejected``, GSL ``status``, failure
+    ``code`` and ``index``, ``t_fail``, ``t_last``, ``value`` and ``y_fail``."""
+    y0 = np.ascontiguousarray(y0, dtype=float)
+    T = np.ascontiguousarray(t_eval, dtype=float)
+    n, K = y0.size, T.size
+    Y = np.zeros((K, n))
+    stats = np.zeros(8, dtype=np.int64)
+    fail = np.zeros(3 + n)
+    if sampler is not None:
+        s, keep = sampler.bind(p, lim)
+        OUT = np.zeros((K, sampler.n_cols))
+        s_arg = ctypes.addressof(s)
+    else:
+        OUT, s_arg, keep = np.zeros((K, 1)), None, None
+    status = lib.rkf45(rhs_address, ctx.ctypes.data, n, y0.ctypes.data, K, T.ctypes.data, float(h0), float(atol),
+                       float(rtol), int(max_steps or 0), s_arg, Y.ctypes.data, OUT.ctypes.data,
+                       stats.ctypes.data, fail.ctypes.data)
+    del keep
+    return dict(y=Y, out=OUT if sampler is not None else None, rows=int(stats[0]), nfev=int(stats[1]),
+                nsteps=int(stats[2]), nrejected=int(stats[3]), status=int(status), code=int(stats[5]),
+                index=int(stats[6]), t_fail=float(fail[0]), t_last=float(fail[1]), value=float(fail[2]),
+                y_fail=fail[3:].copy())
+
+
+def loop_seconds(lib: Driver, rhs_address, ctx, y, reps):
+    """Seconds of ``reps`` calls of the right-hand side at ``y`` in a C loop (no Python in between)."""
+    y = np.ascontiguousarray(y, dtype=float)
+    out = np.zeros_like(y)
+    return float(lib.loop(rhs_address, ctx.ctypes.data, y.ctypes.data, out.ctypes.data, int(reps)))
+
+
+__all__ = ["library", "unavailable", "run", "loop_seconds", "sample_kernel", "Sampler", "Driver", "address",
+           "NONFINITE", "SAMPLE_GUARD"]

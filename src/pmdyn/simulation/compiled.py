@@ -1,0 +1,81 @@
+"""``simulate(method="rkf45")`` in C: GSL's driver around a formulation's compiled right-hand side, with its
+per-output samples generated too (:mod:`pmdyn.codegen.driver`).
+
+A formulation takes part by offering ``driver_rhs()`` -> (address, context) and ``driver_sampler()`` ->
+(sampler, p, lim) (:class:`pmdyn.formulations.extended.TaskSpace`). The step sequence is GSL's, which
+:func:`pmdyn.ode.rkf45` reproduces (the tests compare the two paths); a failure of the right-hand side is worded
+by the formulation's own Python path at the state where the C one failed, so the same named
+:mod:`pmdyn.errors` exception is raised at the same time and state, with the rows done as ``partial``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..codegen import driver
+from ..errors import IntegrationError, SimulationError
+from ..ode import Solution, nonfinite_message, rhs_failure_message, stop
+
+METHOD = "rkf45"
+#: GSL's nmax per output interval, as :func:`pmdyn.ode.rkf45`'s default ``max_steps``
+MAX_STEPS = 10**6
+
+
+def available(form) -> bool:
+    """Whether :func:`integrate` can run ``form`` (a compiled right-hand side and GSL's driver)."""
+    getter = getattr(form, "driver_rhs", None)
+    return getter is not None and getter() is not None and driver.library() is not None
+
+
+def integrate(form, y0, t_eval, *, rtol, atol, h0, max_steps=MAX_STEPS, samples=True):
+    """Integrate ``form`` from y0 through the output times t_eval with GSL's rkf45 driver.
+
+    Returns the :class:`~pmdyn.ode.Solution` and the samples (K, n_pose + n_act + 1: pose, actuated
+    coordinates, energy) of each output row, or None for the samples (``samples=False`` or no sample kernel).
+    Raises like :func:`pmdyn.ode.rkf45`, with ``partial.samples`` the rows' samples."""
+    lib = driver.library()
+    address, ctx = form.driver_rhs()
+    sampled = form.driver_sampler() if samples else None
+    sampler, p, lim = sampled if sampled is not None else (None, None, None)
+    T = np.asarray(t_eval, dtype=float)
+    r = driver.run(lib, address, ctx, y0, T, h0, atol, rtol, max_steps, sampler, p, lim)
+    rows, Y, out = r["rows"], r["y"], r["out"]
+    counts = (r["nfev"], r["nsteps"], r["nrejected"])
+    if r["status"] == driver.GSL_SUCCESS and rows == len(T):
+        sol = Solution(t=T, y=Y, nfev=counts[0], nsteps=counts[1], nrejected=counts[2], status="ok",
+                       message="reached the last output time", method=METHOD)
+        return sol, out
+    try:
+        _fail(form, r, T, Y, rows, counts, max_steps)
+    except SimulationError as exc:
+        if exc.partial is not None:
+            exc.partial.samples = None if out is None else out[:rows].copy()
+        raise
+
+
+def _fail(form, r, T, Y, rows, counts, max_steps):
+    code, status, t_last = r["code"], r["status"], r["t_last"]
+    if code == driver.NONFINITE:
+        stop(nonfinite_message(METHOD, r["t_fail"], r["index"], r["value"]), METHOD, T, Y, rows, *counts)
+    if code > 0:                                  # the right-hand side's own code: its Python path words it
+        try:
+            form.rhs_unchecked(r["t_fail"], r["y_fail"])
+        except Exception as exc:                  # noqa: BLE001 - the error the Python integrator would wrap
+            stop(rhs_failure_message(METHOD, exc, r["t_fail"], t_last), METHOD, T, Y, rows, *counts, exc)
+        stop(f"{METHOD}: the compiled right-hand side failed (code {code}) at t = {r['t_fail']!r} but its Python "
+             "path did not", METHOD, T, Y, rows, *counts)
+    if code == driver.SAMPLE_GUARD:
+        stop(f"{METHOD}: the closed form of the outputs is not valid at t = {r['t_fail']!r} (guard {r['index']})",
+             METHOD, T, Y, rows, *counts)
+    interval = (f"between outputs t = {float(T[rows - 1])!r} and t = {float(T[min(rows, len(T) - 1)])!r}"
+                if rows else "")
+    if status == driver.GSL_FAILURE:
+        stop(f"{METHOD}: step size underflow at t = {t_last!r}: the error tolerance cannot be met (GSL evolve "
+             "returns GSL_FAILURE)", METHOD, T, Y, rows, *counts, None, IntegrationError, time=t_last)
+    if status == driver.GSL_EMAXITER:
+        stop(f"{METHOD}: exceeded max_steps = {max_steps} steps {interval} (reached t = {t_last!r}; GSL_EMAXITER)",
+             METHOD, T, Y, rows, *counts, None, IntegrationError, time=t_last)
+    if status == driver.GSL_ENOPROG:
+        stop(f"{METHOD}: the step size fell below hmin at t = {t_last!r} (GSL_ENOPROG)", METHOD, T, Y, rows,
+             *counts, None, IntegrationError, time=t_last)
+    stop(f"{METHOD}: GSL's driver stopped with status {status} at t = {t_last!r}", METHOD, T, Y, rows, *counts)

@@ -1,0 +1,102 @@
+"""GSL's own rkf45 driver in C (pmdyn.codegen.driver, pmdyn.simulation.compiled) against the Python port
+pmdyn.ode.rkf45 and against the numpy path: same step sequence, same outputs, same errors."""
+
+import re
+import sys
+
+import numpy as np
+import pytest
+
+from pmdyn.codegen import driver
+from pmdyn.errors import KinematicsError, SimulationError
+from pmdyn.ode import rkf45
+from pmdyn.simulation import compiled, make_formulation, simulate
+
+SRSPM_HOME = [0, 0, 1.1, 0, 0, 0]
+SIX_RSS_HOME = [0, 0, 0.3, 0, 0, 0]
+
+needs_gsl = pytest.mark.skipif(driver.library() is None, reason=f"no GSL driver: {driver.unavailable()}")
+pytestmark = needs_gsl
+
+
+def _python_path(monkeypatch):
+    """simulate() with the same compiled right-hand side but the Python integrator and numpy samples."""
+    monkeypatch.setattr(sys.modules["pmdyn.simulation.simulate"], "in_gsl", lambda form: False)
+
+
+CASES = [("srspm", SRSPM_HOME, 1.0, None), ("srspm", SRSPM_HOME, 0.5, [40.0, -30.0, 25.0, 10.0, -20.0, 35.0]),
+         ("six-rss", SIX_RSS_HOME, 0.2, None), ("six-rss", SIX_RSS_HOME, 0.2, [0.3, -0.2, 0.1, 0.25, -0.15, 0.05])]
+
+
+@pytest.mark.parametrize("model, x0, t_end, inputs", CASES, ids=["srspm-free", "srspm-forced", "6rss-free",
+                                                                 "6rss-forced"])
+def test_c_driver_equals_the_python_rkf45_and_the_numpy_path(model, x0, t_end, inputs, monkeypatch):
+    kw = dict(model=model, t_end=t_end, samples=50, rtol=1e-6, atol=1e-6, inputs=inputs)
+    form = make_formulation("ecs-task", model=model)
+    assert compiled.available(form)
+    c = simulate(x0, **kw)
+    ref = simulate(x0, compiled=False, **kw)                 # numpy right-hand side, Python rkf45, numpy samples
+    with monkeypatch.context() as m:
+        _python_path(m)
+        py = simulate(x0, **kw)                              # compiled right-hand side, Python rkf45
+    for other in (py, ref):
+        assert (c.nfev, c.nsteps, c.nrejected) == (other.nfev, other.nsteps, other.nrejected)
+        assert np.abs(c.state - other.state).max() < 1e-10
+        assert np.abs(c.pose - other.pose).max() < 1e-10
+        assert np.abs(c.legs - other.legs).max() < 1e-10
+        assert np.abs(c.energy - other.energy).max() < 1e-10 * max(1.0, np.abs(other.energy).max())
+    assert c.nfev == 1 + 6 * (c.nsteps + c.nrejected)        # GSL 2.x: dydt_out reused as the next k1
+    if inputs is None:                                       # a free fall moves: the test can fail
+        assert c.pose[-1, 2] < x0[2] - 0.01
+
+
+def test_driver_counts_calls_like_gsl_and_the_python_port():
+    form = make_formulation("ecs-task")
+    y0 = form.initial_state(SRSPM_HOME)
+    T = np.linspace(0, 0.3, 11)
+    sol, out = compiled.integrate(form, y0, T, rtol=0.0, atol=1e-6, h0=1e-6)
+    calls = []
+
+    def f(t, y):
+        calls.append(t)
+        return form.rhs_unchecked(t, y)
+
+    ref = rkf45(f, (0.0, 0.3), y0, t_eval=T, rtol=0.0, atol=1e-6, h0=1e-6)
+    assert sol.nfev == ref.nfev == len(calls)
+    assert np.abs(sol.y - ref.y).max() < 1e-10
+    assert out.shape == (11, 13) and np.abs(out[:, :6] - sol.y[:, :6]).max() == 0.0
+
+
+def test_a_failure_in_c_raises_the_named_error_at_the_same_time_and_state(monkeypatch):
+    # the 6-RSS falls out of its workspace at t ~ 0.59 s: leg 2 cannot reach the pose (KinematicsError)
+    kw = dict(model="six-rss", t_end=1.0, samples=100)
+    with pytest.raises(SimulationError) as c:
+        simulate(SIX_RSS_HOME, **kw)
+    with monkeypatch.context() as m:
+        _python_path(m)
+        with pytest.raises(SimulationError) as py:
+            simulate(SIX_RSS_HOME, **kw)
+    assert isinstance(c.value.cause, KinematicsError) and isinstance(py.value.cause, KinematicsError)
+    times = [float(re.search(r"raised KinematicsError at t = ([-0-9.e]+)", str(e.value)).group(1)) for e in (c, py)]
+    assert abs(times[0] - times[1]) < 1e-10 and 0.5 < times[0] < 0.7
+    assert all("leg 2 cannot reach the pose" in str(e.value) for e in (c, py))
+    a, b = c.value.partial, py.value.partial
+    assert a.status == b.status == "stopped" and len(a.t) == len(b.t) > 50
+    assert np.abs(a.state - b.state).max() < 1e-10 and np.abs(a.energy - b.energy).max() < 1e-9
+    assert (a.nfev, a.nsteps, a.nrejected) == (b.nfev, b.nsteps, b.nrejected)
+
+
+def test_step_budget_raises_an_integration_error():
+    from pmdyn.errors import IntegrationError
+    form = make_formulation("ecs-task")
+    y0 = form.initial_state(SRSPM_HOME)
+    with pytest.raises(IntegrationError, match="GSL_EMAXITER") as exc:
+        compiled.integrate(form, y0, np.linspace(0, 0.5, 3), rtol=1e-10, atol=1e-10, h0=1e-6, max_steps=5)
+    assert len(exc.value.partial.t) == 1 and exc.value.partial.samples.shape == (1, 13)
+
+
+def test_the_c_loop_times_the_right_hand_side():
+    form = make_formulation("ecs-task")
+    address, ctx = form.driver_rhs()
+    y0 = form.initial_state(SRSPM_HOME)
+    assert 0.0 < driver.loop_seconds(driver.library(), address, ctx, y0, 100) < 1.0
