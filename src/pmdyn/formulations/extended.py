@@ -35,6 +35,7 @@ import ctypes
 import hashlib
 import importlib
 import json
+import weakref
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -65,6 +66,10 @@ def _no_limits():
 
 def _no_limit_values(params):
     return np.zeros(0)
+
+
+_DEFAULTS: dict = {}       # id(specification) -> (specification, its default parameter set)
+_VECTORS = weakref.WeakKeyDictionary()    # parameter set -> {model key: its run-time parameter vector}
 
 
 @dataclass(frozen=True, eq=False)
@@ -148,8 +153,13 @@ class Specification:
         return tuple(self.columns[len(self.task):]) if self.columns else self.actuated
 
     def default_parameters(self):
-        """The mechanism's default parameter set (``defaults()``, else ``parameters.thesis()``)."""
-        return self.defaults() if self.defaults is not None else self.parameters.thesis()
+        """The mechanism's default parameter set (``defaults()``, else ``parameters.thesis()``), built once per
+        specification (the parameter sets are immutable)."""
+        memo = _DEFAULTS.get(id(self))
+        if memo is None or memo[0] is not self:
+            memo = (self, self.defaults() if self.defaults is not None else self.parameters.thesis())
+            _DEFAULTS[id(self)] = memo
+        return memo[1]
 
     def check_parameters(self, params):
         """``params`` or the default set; raises :class:`~pmdyn.errors.ParameterError` for a wrong type."""
@@ -173,6 +183,17 @@ class Specification:
 _BUILTIN = {"srspm": "pmdyn.formulations.srspm", "six-rss": "pmdyn.formulations.six_rss",
             "3rpr": "pmdyn.formulations.three_rpr"}
 _REGISTRY: dict = {}
+
+
+def parameter_vector(model: Model, spec: Specification, params):
+    """The run-time parameter vector of ``params`` for ``model`` (a new array; computed once per parameter set)."""
+    try:
+        by_model = _VECTORS.setdefault(params, {})
+    except TypeError:                      # a parameter set that cannot be weakly referenced: no memo
+        return model.parameters(spec.parameter_values(params))
+    if model.key not in by_model:
+        by_model[model.key] = model.parameters(spec.parameter_values(params))
+    return by_model[model.key].copy()
 
 
 def register(spec: Specification, replace=False):
@@ -511,7 +532,7 @@ class Extended(Formulation):
         self.task_index, self.actuated_index = spec.indices(mech)
         self.indep = self.task_index if self.independent == "task" else self.actuated_index
         self.n_indep, self.n_inputs = len(self.indep), len(mech.inputs)
-        self.p = self.model.parameters(spec.parameter_values(self.params))
+        self.p = parameter_vector(self.model, spec, self.params)
         bJ = self.model.constraint_kernel.block("J")
         self.projection = Projection(mech.n, self.indep, bJ.rows, bJ.cols, mech.k)
         self.cond_limit = cond_limit
