@@ -279,16 +279,24 @@ def pmdyn_call(key: str, s: dict):
         return call
 
     from pmdyn.formulations.six_rss import SixRSSTask
+    from pmdyn.simulation import compiled
     from pmdyn.simulation.integrators import integrate
     from pmdyn.simulation.simulate import Trajectory, _sample
 
     def call(coupler="companion", fast=True):
-        # what simulate does for an SRSPM formulation, on the 6-RSS (simulate has no 6-RSS formulation)
+        # what simulate does for an SRSPM formulation, on the 6-RSS (simulate has no option for the companion's
+        # coupler): GSL's driver in C with the outputs generated in C where available, else the Python rkf45
         form = SixRSSTask(fast=fast, coupler=coupler)
         x0 = np.asarray(X0)
         y0 = form.initial_state(x0)
         t_eval = np.linspace(0.0, s["t_end"], s["outputs"] + 1)
         t0 = time.perf_counter()
+        if fast and compiled.available(form):
+            sol, out = compiled.integrate(form, y0, t_eval, rtol=s["epsrel"], atol=s["epsabs"], h0=s["hstart"])
+            seconds = time.perf_counter() - t0
+            pose, legs, energy = out[:, :6], out[:, 6:12], out[:, 12]
+            return Trajectory(sol.t, pose, legs, energy, sol.y, "six-rss-task", "rkf45", "ok", sol.message,
+                              sol.nfev, sol.nsteps, sol.nrejected, seconds)
         sol = integrate(form.rhs, (0.0, s["t_end"]), y0, method="rkf45", t_eval=t_eval, rtol=s["epsrel"],
                         atol=s["epsabs"], h0=s["hstart"])
         seconds = time.perf_counter() - t0

@@ -24,22 +24,27 @@ def _python_path(monkeypatch):
     monkeypatch.setattr(sys.modules["pmdyn.simulation.simulate"], "in_gsl", lambda form: False)
 
 
-CASES = [("srspm", SRSPM_HOME, 1.0, None), ("srspm", SRSPM_HOME, 0.5, [40.0, -30.0, 25.0, 10.0, -20.0, 35.0]),
-         ("six-rss", SIX_RSS_HOME, 0.2, None), ("six-rss", SIX_RSS_HOME, 0.2, [0.3, -0.2, 0.1, 0.25, -0.15, 0.05])]
+FORCES = [40.0, -30.0, 25.0, 10.0, -20.0, 35.0]
+CASES = [("srspm", "ecs-task", SRSPM_HOME, 1.0, None), ("srspm", "ecs-task", SRSPM_HOME, 0.5, FORCES),
+         ("six-rss", "ecs-task", SIX_RSS_HOME, 0.2, None),
+         ("six-rss", "ecs-task", SIX_RSS_HOME, 0.2, [0.3, -0.2, 0.1, 0.25, -0.15, 0.05]),
+         ("srspm", "ecs-actuator", SRSPM_HOME, 0.3, None), ("srspm", "ecs-actuator", SRSPM_HOME, 0.2, FORCES)]
 
 
-@pytest.mark.parametrize("model, x0, t_end, inputs", CASES, ids=["srspm-free", "srspm-forced", "6rss-free",
-                                                                 "6rss-forced"])
-def test_c_driver_equals_the_python_rkf45_and_the_numpy_path(model, x0, t_end, inputs, monkeypatch):
-    kw = dict(model=model, t_end=t_end, samples=50, rtol=1e-6, atol=1e-6, inputs=inputs)
-    form = make_formulation("ecs-task", model=model)
+@pytest.mark.parametrize("model, formulation, x0, t_end, inputs", CASES,
+                         ids=["srspm-free", "srspm-forced", "6rss-free", "6rss-forced", "srspm-act-free",
+                              "srspm-act-forced"])
+def test_c_driver_equals_the_python_rkf45_and_the_numpy_path(model, formulation, x0, t_end, inputs, monkeypatch):
+    kw = dict(model=model, formulation=formulation, t_end=t_end, samples=50, rtol=1e-6, atol=1e-6, inputs=inputs)
+    form = make_formulation(formulation, model=model)
+    form.initial_state(x0)
     assert compiled.available(form)
     c = simulate(x0, **kw)
     ref = simulate(x0, compiled=False, **kw)                 # numpy right-hand side, Python rkf45, numpy samples
     with monkeypatch.context() as m:
         _python_path(m)
         py = simulate(x0, **kw)                              # compiled right-hand side, Python rkf45
-    for other in (py, ref):
+    for other in (py, ref) if formulation == "ecs-task" else (ref,):
         assert (c.nfev, c.nsteps, c.nrejected) == (other.nfev, other.nsteps, other.nrejected)
         assert np.abs(c.state - other.state).max() < 1e-10
         assert np.abs(c.pose - other.pose).max() < 1e-10
@@ -84,6 +89,22 @@ def test_a_failure_in_c_raises_the_named_error_at_the_same_time_and_state(monkey
     assert a.status == b.status == "stopped" and len(a.t) == len(b.t) > 50
     assert np.abs(a.state - b.state).max() < 1e-10 and np.abs(a.energy - b.energy).max() < 1e-9
     assert (a.nfev, a.nsteps, a.nrejected) == (b.nfev, b.nsteps, b.nrejected)
+
+
+def test_a_tracking_failure_in_c_is_the_numpy_paths_error(monkeypatch):
+    # ECS -> actuator free fall: the root tracking fails near the singular pose at t ~ 0.4876 s (thesis Sec. 6.1)
+    kw = dict(formulation="ecs-actuator", t_end=0.6, samples=100)
+    errors = []
+    for compiled_path in (True, False):
+        with pytest.raises(SimulationError) as exc:
+            simulate(SRSPM_HOME, compiled=compiled_path, **kw)
+        errors.append(exc.value)
+    c, ref = errors
+    assert isinstance(c.cause, KinematicsError) and isinstance(ref.cause, KinematicsError)
+    assert "Newton-Raphson root tracking did not converge" in str(c)
+    assert len(c.partial.t) == len(ref.partial.t) > 50 and c.partial.nfev == ref.partial.nfev
+    assert abs(c.partial.t[-1] - ref.partial.t[-1]) == 0.0
+    assert np.abs(c.partial.state - ref.partial.state).max() < 1e-9
 
 
 def test_step_budget_raises_an_integration_error():

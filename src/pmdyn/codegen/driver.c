@@ -19,7 +19,8 @@ typedef void (*pmdyn_kernel3)(const double *a, const double *b, const double *c,
 /* the outputs of one row: coordinates (x, xd) -> flat -> (q, qd) (dense, n each; negative dst: a guard, which must
    be positive), then energy (q, qd, p) -> T + V; the row is q[pose], q[legs], T + V */
 typedef struct {
-    pmdyn_kernel4 coords; int nx; const double *p; const double *lim; int n_flat; const int *dst; double *flat;
+    pmdyn_kernel4 coords; const double *coords_p; /* its third input: p, or another context */
+    int nx; const double *p; const double *lim; int n_flat; const int *dst; double *flat;
     int n; double *qq;
     pmdyn_kernel3 energy; int n_energy; const int *energy_sum; double *energy_flat;
     int n_pose; const int *pose; int n_legs; const int *legs;
@@ -63,7 +64,7 @@ static int pmdyn_func(double t, const double y[], double dydt[], void *params)
 /* the samples of one output row into out (n_pose + n_legs + 1); returns -1, or the index of a failed guard */
 static int pmdyn_sample(const pmdyn_sampler *s, const double *y, double *out)
 {
-    s->coords(y, y + s->nx, s->p, s->lim, s->flat);
+    s->coords(y, y + s->nx, s->coords_p ? s->coords_p : s->p, s->lim, s->flat);
     for (int i = 0; i < 2 * s->n; i++) s->qq[i] = 0.0;
     for (int j = 0; j < s->n_flat; j++) {
         if (s->dst[j] >= 0) s->qq[s->dst[j]] = s->flat[j];

@@ -62,6 +62,8 @@ class Driver:
         self.rkf45 = lib.pmdyn_rkf45
         self.rkf45.restype = I
         self.rkf45.argtypes = [P, P, I, P, I, P, D, D, D, L, P, P, P, P, P]
+        self.tracked_rhs = address(lib, "pmdyn_tracked_rhs")
+        self.tracked_coordinates = address(lib, "pmdyn_tracked_coordinates")
         self.loop = lib.pmdyn_rhs_loop
         self.loop.restype = D
         self.loop.argtypes = [P, P, P, P, L]
@@ -76,16 +78,18 @@ def library():
     if cc is None:
         _LIB.update(lib=None, why="no C compiler")
         return None
-    source = resources.files("pmdyn.codegen").joinpath("driver.c").read_text()
+    here = resources.files("pmdyn.codegen")
+    source, tracked = here.joinpath("driver.c").read_text(), here.joinpath("tracked.c").read_text()
     cflags, libs, version = _gsl_flags()
-    key = hashlib.sha256("|".join([DRIVER_VERSION, source, " ".join(CFLAGS), " ".join(cflags + libs), version,
+    key = hashlib.sha256("|".join([DRIVER_VERSION, source, tracked, " ".join(CFLAGS), " ".join(cflags + libs), version,
                                    cc]).encode()).hexdigest()
 
     def build(tmp: Path):
         (tmp / "driver.c").write_text(source)
+        (tmp / "tracked.c").write_text(tracked)
         t0 = time.perf_counter()
-        compile_c([cc, *CFLAGS, *cflags, "-o", str(tmp / "driver.so"), str(tmp / "driver.c"), *libs],
-                  "the GSL driver")
+        compile_c([cc, *CFLAGS, *cflags, "-o", str(tmp / "driver.so"), str(tmp / "driver.c"), str(tmp / "tracked.c"),
+                   *libs], "the GSL driver")
         return dict(generator=DRIVER_VERSION, gsl=version, seconds=dict(compile=time.perf_counter() - t0))
 
     try:
@@ -110,37 +114,45 @@ def address(lib, name) -> int:
 
 class _SamplerC(ctypes.Structure):
     P, I = ctypes.c_void_p, ctypes.c_int
-    _fields_ = [("coords", P), ("nx", I), ("p", P), ("lim", P), ("n_flat", I), ("dst", P), ("flat", P),
+    _fields_ = [("coords", P), ("coords_p", P), ("nx", I), ("p", P), ("lim", P), ("n_flat", I), ("dst", P), ("flat", P),
                 ("n", I), ("qq", P), ("energy", P), ("n_energy", I), ("energy_sum", P), ("energy_flat", P),
                 ("n_pose", I), ("pose", P), ("n_legs", I), ("legs", P)]
 
 
 class Sampler:
-    """The outputs of one row in C: a generated *coordinates* kernel (x, xd, p, lim) -> q, qd (and guards), the
-    model's energy kernel (q, qd, p) -> T, V, and the indices of the pose and actuated coordinates in q.
+    """The outputs of one row in C: a *coordinates* function (x, xd, p, lim) -> flat (at its address; e.g. a
+    generated kernel) scattered into q, qd by ``dst`` (negative: a guard, which must be positive), the model's
+    energy kernel (q, qd, p) -> T, V, and the indices of the pose and actuated coordinates in q. ``coords_p``
+    (an address) replaces p as the coordinates function's third input (e.g. a tracked right-hand side's context).
     ``bind(p, lim)`` gives the structure the driver reads (it keeps the arrays it points to alive)."""
 
-    def __init__(self, coords, energy, n, nx, pose, legs):
-        self.coords, self.energy, self.n, self.nx = coords, energy, n, nx
+    def __init__(self, coords_address, dst, energy, n, nx, pose, legs, coords_p=None):
+        self.coords_address, self.energy, self.n, self.nx = coords_address, energy, n, nx
+        self.dst = np.asarray(dst, dtype=np.int32)
+        self.coords_p = coords_p
         self.pose, self.legs = np.asarray(pose, dtype=np.int32), np.asarray(legs, dtype=np.int32)
         self.n_cols = len(self.pose) + len(self.legs) + 1
+        eb = energy.blocks
+        self.energy_sum = np.array([eb[k].offset for k in ("T", "V") if eb[k].size], dtype=np.int32)
+
+    @classmethod
+    def from_kernel(cls, coords, energy, n, nx, pose, legs):
+        """From a generated coordinates kernel whose outputs are q, qd and guard (:func:`sample_kernel`)."""
         b = coords.blocks
         dst = np.zeros(coords.n_out, dtype=np.int32)
         for nm, first in (("q", 0), ("qd", n)):
             dst[b[nm].offset:b[nm].offset + b[nm].size] = first + b[nm].rows
         g = b["guard"]
         dst[g.offset:g.offset + g.size] = -1 - g.rows
-        self.dst = dst
-        eb = energy.blocks
-        self.energy_sum = np.array([eb[k].offset for k in ("T", "V") if eb[k].size], dtype=np.int32)
+        return cls(coords.address, dst, energy, n, nx, pose, legs)
 
     def bind(self, p, lim):
         keep = dict(p=np.ascontiguousarray(p, dtype=float), lim=np.ascontiguousarray(lim if len(lim) else [0.0],
                                                                                         dtype=float),
-                    flat=np.zeros(max(self.coords.n_out, 1)), qq=np.zeros(2 * self.n),
+                    flat=np.zeros(max(self.dst.size, 1)), qq=np.zeros(2 * self.n),
                     energy_flat=np.zeros(max(self.energy.n_out, 1)))
-        s = _SamplerC(self.coords.address, self.nx, keep["p"].ctypes.data, keep["lim"].ctypes.data, self.dst.size,
-                      self.dst.ctypes.data, keep["flat"].ctypes.data, self.n, keep["qq"].ctypes.data,
+        s = _SamplerC(self.coords_address, self.coords_p, self.nx, keep["p"].ctypes.data, keep["lim"].ctypes.data,
+                      self.dst.size, self.dst.ctypes.data, keep["flat"].ctypes.data, self.n, keep["qq"].ctypes.data,
                       self.energy.address, self.energy_sum.size, self.energy_sum.ctypes.data,
                       keep["energy_flat"].ctypes.data, self.pose.size, self.pose.ctypes.data, self.legs.size,
                       self.legs.ctypes.data)
@@ -156,7 +168,7 @@ def sample_kernel(key, name, x_symbols, xd_symbols, p_symbols, lim_symbols, outp
                     outputs, backend, prologue=prologue)
     if kern.address is None or energy.address is None:
         return None
-    return Sampler(kern, energy, n, len(x_symbols), pose, legs)
+    return Sampler.from_kernel(kern, energy, n, len(x_symbols), pose, legs)
 
 
 def run(lib: Driver, rhs_address, ctx, y0, t_eval, h0, atol, rtol, max_steps, sampler: Sampler | None, p, lim):
@@ -185,6 +197,88 @@ def run(lib: Driver, rhs_address, ctx, y0, t_eval, h0, atol, rtol, max_steps, sa
                 y_fail=fail[3:].copy())
 
 
+def _tracked_fields():
+    P, I, D = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
+    fields = [("n", I), ("k", I), ("na", I), ("indep", P), ("dep", P), ("cons", P), ("n_eta", I), ("eta_rows", P),
+              ("eta_off", I), ("n_J", I), ("J_rows", P), ("J_cols", P), ("J_off", I), ("dyn", P),
+              ("n_M", I), ("M_rows", P), ("M_cols", P), ("M_off", I)]
+    for nm in ("h", "G", "Q", "g"):
+        fields += [(f"n_{nm}", I), (f"{nm}_rows", P), (f"{nm}_off", I)]
+    return fields + [("p", P), ("u", P), ("guess", P), ("tol", D), ("cond_limit", D), ("max_iter", I),
+                     ("cflat", P), ("dflat", P), ("info", P)]
+
+
+class _TrackedC(ctypes.Structure):
+    _fields_ = _tracked_fields()
+
+
+#: failure codes of the tracked right-hand side (tracked.c)
+TRACK_DIVERGED, TRACK_SINGULAR, TRACK_NOT_CONVERGED, TRACK_NOT_SPD = 1, 2, 3, 4
+
+
+class Tracked:
+    """The right-hand side of a model in its independent coordinates ``indep`` with Newton-Raphson tracking of the
+    dependent ones ``dep`` (tracked.c in the driver library), around the model's compiled constraint and
+    dynamics kernels (:class:`pmdyn.codegen.model.Model`). ``p``, ``u`` and ``guess`` (the tracker's warm
+    start, updated by every successful call) are arrays the C code reads and writes; ``info`` the context of a
+    failure. None-safe: :func:`tracked` returns None without the C kernels or the driver."""
+
+    def __init__(self, lib: Driver, model, indep, dep, p, tol, max_iter, cond_limit):
+        ck, dk = model.constraint_kernel, model.kernel
+        self.lib, self.model = lib, model
+        i32 = lambda a: np.ascontiguousarray(a, dtype=np.int32)     # noqa: E731
+        self.indep, self.dep = i32(indep), i32(dep)
+        self.p = np.ascontiguousarray(p, dtype=float).copy()
+        self.u = np.zeros(max(len(model.mechanism.inputs), 1))
+        self.guess = np.zeros(len(dep))
+        self.info = np.zeros(4)
+        self.cflat, self.dflat = np.zeros(max(ck.n_out, 1)), np.zeros(max(dk.n_out, 1))
+        cb, db = ck.blocks, dk.blocks
+        keep = [self.indep, self.dep]
+
+        def rows(b, cols=False):
+            a = i32(b.cols if cols else b.rows)
+            keep.append(a)
+            return a.ctypes.data
+
+        args = [model.n, len(dep), len(indep), self.indep.ctypes.data, self.dep.ctypes.data, ck.address,
+                cb["eta"].size, rows(cb["eta"]), cb["eta"].offset, cb["J"].size, rows(cb["J"]), rows(cb["J"], True),
+                cb["J"].offset, dk.address, db["M"].size, rows(db["M"]), rows(db["M"], True), db["M"].offset]
+        for nm in ("h", "G", "Q", "gamma"):
+            args += [db[nm].size, rows(db[nm]), db[nm].offset]
+        args += [self.p.ctypes.data, self.u.ctypes.data, self.guess.ctypes.data, float(tol), float(cond_limit),
+                 int(max_iter), self.cflat.ctypes.data, self.dflat.ctypes.data, self.info.ctypes.data]
+        self._keep = keep
+        self.struct = _TrackedC(*args)
+        #: the context block the right-hand side takes (the structure's address, as an array's ``ctypes.data``)
+        self.ctx = _Address(ctypes.addressof(self.struct))
+        self.rhs_address = lib.tracked_rhs
+
+    def sampler(self, energy, pose, legs):
+        """The driver's :class:`Sampler` of this tracked model: q, qd by the same tracking, then the energy."""
+        n = self.model.n
+        dst = np.r_[np.arange(2 * n), -1].astype(np.int32)
+        return Sampler(self.lib.tracked_coordinates, dst, energy, n, len(self.indep), pose, legs,
+                       coords_p=ctypes.addressof(self.struct))
+
+
+class _Address:
+    """An address with the ``ctypes.data`` spelling of an array (what :func:`run` reads of a context)."""
+
+    def __init__(self, address):
+        self.ctypes = self
+        self.data = address
+
+
+def tracked(model, indep, dep, p, tol=1e-13, max_iter=25, cond_limit=1e12):
+    """A :class:`Tracked` right-hand side of ``model`` (None without its C kernels or the driver library)."""
+    lib = library()
+    if lib is None or model.kernel.address is None or model.constraint_kernel.address is None \
+            or model.energy_kernel.address is None:
+        return None
+    return Tracked(lib, model, indep, dep, p, tol, max_iter, cond_limit)
+
+
 def loop_seconds(lib: Driver, rhs_address, ctx, y, reps):
     """Seconds of ``reps`` calls of the right-hand side at ``y`` in a C loop (no Python in between)."""
     y = np.ascontiguousarray(y, dtype=float)
@@ -193,4 +287,5 @@ def loop_seconds(lib: Driver, rhs_address, ctx, y, reps):
 
 
 __all__ = ["library", "unavailable", "run", "loop_seconds", "sample_kernel", "Sampler", "Driver", "address",
+           "Tracked", "tracked",
            "NONFINITE", "SAMPLE_GUARD"]

@@ -43,7 +43,7 @@ import numpy as np
 import sympy as sp
 
 from .. import validation as check
-from ..codegen.driver import sample_kernel
+from ..codegen.driver import sample_kernel, tracked
 from ..codegen.kernel import generate
 from ..codegen.model import Model
 from ..codegen.reduced import BLOCK_SINGULAR, FORCE_MAP_SINGULAR, GUARD, NOT_SPD, ReducedKernel, generate_reduced
@@ -822,6 +822,37 @@ class ActuatorSpace(Extended):
         self._guess = yd
         q[self.dep] = yd
         return q.copy()
+
+    def driver_rhs(self):
+        """(address, context) of the right-hand side in C with the tracking in C too
+        (:class:`pmdyn.codegen.driver.Tracked`, around the model's compiled kernels), or None; the tracker's
+        warm start and the inputs are copied into its context (call after :meth:`initial_state`)."""
+        tr = self._tracked()
+        if tr is None:
+            return None
+        tr.u[:self.n_inputs] = self._forces
+        if self._guess is not None:
+            tr.guess[:] = self._guess
+        return tr.rhs_address, tr.ctx
+
+    def driver_sampler(self):
+        """(sampler, p, lim) of the per-output samples in C (the same tracking, then the energy kernel), or None."""
+        tr = self._tracked()
+        if tr is None:
+            return None
+        return tr.sampler(self.model.energy_kernel, self.task_index, self.actuated_index), self.p, np.zeros(1)
+
+    def driver_sync(self):
+        """Take the C tracker's warm start back (after a run in C: the Python path continues from it)."""
+        if self._c is not None:
+            self._guess = self._c.guess.copy()
+
+    _c = None
+
+    def _tracked(self):
+        if self._c is None and self.model.kernel.kind == "c":
+            self._c = tracked(self.model, self.indep, self.dep, self.p, self.tol, self.max_iter, self.cond_limit)
+        return self._c
 
     def jacobian_det(self, l, t=None):
         """det(J_eta,y) at the actuated coordinates l: the quantity the thesis reports at the singular pose."""

@@ -39,6 +39,9 @@ def integrate(form, y0, t_eval, *, rtol, atol, h0, max_steps=MAX_STEPS, samples=
     sampler, p, lim = sampled if sampled is not None else (None, None, None)
     T = np.asarray(t_eval, dtype=float)
     r = driver.run(lib, address, ctx, y0, T, h0, atol, rtol, max_steps, sampler, p, lim)
+    sync = getattr(form, "driver_sync", None)
+    if sync is not None:          # state the C side carried (e.g. a tracker's warm start) back to the form
+        sync()
     rows, Y, out = r["rows"], r["y"], r["out"]
     counts = (r["nfev"], r["nsteps"], r["nrejected"])
     if r["status"] == driver.GSL_SUCCESS and rows == len(T):

@@ -1,0 +1,264 @@
+/* A right-hand side with Newton-Raphson root tracking of the dependent coordinates, around a model's generated
+ * constraint and dynamics kernels (pmdyn.codegen.driver): the ECS mapped to actuator space in C.
+ *
+ * Generic numerics only (Newton, dense Gauss-Jordan inverses, the projection onto the independent coordinates,
+ * a Cholesky solve); every model expression comes from the kernels, reached through their addresses, with their
+ * sparse layouts as index tables. The numpy path (pmdyn.formulations.extended.ActuatorSpace) is the reference.
+ */
+#include <math.h>
+#include <string.h>
+
+typedef void (*pmdyn_k2)(const double *a, const double *b, double *out);
+typedef void (*pmdyn_k4)(const double *a, const double *b, const double *c, const double *d, double *out);
+
+/* failure codes (info[0..3] give the context) */
+#define TR_DIVERGED 1      /* Newton's residual is not finite */
+#define TR_NEWTON_SINGULAR 2   /* J_eta,y singular during Newton (condition number > limit) */
+#define TR_NOT_CONVERGED 3
+#define TR_NOT_SPD 4
+
+typedef struct {
+    int n, k, na;                       /* coordinates, constraints, independent coordinates (n = k + na) */
+    const int *indep, *dep;
+    pmdyn_k2 cons;                      /* (q, p) -> eta, J */
+    int n_eta; const int *eta_rows; int eta_off;
+    int n_J; const int *J_rows, *J_cols; int J_off;
+    pmdyn_k4 dyn;                       /* (q, qd, u, p) -> M (upper), h, G, Q, gamma */
+    int n_M; const int *M_rows, *M_cols; int M_off;
+    int n_h; const int *h_rows; int h_off;
+    int n_G; const int *G_rows; int G_off;
+    int n_Q; const int *Q_rows; int Q_off;
+    int n_g; const int *g_rows; int g_off;
+    const double *p, *u;
+    double *guess;                      /* k: the tracker's warm start, updated by every successful call */
+    double tol, cond_limit; int max_iter;
+    double *cflat, *dflat;              /* the kernels' flat outputs */
+    double *info;                       /* 4 */
+} pmdyn_tracked;
+
+/* inverse of the s x s matrix A by Gauss-Jordan with partial pivoting; returns det (0 if singular) */
+static double tr_inv(int s, const double *A, double *Ainv)
+{
+    double W[s * 2 * s];
+    double det = 1.0;
+    for (int i = 0; i < s; i++)
+        for (int j = 0; j < s; j++) {
+            W[i * 2 * s + j] = A[i * s + j];
+            W[i * 2 * s + s + j] = (i == j) ? 1.0 : 0.0;
+        }
+    for (int c = 0; c < s; c++) {
+        int piv = c;
+        for (int i = c + 1; i < s; i++)
+            if (fabs(W[i * 2 * s + c]) > fabs(W[piv * 2 * s + c])) piv = i;
+        if (W[piv * 2 * s + c] == 0.0) return 0.0;
+        if (piv != c) {
+            det = -det;
+            for (int j = 0; j < 2 * s; j++) {
+                double t = W[c * 2 * s + j]; W[c * 2 * s + j] = W[piv * 2 * s + j]; W[piv * 2 * s + j] = t;
+            }
+        }
+        double d = W[c * 2 * s + c];
+        det *= d;
+        for (int j = 0; j < 2 * s; j++) W[c * 2 * s + j] /= d;
+        for (int i = 0; i < s; i++) {
+            if (i == c) continue;
+            double f = W[i * 2 * s + c];
+            if (f != 0.0)
+                for (int j = 0; j < 2 * s; j++) W[i * 2 * s + j] -= f * W[c * 2 * s + j];
+        }
+    }
+    for (int i = 0; i < s; i++)
+        for (int j = 0; j < s; j++) Ainv[i * s + j] = W[i * 2 * s + s + j];
+    return det;
+}
+
+/* the 1-norm (largest column sum), as pmdyn.numerics.condition_number uses */
+static double tr_norm1(int s, const double *A)
+{
+    double m = 0.0;
+    for (int j = 0; j < s; j++) {
+        double c = 0.0;
+        for (int i = 0; i < s; i++) c += fabs(A[i * s + j]);
+        if (c > m) m = c;
+    }
+    return m;
+}
+
+/* eta (k) and J (k x n, dense) at q */
+static void tr_constraints(const pmdyn_tracked *m, const double *q, double *eta, double *J)
+{
+    m->cons(q, m->p, m->cflat);
+    memset(eta, 0, (size_t)m->k * sizeof(double));
+    for (int j = 0; j < m->n_eta; j++) eta[m->eta_rows[j]] = m->cflat[m->eta_off + j];
+    if (J != NULL) {
+        memset(J, 0, (size_t)m->k * m->n * sizeof(double));
+        for (int j = 0; j < m->n_J; j++) J[m->J_rows[j] * m->n + m->J_cols[j]] = m->cflat[m->J_off + j];
+    }
+}
+
+/* J_eta,y of J and its inverse; returns the condition number (inf if singular), det in *det */
+static double tr_dep_inverse(const pmdyn_tracked *m, const double *J, double *Jy, double *Jyinv, double *det)
+{
+    int k = m->k;
+    for (int i = 0; i < k; i++)
+        for (int j = 0; j < k; j++) Jy[i * k + j] = J[i * m->n + m->dep[j]];
+    *det = tr_inv(k, Jy, Jyinv);
+    return (*det == 0.0) ? INFINITY : tr_norm1(k, Jy) * tr_norm1(k, Jyinv);
+}
+
+/* q at the independent coordinates x by Newton from the guess (pmdyn.kinematics.tracking.newton); leaves J at
+   q and the inverse of its dependent block in J, Jyinv; returns 0 or a code */
+static int tr_configuration(pmdyn_tracked *m, const double *x, double *q, double *J, double *Jy, double *Jyinv)
+{
+    int n = m->n, k = m->k;
+    double eta[k], step[k], det;
+    for (int i = 0; i < m->na; i++) q[m->indep[i]] = x[i];
+    for (int i = 0; i < k; i++) q[m->dep[i]] = m->guess[i];
+    int converged = 0, fresh = 1;
+    for (int it = 0; it <= m->max_iter; it++) {
+        tr_constraints(m, q, eta, J);
+        double err = 0.0;
+        for (int i = 0; i < k; i++) err = fmax(err, fabs(eta[i]));
+        for (int i = 0; i < k; i++)
+            if (!isfinite(eta[i])) { m->info[0] = it; m->info[1] = eta[i]; return TR_DIVERGED; }
+        double cond = tr_dep_inverse(m, J, Jy, Jyinv, &det);
+        if (!(cond <= m->cond_limit)) { m->info[0] = it; m->info[1] = cond; m->info[2] = det; return TR_NEWTON_SINGULAR; }
+        if (err <= m->tol) { converged = 1; break; }
+        double smax = 0.0, ymax = 1.0;
+        for (int i = 0; i < k; i++) {
+            double s = 0.0;
+            for (int j = 0; j < k; j++) s += Jyinv[i * k + j] * eta[j];
+            step[i] = s;
+        }
+        for (int i = 0; i < k; i++) {
+            q[m->dep[i]] -= step[i];
+            smax = fmax(smax, fabs(step[i]));
+            ymax = fmax(ymax, fabs(q[m->dep[i]]));
+        }
+        if (smax <= 1e-15 * ymax) { converged = 1; fresh = 0; break; }
+    }
+    if (!converged) { m->info[0] = m->max_iter; return TR_NOT_CONVERGED; }
+    if (!fresh) {                       /* J at the last update (the numpy path evaluates it there too) */
+        tr_constraints(m, q, eta, J);
+        double cond = tr_dep_inverse(m, J, Jy, Jyinv, &det);
+        if (!(cond <= m->cond_limit)) { m->info[0] = -1; m->info[1] = cond; m->info[2] = det; return TR_NEWTON_SINGULAR; }
+    }
+    for (int i = 0; i < k; i++) m->guess[i] = q[m->dep[i]];
+    return 0;
+}
+
+/* qd = S xd, S = [I; -J_y^-1 J_x] (n x na) */
+static void tr_basis(const pmdyn_tracked *m, const double *J, const double *Jyinv, double *S)
+{
+    int n = m->n, k = m->k, na = m->na;
+    memset(S, 0, (size_t)n * na * sizeof(double));
+    for (int a = 0; a < na; a++) S[m->indep[a] * na + a] = 1.0;
+    for (int i = 0; i < k; i++)
+        for (int a = 0; a < na; a++) {
+            double s = 0.0;
+            for (int j = 0; j < k; j++) s += Jyinv[i * k + j] * J[j * n + m->indep[a]];
+            S[m->dep[i] * na + a] = -s;
+        }
+}
+
+/* dy = (xd, xdd) at y = (x, xd) */
+int pmdyn_tracked_rhs(const double *y, double *dy, double *ctx)
+{
+    pmdyn_tracked *m = (pmdyn_tracked *)ctx;
+    int n = m->n, k = m->k, na = m->na;
+    double q[n], qd[n], J[k * n], Jy[k * k], Jyinv[k * k], S[n * na];
+    int code = tr_configuration(m, y, q, J, Jy, Jyinv);
+    if (code) return code;
+    tr_basis(m, J, Jyinv, S);
+    for (int i = 0; i < n; i++) {
+        double s = 0.0;
+        for (int a = 0; a < na; a++) s += S[i * na + a] * y[na + a];
+        qd[i] = s;
+    }
+    m->dyn(q, qd, m->u, m->p, m->dflat);
+    double M[n * n], f[n], gam[k], c[n];
+    memset(M, 0, sizeof M); memset(f, 0, sizeof f); memset(gam, 0, sizeof gam); memset(c, 0, sizeof c);
+    for (int j = 0; j < m->n_M; j++) {
+        double v = m->dflat[m->M_off + j];
+        M[m->M_rows[j] * n + m->M_cols[j]] = v;
+        M[m->M_cols[j] * n + m->M_rows[j]] = v;
+    }
+    for (int j = 0; j < m->n_Q; j++) f[m->Q_rows[j]] += m->dflat[m->Q_off + j];
+    for (int j = 0; j < m->n_h; j++) f[m->h_rows[j]] -= m->dflat[m->h_off + j];
+    for (int j = 0; j < m->n_G; j++) f[m->G_rows[j]] -= m->dflat[m->G_off + j];
+    for (int j = 0; j < m->n_g; j++) gam[m->g_rows[j]] = m->dflat[m->g_off + j];
+    for (int i = 0; i < k; i++) {       /* c = [0; -J_y^-1 gamma] */
+        double s = 0.0;
+        for (int j = 0; j < k; j++) s += Jyinv[i * k + j] * gam[j];
+        c[m->dep[i]] = -s;
+    }
+    for (int i = 0; i < n; i++) {       /* f -= M c */
+        double s = 0.0;
+        for (int j = 0; j < n; j++) s += M[i * n + j] * c[j];
+        f[i] -= s;
+    }
+    double MS[n * na], A[na * na], b[na];
+    for (int i = 0; i < n; i++)
+        for (int a = 0; a < na; a++) {
+            double s = 0.0;
+            for (int j = 0; j < n; j++) s += M[i * n + j] * S[j * na + a];
+            MS[i * na + a] = s;
+        }
+    for (int a = 0; a < na; a++) {
+        for (int bb = a; bb < na; bb++) {
+            double s = 0.0;
+            for (int i = 0; i < n; i++) s += S[i * na + a] * MS[i * na + bb];
+            A[a * na + bb] = s; A[bb * na + a] = s;
+        }
+        double s = 0.0;
+        for (int i = 0; i < n; i++) s += S[i * na + a] * f[i];
+        b[a] = s;
+    }
+    for (int j = 0; j < na; j++) {      /* Cholesky A = L L^T (lower triangle in place) */
+        double d = A[j * na + j];
+        for (int l = 0; l < j; l++) d -= A[j * na + l] * A[j * na + l];
+        if (!(d > 0.0)) { m->info[0] = j; m->info[1] = d; return TR_NOT_SPD; }
+        d = sqrt(d);
+        A[j * na + j] = d;
+        for (int i = j + 1; i < na; i++) {
+            double s = A[i * na + j];
+            for (int l = 0; l < j; l++) s -= A[i * na + l] * A[j * na + l];
+            A[i * na + j] = s / d;
+        }
+    }
+    double z[na];
+    for (int i = 0; i < na; i++) {
+        double s = b[i];
+        for (int l = 0; l < i; l++) s -= A[i * na + l] * z[l];
+        z[i] = s / A[i * na + i];
+    }
+    for (int i = na - 1; i >= 0; i--) {
+        double s = z[i];
+        for (int l = i + 1; l < na; l++) s -= A[l * na + i] * dy[na + l];
+        dy[na + i] = s / A[i * na + i];
+    }
+    for (int i = 0; i < na; i++) dy[i] = y[na + i];
+    return 0;
+}
+
+/* the coordinates and rates (q, qd: 2n) at x, xd for the driver's samples (a four-input kernel's signature, the
+   context in place of the parameters); a failure leaves NaN, which fails the sample's guard */
+void pmdyn_tracked_coordinates(const double *x, const double *xd, const double *ctx, const double *unused,
+                               double *out)
+{
+    pmdyn_tracked *m = (pmdyn_tracked *)ctx;
+    int n = m->n, k = m->k, na = m->na;
+    double J[k * n], Jy[k * k], Jyinv[k * k], S[n * na];
+    (void)unused;
+    if (tr_configuration(m, x, out, J, Jy, Jyinv)) {
+        for (int i = 0; i < 2 * n + 1; i++) out[i] = NAN;
+        return;
+    }
+    tr_basis(m, J, Jyinv, S);
+    for (int i = 0; i < n; i++) {
+        double s = 0.0;
+        for (int a = 0; a < na; a++) s += S[i * na + a] * xd[a];
+        out[n + i] = s;
+    }
+    out[2 * n] = 1.0;                   /* the guard: positive when the tracking succeeded */
+}
