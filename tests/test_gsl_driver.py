@@ -28,12 +28,13 @@ FORCES = [40.0, -30.0, 25.0, 10.0, -20.0, 35.0]
 CASES = [("srspm", "ecs-task", SRSPM_HOME, 1.0, None), ("srspm", "ecs-task", SRSPM_HOME, 0.5, FORCES),
          ("six-rss", "ecs-task", SIX_RSS_HOME, 0.2, None),
          ("six-rss", "ecs-task", SIX_RSS_HOME, 0.2, [0.3, -0.2, 0.1, 0.25, -0.15, 0.05]),
-         ("srspm", "ecs-actuator", SRSPM_HOME, 0.3, None), ("srspm", "ecs-actuator", SRSPM_HOME, 0.2, FORCES)]
+         ("srspm", "ecs-actuator", SRSPM_HOME, 0.3, None), ("srspm", "ecs-actuator", SRSPM_HOME, 0.2, FORCES),
+         ("srspm", "actuator", SRSPM_HOME, 0.3, None), ("srspm", "configuration", SRSPM_HOME, 0.5, None)]
 
 
 @pytest.mark.parametrize("model, formulation, x0, t_end, inputs", CASES,
                          ids=["srspm-free", "srspm-forced", "6rss-free", "6rss-forced", "srspm-act-free",
-                              "srspm-act-forced"])
+                              "srspm-act-forced", "actuator-free", "configuration-free"])
 def test_c_driver_equals_the_python_rkf45_and_the_numpy_path(model, formulation, x0, t_end, inputs, monkeypatch):
     kw = dict(model=model, formulation=formulation, t_end=t_end, samples=50, rtol=1e-6, atol=1e-6, inputs=inputs)
     form = make_formulation(formulation, model=model)
@@ -53,6 +54,29 @@ def test_c_driver_equals_the_python_rkf45_and_the_numpy_path(model, formulation,
     assert c.nfev == 1 + 6 * (c.nsteps + c.nrejected)        # GSL 2.x: dydt_out reused as the next k1
     if inputs is None:                                       # a free fall moves: the test can fail
         assert c.pose[-1, 2] < x0[2] - 0.01
+
+
+@pytest.mark.parametrize("formulation", ["actuator", "configuration"])
+def test_classical_forced_run_in_c_equals_the_numpy_path(formulation):
+    # the classical formulations take no inputs in simulate(): their leg forces are set on the object
+    T = np.linspace(0, 0.2, 21)
+    runs = []
+    for in_c in (True, False):
+        form = make_formulation(formulation)
+        form.forces[:] = FORCES
+        y0 = form.initial_state(SRSPM_HOME)
+        if in_c:
+            sol, out = compiled.integrate(form, y0, T, rtol=1e-6, atol=1e-6, h0=1e-6)
+            assert out.shape == (21, 13)
+        else:
+            sol = rkf45(form.rhs_unchecked, (0.0, 0.2), y0, t_eval=T, rtol=1e-6, atol=1e-6, h0=1e-6)
+        runs.append(sol)
+    c, ref = runs
+    assert c.nfev == ref.nfev and np.abs(c.y - ref.y).max() < 1e-10
+    free = make_formulation(formulation)
+    y0 = free.initial_state(SRSPM_HOME)
+    fall, _ = compiled.integrate(free, y0, T, rtol=1e-6, atol=1e-6, h0=1e-6)
+    assert np.abs(fall.y - c.y).max() > 1e-6                 # the forces act: the test can fail
 
 
 def test_driver_counts_calls_like_gsl_and_the_python_port():

@@ -64,6 +64,8 @@ class Driver:
         self.rkf45.argtypes = [P, P, I, P, I, P, D, D, D, L, P, P, P, P, P]
         self.tracked_rhs = address(lib, "pmdyn_tracked_rhs")
         self.tracked_coordinates = address(lib, "pmdyn_tracked_coordinates")
+        self.multipliers_rhs = address(lib, "pmdyn_multipliers_rhs")
+        self.identity_coordinates = address(lib, "pmdyn_identity_coordinates")
         self.loop = lib.pmdyn_rhs_loop
         self.loop.restype = D
         self.loop.argtypes = [P, P, P, P, L]
@@ -223,14 +225,14 @@ class Tracked:
     start, updated by every successful call) are arrays the C code reads and writes; ``info`` the context of a
     failure. None-safe: :func:`tracked` returns None without the C kernels or the driver."""
 
-    def __init__(self, lib: Driver, model, indep, dep, p, tol, max_iter, cond_limit):
+    def __init__(self, lib: Driver, model, indep, dep, p, tol, max_iter, cond_limit, multipliers=False):
         ck, dk = model.constraint_kernel, model.kernel
         self.lib, self.model = lib, model
         i32 = lambda a: np.ascontiguousarray(a, dtype=np.int32)     # noqa: E731
         self.indep, self.dep = i32(indep), i32(dep)
         self.p = np.ascontiguousarray(p, dtype=float).copy()
         self.u = np.zeros(max(len(model.mechanism.inputs), 1))
-        self.guess = np.zeros(len(dep))
+        self.guess = np.zeros(max(len(dep), 1))
         self.info = np.zeros(4)
         self.cflat, self.dflat = np.zeros(max(ck.n_out, 1)), np.zeros(max(dk.n_out, 1))
         cb, db = ck.blocks, dk.blocks
@@ -241,7 +243,7 @@ class Tracked:
             keep.append(a)
             return a.ctypes.data
 
-        args = [model.n, len(dep), len(indep), self.indep.ctypes.data, self.dep.ctypes.data, ck.address,
+        args = [model.n, model.k, len(indep), self.indep.ctypes.data, self.dep.ctypes.data, ck.address,
                 cb["eta"].size, rows(cb["eta"]), cb["eta"].offset, cb["J"].size, rows(cb["J"]), rows(cb["J"], True),
                 cb["J"].offset, dk.address, db["M"].size, rows(db["M"]), rows(db["M"], True), db["M"].offset]
         for nm in ("h", "G", "Q", "gamma"):
@@ -252,13 +254,16 @@ class Tracked:
         self.struct = _TrackedC(*args)
         #: the context block the right-hand side takes (the structure's address, as an array's ``ctypes.data``)
         self.ctx = _Address(ctypes.addressof(self.struct))
-        self.rhs_address = lib.tracked_rhs
+        self.multipliers = multipliers
+        self.rhs_address = lib.multipliers_rhs if multipliers else lib.tracked_rhs
 
     def sampler(self, energy, pose, legs):
-        """The driver's :class:`Sampler` of this tracked model: q, qd by the same tracking, then the energy."""
+        """The driver's :class:`Sampler` of this tracked model: q, qd by the same tracking (or, for the
+        multipliers' state (q, qd), the state itself), then the energy."""
         n = self.model.n
         dst = np.r_[np.arange(2 * n), -1].astype(np.int32)
-        return Sampler(self.lib.tracked_coordinates, dst, energy, n, len(self.indep), pose, legs,
+        coords = self.lib.identity_coordinates if self.multipliers else self.lib.tracked_coordinates
+        return Sampler(coords, dst, energy, n, n if self.multipliers else len(self.indep), pose, legs,
                        coords_p=ctypes.addressof(self.struct))
 
 
@@ -270,13 +275,15 @@ class _Address:
         self.data = address
 
 
-def tracked(model, indep, dep, p, tol=1e-13, max_iter=25, cond_limit=1e12):
-    """A :class:`Tracked` right-hand side of ``model`` (None without its C kernels or the driver library)."""
+def tracked(model, indep, dep, p, tol=1e-13, max_iter=25, cond_limit=1e12, multipliers=False):
+    """A :class:`Tracked` right-hand side of ``model`` (None without its C kernels or the driver library);
+    ``multipliers=True``: the state is (q, qd) and the accelerations come from the Lagrange multipliers
+    (``indep`` = every coordinate, ``dep`` empty; nothing is tracked)."""
     lib = library()
     if lib is None or model.kernel.address is None or model.constraint_kernel.address is None \
             or model.energy_kernel.address is None:
         return None
-    return Tracked(lib, model, indep, dep, p, tol, max_iter, cond_limit)
+    return Tracked(lib, model, indep, dep, p, tol, max_iter, cond_limit, multipliers)
 
 
 def loop_seconds(lib: Driver, rhs_address, ctx, y, reps):

@@ -262,3 +262,113 @@ void pmdyn_tracked_coordinates(const double *x, const double *xd, const double *
     }
     out[2 * n] = 1.0;                   /* the guard: positive when the tracking succeeded */
 }
+
+/* ---- the configuration space: state (q, qd), forward dynamics with Lagrange multipliers (no stabilisation) ----
+   M qdd = f + J^T lambda, J qdd = -gamma: qdd = M^-1 f + M^-1 J^T lambda, lambda = -A^-1 (gamma + J M^-1 f) with
+   A = J M^-1 J^T (pmdyn.formulations.constrained.multipliers); na = n in the context */
+#define TR_M_NOT_SPD 5
+#define TR_A_SINGULAR 6
+
+/* Cholesky L L^T of the s x s matrix A in place (lower); returns -1 or the failing column */
+static int tr_cholesky(int s, double *A)
+{
+    for (int j = 0; j < s; j++) {
+        double d = A[j * s + j];
+        for (int l = 0; l < j; l++) d -= A[j * s + l] * A[j * s + l];
+        if (!(d > 0.0)) return j;
+        d = sqrt(d);
+        A[j * s + j] = d;
+        for (int i = j + 1; i < s; i++) {
+            double v = A[i * s + j];
+            for (int l = 0; l < j; l++) v -= A[i * s + l] * A[j * s + l];
+            A[i * s + j] = v / d;
+        }
+    }
+    return -1;
+}
+
+/* x = (L L^T)^-1 b in place */
+static void tr_chol_solve(int s, const double *L, double *x)
+{
+    for (int i = 0; i < s; i++) {
+        double v = x[i];
+        for (int l = 0; l < i; l++) v -= L[i * s + l] * x[l];
+        x[i] = v / L[i * s + i];
+    }
+    for (int i = s - 1; i >= 0; i--) {
+        double v = x[i];
+        for (int l = i + 1; l < s; l++) v -= L[l * s + i] * x[l];
+        x[i] = v / L[i * s + i];
+    }
+}
+
+int pmdyn_multipliers_rhs(const double *y, double *dy, double *ctx)
+{
+    pmdyn_tracked *m = (pmdyn_tracked *)ctx;
+    int n = m->n, k = m->k;
+    const double *q = y, *qd = y + n;
+    double eta[k > 0 ? k : 1], J[k * n + 1];
+    tr_constraints(m, q, eta, J);
+    m->dyn(q, qd, m->u, m->p, m->dflat);
+    double M[n * n], f[n], gam[k + 1];
+    memset(M, 0, sizeof M); memset(f, 0, sizeof f); memset(gam, 0, sizeof gam);
+    for (int j = 0; j < m->n_M; j++) {
+        double v = m->dflat[m->M_off + j];
+        M[m->M_rows[j] * n + m->M_cols[j]] = v;
+        M[m->M_cols[j] * n + m->M_rows[j]] = v;
+    }
+    for (int j = 0; j < m->n_Q; j++) f[m->Q_rows[j]] += m->dflat[m->Q_off + j];
+    for (int j = 0; j < m->n_h; j++) f[m->h_rows[j]] -= m->dflat[m->h_off + j];
+    for (int j = 0; j < m->n_G; j++) f[m->G_rows[j]] -= m->dflat[m->G_off + j];
+    for (int j = 0; j < m->n_g; j++) gam[m->g_rows[j]] = m->dflat[m->g_off + j];
+    int bad = tr_cholesky(n, M);
+    if (bad >= 0) { m->info[0] = bad; return TR_M_NOT_SPD; }
+    double Mf[n], MJ[n * (k + 1)], col[n];
+    memcpy(Mf, f, sizeof Mf);
+    tr_chol_solve(n, M, Mf);
+    for (int c = 0; c < k; c++) {       /* M^-1 J^T, column by column */
+        for (int i = 0; i < n; i++) col[i] = J[c * n + i];
+        tr_chol_solve(n, M, col);
+        for (int i = 0; i < n; i++) MJ[i * k + c] = col[i];
+    }
+    double A[k * k + 1], Ai[k * k + 1], r[k + 1], lam[k + 1];
+    for (int a = 0; a < k; a++)
+        for (int b = 0; b < k; b++) {
+            double s = 0.0;
+            for (int i = 0; i < n; i++) s += J[a * n + i] * MJ[i * k + b];
+            A[a * k + b] = s;
+        }
+    if (k > 0) {
+        double det = tr_inv(k, A, Ai);
+        double cond = (det == 0.0) ? INFINITY : tr_norm1(k, A) * tr_norm1(k, Ai);
+        if (!(cond <= m->cond_limit)) { m->info[0] = -1; m->info[1] = cond; m->info[2] = det; return TR_A_SINGULAR; }
+    }
+    for (int a = 0; a < k; a++) {
+        double s = gam[a];
+        for (int i = 0; i < n; i++) s += J[a * n + i] * Mf[i];
+        r[a] = s;
+    }
+    for (int a = 0; a < k; a++) {
+        double s = 0.0;
+        for (int b = 0; b < k; b++) s += Ai[a * k + b] * r[b];
+        lam[a] = -s;
+    }
+    for (int i = 0; i < n; i++) {
+        double s = Mf[i];
+        for (int c = 0; c < k; c++) s += MJ[i * k + c] * lam[c];
+        dy[n + i] = s;
+        dy[i] = qd[i];
+    }
+    return 0;
+}
+
+/* (q, qd) = (x, xd) for the driver's samples of a state that is (q, qd) itself; the guard entry is 1 */
+void pmdyn_identity_coordinates(const double *x, const double *xd, const double *ctx, const double *unused,
+                                double *out)
+{
+    const pmdyn_tracked *m = (const pmdyn_tracked *)ctx;
+    (void)unused;
+    memcpy(out, x, (size_t)m->n * sizeof(double));
+    memcpy(out + m->n, xd, (size_t)m->n * sizeof(double));
+    out[2 * m->n] = 1.0;
+}

@@ -65,6 +65,7 @@ from functools import cached_property
 import numpy as np
 import sympy as sp
 
+from ..codegen.driver import tracked
 from ..codegen.model import Model, Terms
 from ..description import Body, Mechanism
 from ..errors import SingularityError
@@ -376,7 +377,52 @@ class _Classical(Formulation):
             raise _with_time(exc, t, y) from None
 
 
-class Configuration(_Classical):
+class _Driven:
+    """The C path of a classical formulation for GSL's driver (:mod:`pmdyn.simulation.compiled`): the right-hand
+    side in C around the configuration model's compiled kernels (:func:`pmdyn.codegen.driver.tracked`), the
+    outputs q, legs and energy sampled in C; the pose comes from q by :meth:`_Classical.pose` (numeric FK of
+    the leg tips) in :meth:`driver_outputs`."""
+
+    _c = None
+    _multipliers = False
+
+    def _tracked(self):
+        if self._c is None and self.model.kernel.kind == "c":
+            indep = list(range(18)) if self._multipliers else list(range(18))[LENGTHS]
+            dep = [] if self._multipliers else list(range(18))[PASSIVE]
+            self._c = tracked(self.model, indep, dep, self.p, getattr(self, "tol", 1e-13),
+                              getattr(self, "max_iter", 25), self.cond_limit, multipliers=self._multipliers)
+        return self._c
+
+    def driver_rhs(self):
+        """(address, context) of the right-hand side in C, or None (call after :meth:`initial_state`)."""
+        tr = self._tracked()
+        if tr is None:
+            return None
+        tr.u[:6] = self.forces
+        if getattr(self, "_guess", None) is not None:
+            tr.guess[:] = self._guess
+        return tr.rhs_address, tr.ctx
+
+    def driver_sampler(self):
+        """(sampler, p, lim) of the outputs in C: q (18), the leg lengths and the energy of each row."""
+        tr = self._tracked()
+        if tr is None:
+            return None
+        return tr.sampler(self.model.energy_kernel, list(range(18)), list(range(18))[LENGTHS]), self.p, np.zeros(1)
+
+    def driver_sync(self):
+        """Take the C tracker's warm start back after a run in C."""
+        if self._c is not None and not self._multipliers:
+            self._guess = self._c.guess.copy()
+
+    def driver_outputs(self, out):
+        """The driver's rows (q, legs, energy) as (pose, legs, energy) rows."""
+        pose = np.array([self.pose(row[:18]) for row in out])
+        return np.column_stack([pose, out[:, 18:24], out[:, 24]])
+
+
+class Configuration(_Driven, _Classical):
     """Configuration space (thesis Sec. 2.3/4.2): state (q, qdot), q = (phi, psi, l), with multipliers.
 
     The 12 constraints are enforced only at the acceleration level (no stabilisation, as in the thesis), so
@@ -387,6 +433,7 @@ class Configuration(_Classical):
 
     name = "configuration"
     n_indep = 18
+    _multipliers = True
 
     def initial_state(self, x0, xdot0=None):
         """q0 from the closed-form IK of the pose x0, qdot0 from its rates (so J qdot0 = 0)."""
@@ -420,7 +467,7 @@ class Configuration(_Classical):
         return multipliers(T.M, T.h, T.G, T.J, T.gamma, T.Q, self.cond_limit)[1]
 
 
-class Actuator(_Classical):
+class Actuator(_Driven, _Classical):
     """Actuator space (thesis Sec. 2.4/4.3): state (l, ldot). The passive angles are tracked by
     Newton-Raphson on the 12 constraints from the last solution (thesis Method 3)."""
 

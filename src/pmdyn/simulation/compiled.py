@@ -43,6 +43,9 @@ def integrate(form, y0, t_eval, *, rtol, atol, h0, max_steps=MAX_STEPS, samples=
     if sync is not None:          # state the C side carried (e.g. a tracker's warm start) back to the form
         sync()
     rows, Y, out = r["rows"], r["y"], r["out"]
+    convert = getattr(form, "driver_outputs", None)
+    if out is not None and convert is not None:   # e.g. a pose that the formulation computes from q itself
+        out = convert(out[:rows]) if rows else np.zeros((0, 0))
     counts = (r["nfev"], r["nsteps"], r["nrejected"])
     if r["status"] == driver.GSL_SUCCESS and rows == len(T):
         sol = Solution(t=T, y=Y, nfev=counts[0], nsteps=counts[1], nrejected=counts[2], status="ok",
