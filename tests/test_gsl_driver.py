@@ -29,12 +29,13 @@ CASES = [("srspm", "ecs-task", SRSPM_HOME, 1.0, None), ("srspm", "ecs-task", SRS
          ("six-rss", "ecs-task", SIX_RSS_HOME, 0.2, None),
          ("six-rss", "ecs-task", SIX_RSS_HOME, 0.2, [0.3, -0.2, 0.1, 0.25, -0.15, 0.05]),
          ("srspm", "ecs-actuator", SRSPM_HOME, 0.3, None), ("srspm", "ecs-actuator", SRSPM_HOME, 0.2, FORCES),
-         ("srspm", "actuator", SRSPM_HOME, 0.3, None), ("srspm", "configuration", SRSPM_HOME, 0.5, None)]
+         ("srspm", "actuator", SRSPM_HOME, 0.3, None), ("srspm", "configuration", SRSPM_HOME, 0.5, None),
+         ("srspm", "task", SRSPM_HOME, 0.5, None)]
 
 
 @pytest.mark.parametrize("model, formulation, x0, t_end, inputs", CASES,
                          ids=["srspm-free", "srspm-forced", "6rss-free", "6rss-forced", "srspm-act-free",
-                              "srspm-act-forced", "actuator-free", "configuration-free"])
+                              "srspm-act-forced", "actuator-free", "configuration-free", "task-free"])
 def test_c_driver_equals_the_python_rkf45_and_the_numpy_path(model, formulation, x0, t_end, inputs, monkeypatch):
     kw = dict(model=model, formulation=formulation, t_end=t_end, samples=50, rtol=1e-6, atol=1e-6, inputs=inputs)
     form = make_formulation(formulation, model=model)
@@ -56,7 +57,7 @@ def test_c_driver_equals_the_python_rkf45_and_the_numpy_path(model, formulation,
         assert c.pose[-1, 2] < x0[2] - 0.01
 
 
-@pytest.mark.parametrize("formulation", ["actuator", "configuration"])
+@pytest.mark.parametrize("formulation", ["actuator", "configuration", "task"])
 def test_classical_forced_run_in_c_equals_the_numpy_path(formulation):
     # the classical formulations take no inputs in simulate(): their leg forces are set on the object
     T = np.linspace(0, 0.2, 21)

@@ -65,6 +65,8 @@ class Driver:
         self.tracked_rhs = address(lib, "pmdyn_tracked_rhs")
         self.tracked_coordinates = address(lib, "pmdyn_tracked_coordinates")
         self.multipliers_rhs = address(lib, "pmdyn_multipliers_rhs")
+        self.mapped_rhs = address(lib, "pmdyn_mapped_rhs")
+        self.mapped_coordinates = address(lib, "pmdyn_mapped_coordinates")
         self.identity_coordinates = address(lib, "pmdyn_identity_coordinates")
         self.loop = lib.pmdyn_rhs_loop
         self.loop.restype = D
@@ -214,6 +216,53 @@ class _TrackedC(ctypes.Structure):
     _fields_ = _tracked_fields()
 
 
+class _MappedC(ctypes.Structure):
+    _fields_ = [("base", _TrackedC), ("map", ctypes.c_void_p), ("lim", ctypes.c_void_p), ("n_map", ctypes.c_int),
+                ("map_dst", ctypes.c_void_p), ("map_flat", ctypes.c_void_p)]
+
+
+class Mapped:
+    """The right-hand side of a model in coordinates x that a generated closed-form *map kernel* (x, xd, p, lim)
+    -> q (n), S = dq/dx (n x na), c = (dS/dt) xd and guards takes to the model's coordinates (tracked.c:
+    ``pmdyn_mapped_rhs``): M_x xdd = S^T (Q - h - G - M c), M_x = S^T M S, around the model's dynamics kernel."""
+
+    def __init__(self, lib: Driver, model, map_kernel, na, p, lim):
+        self.lib, self.model, self.na = lib, model, na
+        n = model.n
+        self.base = Tracked(lib, model, list(range(na)), [], p, 0.0, 0, 1e12)
+        self.lim = np.ascontiguousarray(lim if len(lim) else [0.0], dtype=float)
+        b = map_kernel.blocks
+        dst = np.zeros(map_kernel.n_out, dtype=np.int32)
+        for nm, first, width in (("q", 0, 1), ("S", n, na), ("c", n + n * na, 1)):
+            blk = b[nm]
+            dst[blk.offset:blk.offset + blk.size] = first + blk.rows * width + (blk.cols if width > 1 else 0)
+        g = b["guard"]
+        dst[g.offset:g.offset + g.size] = -1 - g.rows
+        self.dst = dst
+        self.flat = np.zeros(max(map_kernel.n_out, 1))
+        self.u, self.info = self.base.u, self.base.info
+        self.struct = _MappedC(self.base.struct, map_kernel.address, self.lim.ctypes.data, dst.size, dst.ctypes.data,
+                               self.flat.ctypes.data)
+        self.ctx = _Address(ctypes.addressof(self.struct))
+        self.rhs_address = lib.mapped_rhs
+
+    def sampler(self, energy, pose, legs):
+        """The driver's :class:`Sampler`: q and qd = S xd from the map, then the energy."""
+        n = self.model.n
+        dst = np.r_[np.arange(2 * n), -1].astype(np.int32)
+        return Sampler(self.lib.mapped_coordinates, dst, energy, n, self.na, pose, legs,
+                       coords_p=ctypes.addressof(self.struct))
+
+
+def mapped(model, map_kernel, na, p, lim):
+    """A :class:`Mapped` right-hand side (None without the C kernels or the driver library)."""
+    lib = library()
+    if lib is None or map_kernel is None or map_kernel.address is None or model.kernel.address is None \
+            or model.energy_kernel.address is None:
+        return None
+    return Mapped(lib, model, map_kernel, na, p, lim)
+
+
 #: failure codes of the tracked right-hand side (tracked.c)
 TRACK_DIVERGED, TRACK_SINGULAR, TRACK_NOT_CONVERGED, TRACK_NOT_SPD = 1, 2, 3, 4
 
@@ -294,5 +343,5 @@ def loop_seconds(lib: Driver, rhs_address, ctx, y, reps):
 
 
 __all__ = ["library", "unavailable", "run", "loop_seconds", "sample_kernel", "Sampler", "Driver", "address",
-           "Tracked", "tracked",
+           "Tracked", "tracked", "Mapped", "mapped",
            "NONFINITE", "SAMPLE_GUARD"]

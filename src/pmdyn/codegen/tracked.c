@@ -372,3 +372,99 @@ void pmdyn_identity_coordinates(const double *x, const double *xd, const double 
     memcpy(out + m->n, xd, (size_t)m->n * sizeof(double));
     out[2 * m->n] = 1.0;
 }
+
+/* ---- a closed-form map to the coordinates: state (x, xd); a generated map kernel (x, xd, p, lim) gives q, the
+   Jacobian S = dq/dx (n x na) and the bias c = (dS/dt) xd (so qdd = S xdd + c) and the map's guards; then the
+   dynamics kernel and M_x xdd = S^T (f - M c), M_x = S^T M S (the classical task space) ---- */
+#define TR_GUARD 7
+
+typedef struct {
+    pmdyn_tracked base;                 /* n, na, the dynamics kernel and its layout, p, u, info, dflat */
+    pmdyn_k4 map; const double *lim; int n_map; const int *map_dst; double *map_flat;
+} pmdyn_mapped;
+
+/* q (n), S (n x na), c (n) into qSc (zeroed first); returns -1 or the failed guard */
+static int tr_map(const pmdyn_mapped *m, const double *x, const double *xd, double *qSc)
+{
+    int n = m->base.n, na = m->base.na;
+    m->map(x, xd, m->base.p, m->lim, m->map_flat);
+    memset(qSc, 0, (size_t)(n + n * na + n) * sizeof(double));
+    for (int j = 0; j < m->n_map; j++) {
+        int d = m->map_dst[j];
+        if (d >= 0) qSc[d] = m->map_flat[j];
+        else if (!(m->map_flat[j] > 0.0)) return -1 - d;
+    }
+    return -1;
+}
+
+int pmdyn_mapped_rhs(const double *y, double *dy, double *ctx)
+{
+    pmdyn_mapped *mm = (pmdyn_mapped *)ctx;
+    pmdyn_tracked *m = &mm->base;
+    int n = m->n, na = m->na;
+    double qSc[n + n * na + n], qd[n];
+    int g = tr_map(mm, y, y + na, qSc);
+    if (g >= 0) { m->info[0] = g; return TR_GUARD; }
+    const double *q = qSc, *S = qSc + n, *c = qSc + n + n * na;
+    for (int i = 0; i < n; i++) {
+        double s = 0.0;
+        for (int a = 0; a < na; a++) s += S[i * na + a] * y[na + a];
+        qd[i] = s;
+    }
+    m->dyn(q, qd, m->u, m->p, m->dflat);
+    double M[n * n], f[n];
+    memset(M, 0, sizeof M); memset(f, 0, sizeof f);
+    for (int j = 0; j < m->n_M; j++) {
+        double v = m->dflat[m->M_off + j];
+        M[m->M_rows[j] * n + m->M_cols[j]] = v;
+        M[m->M_cols[j] * n + m->M_rows[j]] = v;
+    }
+    for (int j = 0; j < m->n_Q; j++) f[m->Q_rows[j]] += m->dflat[m->Q_off + j];
+    for (int j = 0; j < m->n_h; j++) f[m->h_rows[j]] -= m->dflat[m->h_off + j];
+    for (int j = 0; j < m->n_G; j++) f[m->G_rows[j]] -= m->dflat[m->G_off + j];
+    for (int i = 0; i < n; i++) {       /* f -= M c */
+        double s = 0.0;
+        for (int j = 0; j < n; j++) s += M[i * n + j] * c[j];
+        f[i] -= s;
+    }
+    double MS[n * na], A[na * na], b[na];
+    for (int i = 0; i < n; i++)
+        for (int a = 0; a < na; a++) {
+            double s = 0.0;
+            for (int j = 0; j < n; j++) s += M[i * n + j] * S[j * na + a];
+            MS[i * na + a] = s;
+        }
+    for (int a = 0; a < na; a++) {
+        for (int bb = a; bb < na; bb++) {
+            double s = 0.0;
+            for (int i = 0; i < n; i++) s += S[i * na + a] * MS[i * na + bb];
+            A[a * na + bb] = s; A[bb * na + a] = s;
+        }
+        double s = 0.0;
+        for (int i = 0; i < n; i++) s += S[i * na + a] * f[i];
+        b[a] = s;
+    }
+    int bad = tr_cholesky(na, A);
+    if (bad >= 0) { m->info[0] = bad; return TR_NOT_SPD; }
+    tr_chol_solve(na, A, b);
+    for (int i = 0; i < na; i++) { dy[i] = y[na + i]; dy[na + i] = b[i]; }
+    return 0;
+}
+
+/* (q, qd = S xd) at (x, xd) for the driver's samples; the guard entry is 1, or -1 where the map is not valid */
+void pmdyn_mapped_coordinates(const double *x, const double *xd, const double *ctx, const double *unused,
+                              double *out)
+{
+    const pmdyn_mapped *mm = (const pmdyn_mapped *)ctx;
+    int n = mm->base.n, na = mm->base.na;
+    double qSc[n + n * na + n];
+    (void)unused;
+    int g = tr_map(mm, x, xd, qSc);
+    memcpy(out, qSc, (size_t)n * sizeof(double));
+    for (int i = 0; i < n; i++) {
+        double s = 0.0;
+        for (int a = 0; a < na; a++) s += qSc[n + i * na + a] * xd[a];
+        out[n + i] = s;
+    }
+    out[2 * n] = g >= 0 ? -1.0 : 1.0;
+}

@@ -65,7 +65,8 @@ from functools import cached_property
 import numpy as np
 import sympy as sp
 
-from ..codegen.driver import tracked
+from ..codegen.driver import mapped, tracked
+from ..codegen.kernel import generate
 from ..codegen.model import Model, Terms
 from ..description import Body, Mechanism
 from ..errors import SingularityError
@@ -74,8 +75,9 @@ from ..kinematics.srspm import ik, ik_acceleration, ik_velocity, leg_jacobian
 from ..kinematics.tracking import newton
 from ..mechanisms.srspm_configuration import (LENGTHS, check_platform_frame, configuration_mechanism,
                                               platform_in_tips, platform_pose_numeric)
-from ..mechanisms.srspm import parameter_values
+from ..mechanisms.srspm import inverse_kinematics, parameter_values, stroke_symbols
 from ..mechanisms.srspm_parameters import SRSPMParameters
+from ..symbolic.inverse import jets
 from ..symbolic.lagrange import Dynamics, derive, time_derivative_times
 from ..numerics import condition_number
 from .constrained import COND_LIMIT, Formulation, Projection, consistency, multipliers, solve_spd
@@ -413,7 +415,7 @@ class _Driven:
 
     def driver_sync(self):
         """Take the C tracker's warm start back after a run in C."""
-        if self._c is not None and not self._multipliers:
+        if self._c is not None and not self._multipliers and hasattr(self._c, "guess"):
             self._guess = self._c.guess.copy()
 
     def driver_outputs(self, out):
@@ -556,7 +558,7 @@ class Actuator(_Driven, _Classical):
         return self.passive_jacobian(self.configuration(l, t))[0]
 
 
-class Task(_Classical):
+class Task(_Driven, _Classical):
     """Task space through the configuration space (thesis Sec. 2.5/4.4, companion [TSK]): state (x, xdot).
 
     At every call the closed-form IK gives q; qdot = S xdot with S = J_q,theta J_theta,x, and
@@ -568,6 +570,11 @@ class Task(_Classical):
     """
 
     name = "task"
+
+    def _tracked(self):
+        if self._c is None and self.model.kernel.kind == "c":
+            self._c = mapped(self.model, task_map_kernel(self.model), 6, self.p, _stroke_values(self.params))
+        return self._c
 
     def initial_state(self, x0, xdot0=None):
         x0, xdot0 = self._initial_arguments(x0, xdot0)
@@ -607,6 +614,43 @@ class Task(_Classical):
         bx = S.T @ (f - T.M @ c)
         xdd = solve_spd(Mx, bx, _where(t))
         return xdd, q, qd, S @ xdd + c, T
+
+
+def _stroke_values(params):
+    return np.array(params.stroke if params.stroke is not None else (-np.inf, np.inf), dtype=float)
+
+
+#: part of the cache key of the task space's generated closed-form map: bump when its outputs change
+TASK_MAP_VERSION = "pmdyn-classical-task-map-1"
+_TASK_MAPS = {}
+
+
+def task_map_kernel(model: ConfigurationModel):
+    """The generated closed-form map of the task space (x, xd, p, stroke) -> q, S = dq/dx, c = (dS/dt) xd and the
+    IK's guards, from the symbolic IK of the legs (:func:`pmdyn.mechanisms.srspm.inverse_kinematics`; c by
+    forward-mode jets along its expression graph, :func:`pmdyn.symbolic.inverse.jets`). None without C."""
+    key = (model.key, model.kernel.kind)
+    if key not in _TASK_MAPS:
+        mech = model.mechanism
+        x = list(sp.symbols("x y z c1 c2 c3", real=True))
+        xd = [sp.Symbol(f"{s.name}_d", real=True) for s in x]
+        memo = {}
+
+        def outputs():
+            values, guards = inverse_kinematics()
+            exprs = [values[c] for c in mech.coordinates]
+            defs, vals, _, seconds = jets(exprs, x, xd, [sp.Integer(0)] * len(x), prefix="_tm")
+            memo["defs"] = defs
+            S = sp.Matrix(exprs).jacobian(x)
+            return [("q", sp.Matrix(vals), False), ("S", S, False), ("c", sp.Matrix(seconds), False),
+                    ("guard", sp.Matrix([e for _, _, e in guards]), False)]
+
+        kern = generate(hashlib.sha256(f"{TASK_MAP_VERSION}|{model.key}".encode()).hexdigest(),
+                        "srspm-classical-task-map", [("x", x), ("xd", xd), ("p", mech.parameters),
+                                                     ("lim", list(stroke_symbols()))],
+                        outputs, model.kernel.kind, prologue=lambda: memo["defs"])
+        _TASK_MAPS[key] = kern if kern.address is not None else None
+    return _TASK_MAPS[key]
 
 
 #: The classical formulations by method name, to be merged into pmdyn.formulations.srspm.FORMULATIONS.
