@@ -577,9 +577,24 @@ def print_table(sec: dict, print=print):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--into", help="a results.json (benchmarks/run.py's) whose companion section is replaced by this "
+                                   "run's, with the machine named, for benchmarks/targets.py")
     args = ap.parse_args(argv)
     sec = companion_section(args.quick)
     print_table(sec)
+    if args.into:
+        import platform
+        import sys
+
+        path = Path(args.into)
+        results = json.loads(path.read_text()) if path.is_file() else {}
+        if "skipped" not in sec:
+            sec["machine"] = dict(python=sys.version.split()[0], platform=platform.platform(),
+                                  processor=platform.processor(), cpus=os.cpu_count(), numpy=np.__version__)
+        sec["measured_alone"] = "benchmarks/companion.py --into: this section's run, the others' from run.py's"
+        results["companion"] = sec
+        path.write_text(json.dumps(results, indent=2))
+        print(f"wrote the companion section into {path}")
 
 
 if __name__ == "__main__":
