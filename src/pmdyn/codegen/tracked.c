@@ -36,39 +36,60 @@ typedef struct {
     double *info;                       /* 4 */
 } pmdyn_tracked;
 
-/* inverse of the s x s matrix A by Gauss-Jordan with partial pivoting; returns det (0 if singular) */
+/* inverse of the s x s matrix A by Gauss-Jordan with partial pivoting, eliminating the sparsest columns first (a
+   constraint Jacobian's per-leg columns touch a few rows each, so little fills in before the dense ones); returns
+   det (0 if singular) */
 static double tr_inv(int s, const double *A, double *Ainv)
 {
     double W[s * 2 * s];
+    int order[s], nnz[s], row_of[s], used[s];
     double det = 1.0;
-    for (int i = 0; i < s; i++)
+    for (int i = 0; i < s; i++) {
+        used[i] = 0;
         for (int j = 0; j < s; j++) {
             W[i * 2 * s + j] = A[i * s + j];
             W[i * 2 * s + s + j] = (i == j) ? 1.0 : 0.0;
         }
-    for (int c = 0; c < s; c++) {
-        int piv = c;
-        for (int i = c + 1; i < s; i++)
-            if (fabs(W[i * 2 * s + c]) > fabs(W[piv * 2 * s + c])) piv = i;
-        if (W[piv * 2 * s + c] == 0.0) return 0.0;
-        if (piv != c) {
-            det = -det;
-            for (int j = 0; j < 2 * s; j++) {
-                double t = W[c * 2 * s + j]; W[c * 2 * s + j] = W[piv * 2 * s + j]; W[piv * 2 * s + j] = t;
+    }
+    for (int j = 0; j < s; j++) {       /* columns by ascending number of nonzeros (stable) */
+        int c = 0;
+        for (int i = 0; i < s; i++) c += A[i * s + j] != 0.0;
+        nnz[j] = c;
+        int t = j;
+        while (t > 0 && nnz[order[t - 1]] > c) { order[t] = order[t - 1]; t--; }
+        order[t] = j;
+    }
+    for (int t = 0; t < s; t++) {
+        int c = order[t], piv = -1;
+        for (int i = 0; i < s; i++)
+            if (!used[i] && (piv < 0 || fabs(W[i * 2 * s + c]) > fabs(W[piv * 2 * s + c]))) piv = i;
+        if (piv < 0 || W[piv * 2 * s + c] == 0.0) return 0.0;
+        used[piv] = 1;
+        row_of[c] = piv;
+        double d = W[piv * 2 * s + c];
+        det *= d;
+        double *rp = W + piv * 2 * s;
+        for (int j = 0; j < 2 * s; j++) rp[j] /= d;
+        for (int i = 0; i < s; i++) {
+            if (i == piv) continue;
+            double f = W[i * 2 * s + c];
+            if (f != 0.0) {
+                double *ri = W + i * 2 * s;
+                for (int j = 0; j < 2 * s; j++) ri[j] -= f * rp[j];
             }
         }
-        double d = W[c * 2 * s + c];
-        det *= d;
-        for (int j = 0; j < 2 * s; j++) W[c * 2 * s + j] /= d;
-        for (int i = 0; i < s; i++) {
-            if (i == c) continue;
-            double f = W[i * 2 * s + c];
-            if (f != 0.0)
-                for (int j = 0; j < 2 * s; j++) W[i * 2 * s + j] -= f * W[c * 2 * s + j];
-        }
     }
-    for (int i = 0; i < s; i++)
-        for (int j = 0; j < s; j++) Ainv[i * s + j] = W[i * 2 * s + s + j];
+    /* the sign of the permutation column -> pivot row */
+    int seen[s];
+    for (int i = 0; i < s; i++) seen[i] = 0;
+    for (int i = 0; i < s; i++) {
+        if (seen[i]) continue;
+        int len = 0;
+        for (int j = i; !seen[j]; j = row_of[j]) { seen[j] = 1; len++; }
+        if (len % 2 == 0) det = -det;
+    }
+    for (int c = 0; c < s; c++)
+        for (int j = 0; j < s; j++) Ainv[c * s + j] = W[row_of[c] * 2 * s + s + j];
     return det;
 }
 
