@@ -22,8 +22,9 @@ Per program:
   (``qxdata.dat``, written at 17 digits) and counts its right-hand-side calls, is run once; its trajectory is
   compared with pmdyn's at the outputs. The check build is also timed in the alternation (outputs written).
 
-The 6-RSS has no ``pmdyn.simulate`` formulation: its row calls the same integrator on
-:class:`pmdyn.formulations.six_rss.SixRSSTask` with simulate's output sampling. Its C++ uses the companion's
+Every pmdyn side runs compiled: GSL's own rkf45 driver in C around the formulation's compiled right-hand side,
+the outputs sampled in C (:mod:`pmdyn.simulation.compiled`). ``simulate`` has no option for the companion's
+6-RSS coupler: that row calls the same driver on :class:`pmdyn.formulations.six_rss.SixRSSTask`. Its C++ uses the companion's
 coupler angular velocity, pmdyn's default the consistent one (conventions, 6-RSS): the ratio is taken with
 ``coupler="companion"`` (the C++'s model, compiled; the same problem), the consistent model is timed beside it.
 """
