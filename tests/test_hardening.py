@@ -394,6 +394,8 @@ def test_api_interrupt_keeps_the_partial_trajectory(monkeypatch):
         return real(self, t, y)
 
     monkeypatch.setattr(type(form), "rhs_unchecked", interrupted_later)
+    # the Python integrator (GSL's driver in C calls the compiled right-hand side without Python in between)
+    monkeypatch.setattr(sys.modules["pmdyn.simulation.simulate"], "in_gsl", lambda form: False)
     with pytest.raises(Interrupted) as info:
         pmdyn.simulate(X0, t_end=1.0, samples=100)
     traj = info.value.partial

@@ -79,10 +79,34 @@ static int pmdyn_sample(const pmdyn_sampler *s, const double *y, double *out)
     return -1;
 }
 
-/* Integrate from y0 at T[0] through the K output times T; Y (K x n) gets the states, OUT (K x (n_pose + n_legs + 1)) the samples
-   (if sample is not NULL; n_pose + n_legs + 1 columns). stats: rows done, nfev, accepted steps, rejected steps, GSL status, failure code,
-   index of a non-finite component or failed guard; fail: time of the failed call, last accepted time, the
-   non-finite value, then the state of the failed call (n). Returns the GSL status. */
+/* the watch of pmdyn.ode (its WATCH_EVERY, COLLAPSE, COLLAPSE_STEPS and BUDGETS) */
+#define PMDYN_WATCH_EVERY 1000
+#define PMDYN_COLLAPSE 1e-12
+#define PMDYN_COLLAPSE_STEPS 50000
+#define PMDYN_NO_PROGRESS_COLLAPSE (-3)
+#define PMDYN_NO_PROGRESS_BUDGET (-4)
+
+static int t1_ahead(double t, double t1) { return t1 - t > 0.0; }
+
+static int pmdyn_watch(double t, double h, long nsteps, double ta, double tb, long n_interval, double span, long nmax,
+                       long *collapsed_at)
+{
+    if (fabs(h) >= PMDYN_COLLAPSE * span) *collapsed_at = -1;
+    else if (*collapsed_at < 0) *collapsed_at = nsteps;
+    else if (nsteps - *collapsed_at >= PMDYN_COLLAPSE_STEPS) return PMDYN_NO_PROGRESS_COLLAPSE;
+    double factor = n_interval >= 100000 ? 10.0 : n_interval >= 10000 ? 100.0 : 0.0;
+    if (nmax > 0 && factor > 0.0) {
+        double done = fabs(t - ta) / fabs(tb - ta);
+        if (done * factor * (double)nmax < (double)n_interval) return PMDYN_NO_PROGRESS_BUDGET;
+    }
+    return 0;
+}
+
+/* Integrate from y0 at T[0] through the K output times T; Y (K x n) gets the states, OUT the samples (if sample
+   is not NULL; n_pose + n_legs + 1 columns). stats: rows done, nfev, accepted steps, rejected steps, GSL status,
+   failure code, index of a non-finite component or failed guard (or the interval's steps), steps collapsed;
+   fail: time of the failed call (or the interval's start), last accepted time, the non-finite value (or h), then
+   the state of the failed call (n). Returns the GSL status. */
 int pmdyn_rkf45(pmdyn_rhs f, double *ctx, int n, const double *y0, int K, const double *T, double h0, double epsabs,
                 double epsrel, long nmax, const pmdyn_sampler *sample, double *Y, double *OUT, long *stats,
                 double *fail)
@@ -99,9 +123,29 @@ int pmdyn_rkf45(pmdyn_rhs f, double *ctx, int n, const double *y0, int K, const 
     stats[6] = -1;
     if (d == NULL) { status = GSL_ENOMEM; goto done; }
     if (nmax > 0) gsl_odeiv2_driver_set_nmax(d, (unsigned long)nmax);
+    long nsteps = 0, collapsed_at = -1, watch_next = PMDYN_WATCH_EVERY;
+    double span = fabs(T[K - 1] - T[0]);
     for (int k = 0; k < K; k++) {
         if (k > 0) {
-            status = gsl_odeiv2_driver_apply(d, &t, T[k], y);
+            /* gsl_odeiv2_driver_apply(d, &t, T[k], y), written out to look at the run every WATCH_EVERY
+               accepted steps as pmdyn.ode's watch does (a collapsed step size, a hopeless step budget) */
+            unsigned long nint = 0;
+            double ta = t;
+            while (t1_ahead(t, T[k])) {
+                status = gsl_odeiv2_evolve_apply(d->e, d->c, d->s, d->sys, &t, T[k], &d->h, y);
+                if (status != GSL_SUCCESS) break;
+                if (d->nmax > 0 && nint > d->nmax) { status = GSL_EMAXITER; break; }
+                nsteps++;
+                if (nsteps >= watch_next) {
+                    watch_next = nsteps + PMDYN_WATCH_EVERY;
+                    int why = pmdyn_watch(t, d->h, nsteps, ta, T[k], (long)nint, span, (long)d->nmax, &collapsed_at);
+                    if (why) { u.code = why; fail[2] = d->h; stats[6] = (long)nint; stats[7] = nsteps - collapsed_at;
+                               fail[1] = ta; status = GSL_FAILURE; break; }
+                }
+                if (fabs(d->h) > d->hmax) d->h = d->hmax;
+                if (fabs(d->h) < d->hmin) { status = GSL_ENOPROG; break; }
+                nint++;
+            }
             if (status != GSL_SUCCESS) break;
             memcpy(Y + (size_t)k * n, y, (size_t)n * sizeof(double));
         }
@@ -121,8 +165,13 @@ done:
     stats[5] = u.code;
     if (u.code == PMDYN_NONFINITE) stats[6] = u.bad_index;
     fail[0] = u.t_fail;
-    fail[1] = t;
-    fail[2] = u.bad_value;
+    if (u.code == PMDYN_NO_PROGRESS_COLLAPSE || u.code == PMDYN_NO_PROGRESS_BUDGET) {
+        fail[0] = fail[1];            /* the interval's start; fail[2] holds h */
+        fail[1] = t;
+    } else {
+        fail[1] = t;
+        fail[2] = u.bad_value;
+    }
     if (d) gsl_odeiv2_driver_free(d);
     gsl_set_error_handler(old);
     return status;

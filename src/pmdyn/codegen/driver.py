@@ -30,7 +30,7 @@ from .kernel import CFLAGS, compile_c, compiler, generate
 
 DRIVER_VERSION = "pmdyn-gsl-driver-1"
 #: failure codes of the driver besides a right-hand side's own (> 0)
-NONFINITE, SAMPLE_GUARD = -1, -2
+NONFINITE, SAMPLE_GUARD, NO_PROGRESS_COLLAPSE, NO_PROGRESS_BUDGET = -1, -2, -3, -4
 #: GSL status codes the driver can return (gsl_errno.h)
 GSL_SUCCESS, GSL_FAILURE, GSL_EDOM, GSL_EBADFUNC, GSL_EMAXITER, GSL_ENOPROG = 0, -1, 1, 9, 11, 27
 
@@ -197,7 +197,7 @@ def run(lib: Driver, rhs_address, ctx, y0, t_eval, h0, atol, rtol, max_steps, sa
     del keep
     return dict(y=Y, out=OUT if sampler is not None else None, rows=int(stats[0]), nfev=int(stats[1]),
                 nsteps=int(stats[2]), nrejected=int(stats[3]), status=int(status), code=int(stats[5]),
-                index=int(stats[6]), t_fail=float(fail[0]), t_last=float(fail[1]), value=float(fail[2]),
+                index=int(stats[6]), extra=int(stats[7]), t_fail=float(fail[0]), t_last=float(fail[1]), value=float(fail[2]),
                 y_fail=fail[3:].copy())
 
 

@@ -14,7 +14,7 @@ import numpy as np
 
 from ..codegen import driver
 from ..errors import IntegrationError, SimulationError
-from ..ode import Solution, nonfinite_message, rhs_failure_message, stop
+from ..ode import COLLAPSE, Solution, nonfinite_message, rhs_failure_message, stop
 
 METHOD = "rkf45"
 #: GSL's nmax per output interval, as :func:`pmdyn.ode.rkf45`'s default ``max_steps``
@@ -52,14 +52,14 @@ def integrate(form, y0, t_eval, *, rtol, atol, h0, max_steps=MAX_STEPS, samples=
                        message="reached the last output time", method=METHOD)
         return sol, out
     try:
-        _fail(form, r, T, Y, rows, counts, max_steps)
+        _fail(form, r, T, Y, rows, counts, max_steps, rtol, atol)
     except SimulationError as exc:
         if exc.partial is not None:
             exc.partial.samples = None if out is None else out[:rows].copy()
         raise
 
 
-def _fail(form, r, T, Y, rows, counts, max_steps):
+def _fail(form, r, T, Y, rows, counts, max_steps, rtol, atol):
     code, status, t_last = r["code"], r["status"], r["t_last"]
     if code == driver.NONFINITE:
         stop(nonfinite_message(METHOD, r["t_fail"], r["index"], r["value"]), METHOD, T, Y, rows, *counts)
@@ -73,6 +73,23 @@ def _fail(form, r, T, Y, rows, counts, max_steps):
     if code == driver.SAMPLE_GUARD:
         stop(f"{METHOD}: the closed form of the outputs is not valid at t = {r['t_fail']!r} (guard {r['index']})",
              METHOD, T, Y, rows, *counts)
+    if code in (driver.NO_PROGRESS_COLLAPSE, driver.NO_PROGRESS_BUDGET):      # pmdyn.ode's watch, in C
+        ta, t, h = r["t_fail"], t_last, abs(r["value"])
+        span = abs(float(T[-1]) - float(T[0]))
+        tol = f"rtol = {rtol:.3g}, atol = {atol:.3g}"
+        if code == driver.NO_PROGRESS_COLLAPSE:
+            why = (f"{METHOD}: no progress: the step size collapsed to h = {h:.3g} s at t = {t!r} (below "
+                   f"{COLLAPSE:g} of the time span {span:g} s for {r['extra']} steps); the tolerance ({tol}) cannot be "
+                   "met there: the state may be at or near a singularity, or the tolerance may be too tight")
+        else:
+            tb = float(T[rows]) if rows < len(T) else float(T[-1])
+            n_int = r["index"]
+            done = abs(t - ta) / abs(tb - ta)
+            need = n_int / done if done > 0 else float("inf")
+            why = (f"{METHOD}: no progress: {n_int} steps took the solution only from t = {ta!r} to t = {t!r} "
+                   f"(h = {h:.3g} s), so reaching t = {tb!r} would take about {need:.3g} steps, far over max_steps = "
+                   f"{max_steps}; the tolerance ({tol}) cannot be met at a reasonable cost from this state")
+        stop(why, METHOD, T, Y, rows, *counts, None, IntegrationError, time=t, step=h, tolerance=(rtol, atol))
     interval = (f"between outputs t = {float(T[rows - 1])!r} and t = {float(T[min(rows, len(T) - 1)])!r}"
                 if rows else "")
     if status == driver.GSL_FAILURE:
