@@ -203,8 +203,9 @@ def simulate(x0, xdot0=None, *, model="srspm", formulation="ecs-task", t_end=1.0
         (the extended-space ones).
     compiled : use the compiled right-hand side where the formulation has one (``ecs-task`` with a C
         compiler); False selects its numpy path (same results to rounding, for comparisons). With GSL's
-        headers and libraries, ``method="rkf45"`` then runs GSL's own driver in C with the outputs generated
-        too (:mod:`pmdyn.simulation.compiled`), the Python port :func:`pmdyn.ode.rkf45` otherwise
+        headers and libraries, ``method="rkf45"`` runs every formulation's right-hand side in C under GSL's own
+        driver, with the outputs sampled in C too (:mod:`pmdyn.simulation.compiled`); without them, the Python
+        port :func:`pmdyn.ode.rkf45`. A Ctrl-C during a run in C takes effect when it returns (no partial rows)
 
     Returns
     -------
