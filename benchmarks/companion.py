@@ -22,8 +22,9 @@ Per program:
   (``qxdata.dat``, written at 17 digits) and counts its right-hand-side calls, is run once; its trajectory is
   compared with pmdyn's at the outputs. The check build is also timed in the alternation (outputs written).
 
-The 6-RSS has no ``pmdyn.simulate`` formulation: its row calls the same integrator on
-:class:`pmdyn.formulations.six_rss.SixRSSTask` with simulate's output sampling. Its C++ uses the companion's
+Every pmdyn side runs compiled: GSL's own rkf45 driver in C around the formulation's compiled right-hand side,
+the outputs sampled in C (:mod:`pmdyn.simulation.compiled`). ``simulate`` has no option for the companion's
+6-RSS coupler: that row calls the same driver on :class:`pmdyn.formulations.six_rss.SixRSSTask`. Its C++ uses the companion's
 coupler angular velocity, pmdyn's default the consistent one (conventions, 6-RSS): the ratio is taken with
 ``coupler="companion"`` (the C++'s model, compiled; the same problem), the consistent model is timed beside it.
 """
@@ -279,16 +280,24 @@ def pmdyn_call(key: str, s: dict):
         return call
 
     from pmdyn.formulations.six_rss import SixRSSTask
+    from pmdyn.simulation import compiled
     from pmdyn.simulation.integrators import integrate
     from pmdyn.simulation.simulate import Trajectory, _sample
 
     def call(coupler="companion", fast=True):
-        # what simulate does for an SRSPM formulation, on the 6-RSS (simulate has no 6-RSS formulation)
+        # what simulate does for an SRSPM formulation, on the 6-RSS (simulate has no option for the companion's
+        # coupler): GSL's driver in C with the outputs generated in C where available, else the Python rkf45
         form = SixRSSTask(fast=fast, coupler=coupler)
         x0 = np.asarray(X0)
         y0 = form.initial_state(x0)
         t_eval = np.linspace(0.0, s["t_end"], s["outputs"] + 1)
         t0 = time.perf_counter()
+        if fast and compiled.available(form):
+            sol, out = compiled.integrate(form, y0, t_eval, rtol=s["epsrel"], atol=s["epsabs"], h0=s["hstart"])
+            seconds = time.perf_counter() - t0
+            pose, legs, energy = out[:, :6], out[:, 6:12], out[:, 12]
+            return Trajectory(sol.t, pose, legs, energy, sol.y, "six-rss-task", "rkf45", "ok", sol.message,
+                              sol.nfev, sol.nsteps, sol.nrejected, seconds)
         sol = integrate(form.rhs, (0.0, s["t_end"]), y0, method="rkf45", t_eval=t_eval, rtol=s["epsrel"],
                         atol=s["epsabs"], h0=s["hstart"])
         seconds = time.perf_counter() - t0
@@ -569,9 +578,24 @@ def print_table(sec: dict, print=print):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--into", help="a results.json (benchmarks/run.py's) whose companion section is replaced by this "
+                                   "run's, with the machine named, for benchmarks/targets.py")
     args = ap.parse_args(argv)
     sec = companion_section(args.quick)
     print_table(sec)
+    if args.into:
+        import platform
+        import sys
+
+        path = Path(args.into)
+        results = json.loads(path.read_text()) if path.is_file() else {}
+        if "skipped" not in sec:
+            sec["machine"] = dict(python=sys.version.split()[0], platform=platform.platform(),
+                                  processor=platform.processor(), cpus=os.cpu_count(), numpy=np.__version__)
+        sec["measured_alone"] = "benchmarks/companion.py --into: this section's run, the others' from run.py's"
+        results["companion"] = sec
+        path.write_text(json.dumps(results, indent=2))
+        print(f"wrote the companion section into {path}")
 
 
 if __name__ == "__main__":
