@@ -11,6 +11,7 @@ zero never prints with a sign ("-0.000").
 * :func:`sig`     -- ``digits`` significant digits in e-notation, without a signed zero
 * :func:`level`   -- a magnitude with ``digits`` significant digits, or "< floor ✓" when it is at round-off level
 * :func:`passes`  -- the boolean behind :func:`below`
+* :func:`setting` -- a value the code chose (an end time, a step, a gain) as it was typed, for the prose
 
 Example
 -------
@@ -24,6 +25,8 @@ Example
 '-4.7e-09'
 >>> [level(d, 1e-12) for d in (4.7e-9, 5.9e-14)]
 ['4.7e-09', '< 1e-12 ✓']
+>>> setting(0.47000000000000003), setting(0.5 / 100), setting(400.0)
+('0.47', '0.005', '400')
 """
 
 from __future__ import annotations
@@ -95,6 +98,18 @@ def sig(value, digits: int = 2) -> str:
     if a.ndim == 0:
         return _unsigned_zero(f"{float(a):.{digits - 1}e}")
     return "(" + ", ".join(_unsigned_zero(f"{float(x):.{digits - 1}e}") for x in a.ravel()) + ")"
+
+
+def setting(value, decimals: int = 9) -> str:
+    """A chosen input (an end time, a sampling step, a gain) as short text: rounded to ``decimals`` places, no trailing
+    zeros, so that a step computed as ``t[1] - t[0]`` prints as it was typed (0.01, not 0.010000000000000009).
+
+    For inputs only: a computed result is printed with :func:`fixed`, :func:`sig` or :func:`level`.
+    """
+    x = round(float(value), decimals)
+    if not math.isfinite(x):
+        raise ValueError(f"a setting is finite, got {value!r}")
+    return _unsigned_zero(f"{x:.{decimals}f}".rstrip("0").rstrip("."))
 
 
 def level(value, floor: float, digits: int = 2) -> str:

@@ -1,0 +1,212 @@
+"""The notebooks keep the book's teaching style: computations visible and short, bookkeeping hidden, prose computed.
+
+Three rules, read from the stored notebooks (nothing is executed, so this runs in a second):
+
+* ``glue(...)`` is bookkeeping for the prose. A reader sees the computation and the object it made; the glue sits
+  in a hidden cell right after it (tag ``remove-input`` or ``remove-cell``), never in a visible code cell.
+* A code cell is one derivation or computation step: at most ``MAX_LINES`` lines. Longer cells hide the step a
+  reader should see; a helper that long belongs in ``src/pmdyn`` (with a test), not in a notebook.
+* A number in the prose is computed and glued (``{glue:md}`name```), not typed. Exempt: math, roles, code, section,
+  equation, figure and table numbers, years, and numbers quoted from the thesis, the companion code or the cited
+  literature in the same sentence (the sentence names its source). A typed number outside those needs a line in
+  ``TYPED_OK`` with the reason. Vague quantities ("roughly", "a few", "about" before a number, "much faster")
+  are flagged the same way: say what was measured, or compute it.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+TOP = Path(__file__).resolve().parents[1]
+BOOK = TOP / "book"
+MAX_LINES = 40
+HIDDEN = {"remove-input", "remove-cell"}
+
+# Chapters, appendices and pages whose prose this check reads. Chapter 6, Appendix B and Chapter 9 are rewritten
+# on other branches (compiled paths and Table 6.2; control speed); they join this list when those branches land.
+PROSE = ["01-introduction", "02-lagrangian-formulation", "03-kinematics", "04-configuration-actuator-task-space",
+         "05-extended-configuration-space", "06b-six-rss", "06c-describing-a-mechanism",
+         "07-trajectory-tracking-control", "08-conclusion", "a-parameters", "c-integrators", "e-ledger"]
+# (d-conventions.md transcribes the companion code's conventions and values: a static page with no kernel to glue from.)
+PAGES = ["index.md", "glossary.md"]
+
+# Code cells of notebooks rewritten on other open branches (cell id -> reason). An entry goes when its branch lands;
+# a stale entry fails `test_pending_entries_are_still_needed`, so the list cannot outlive its reason.
+PENDING = {
+    ("06-comparison-of-formulations", "long"): "Chapter 6's comparison cells are being split on the compiled-paths "
+                                               "branch (Table 6.2)",
+    ("09-beyond-control", "glue"): "Chapter 9's cells are being rewritten on the control-speed branch",
+}
+
+# Typed numbers in prose that are right as typed (notebook stem, number as typed) -> reason.
+TYPED_OK = {
+    ("01-introduction", "0.2"): "the literature review quotes the cited work's settling-time requirement",
+    ("01-introduction", "0.66"): "the literature review quotes the cited work's sampling time",
+    ("01-introduction", "464.2"): "the literature review quotes the cited work's inverse-dynamics time",
+    ("01-introduction", "0.15"): "the literature review quotes the cited work's control-action time",
+    ("01-introduction", "0.5"): "the literature review quotes the cited work's sampling period",
+    ("01-introduction", "50 %"): "the literature review quotes the cited work's 20–50 % share of leg inertia",
+    ("03-kinematics", "0.8"): "Exercise 3.1 proposes a stroke for the reader to try (0.8–1.5 m)",
+    ("03-kinematics", "1.5"): "Exercise 3.1 proposes a stroke for the reader to try (0.8–1.5 m)",
+    ("07-trajectory-tracking-control", "2 %"): "the definition of the 2 % settling time",
+}
+
+
+def notebook(stem: str) -> dict:
+    return json.loads((BOOK / f"{stem}.ipynb").read_text(encoding="utf-8"))
+
+
+def notebooks() -> list[str]:
+    return sorted(p.stem for p in BOOK.glob("*.ipynb"))
+
+
+def code_cells(nb: dict):
+    for k, cell in enumerate(nb["cells"]):
+        if cell["cell_type"] == "code":
+            yield k, cell, "".join(cell["source"])
+
+
+def hidden(cell: dict) -> bool:
+    return bool(HIDDEN.intersection(cell.get("metadata", {}).get("tags", [])))
+
+
+GLUE_CALL = re.compile(r"(?<![\w.])glue\(")
+
+
+def visible_glue(nb: dict) -> list[str]:
+    """cells (index and id) that call glue( without being hidden"""
+    return [f"cell {k} ({cell.get('id')})" for k, cell, src in code_cells(nb)
+            if GLUE_CALL.search(src) and not hidden(cell)]
+
+
+def long_cells(nb: dict, limit: int = MAX_LINES) -> list[str]:
+    return [f"cell {k} ({cell.get('id')}): {len(src.splitlines())} lines" for k, cell, src in code_cells(nb)
+            if len(src.splitlines()) > limit]
+
+
+# --- typed numbers in prose -------------------------------------------------------------------------------------
+
+REFERENCE = re.compile(
+    r"(?:Tables?|Figs?\.|Figures?|Eqs?\.|Equations?|§+|Sec(?:tions?|s?\.)|Chapters?|Ch\.|Appendix|App\.|Algorithm|"
+    r"Exercises?|Steps?)\s*\(?(?:[A-Z]\.?)?\d+(?:[.–-]\d+[a-z]?)*\)?"
+    r"(?:\s*(?:,|and|–|-|or)\s*\(?(?:[A-Z]\.?)?\d+(?:[.–-]\d+[a-z]?)*\)?)*")
+ATTRIBUTED = re.compile(r"thesis|companion|TREF|the table's|CITE|Mathematica|et al\.|\"|“|”")
+NUMBER = re.compile(r"(?<![\w.,])\d+\.\d+(?:e[-+]?\d+)?(?![\w.])|(?<![\w.,])\d+(?:\.\d+)?\s?(?:%|per cent|times\b)"
+                    r"|(?<![\w.])\d+e-?\d+\b")
+VAGUE = re.compile(r"\b(?:roughly|approximately|a few|(?:much|far) (?:faster|slower|cheaper|dearer)|fourfold|"
+                   r"several times|(?:about|around) (?=\d|GLUE|one\b|two\b|three\b|four\b|five\b|ten\b|half\b))", re.I)
+
+
+def prose(text: str) -> str:
+    """markdown with math, code, roles, references, labels and years taken out; glue roles left as GLUE"""
+    t = re.sub(r"```.*?```", " ", text, flags=re.S)
+    t = re.sub(r"\$\$.*?\$\$", " ", t, flags=re.S)
+    t = re.sub(r"\$[^$]*\$", " ", t)
+    t = re.sub(r"\{glue(?::[a-z]+)?\}`[^`]*`", "GLUE", t)
+    t = re.sub(r"\{cite(?::[a-z]+)?\}`[^`]*`", "CITE", t)
+    t = re.sub(r"\{[a-z:-]+\}`[^`]*`", "REF", t)
+    t = re.sub(r"`[^`]*`", " ", t)
+    t = re.sub(r"\]\([^)]*\)", "]", t)
+    t = re.sub(r"<[^>]+>", " ", t)
+    t = re.sub(r"^\s*#+ .*$", " ", t, flags=re.M)
+    t = re.sub(r"^\s*\(.*\)=\s*$", " ", t, flags=re.M)
+    t = re.sub(r"^\s*:[a-z-]+:.*$", " ", t, flags=re.M)
+    # a table, figure or equation of the thesis names the source of the numbers beside it
+    t = REFERENCE.sub(lambda m: "TREF" if m.group(0)[0] in "TFE§" else "REF", t)
+    t = re.sub(r"\b(?:Python|Mathematica|gcc|clang|GCC) \d+(?:\.\d+)*", "VERSION", t)
+    t = re.sub(r"\b(?:1[89]|20)\d\d[a-z]?\b", "YEAR", t)
+    return t
+
+
+def sentences(text: str) -> list[str]:
+    return [s for s in re.split(r"(?<=[.!?])\s+(?=[A-Z*(])|\n\s*\n|\n\s*(?:[-*]|\d+\.)\s", text) if s.strip()]
+
+
+def typed_numbers(text: str, stem: str = "") -> list[str]:
+    """typed numbers (and vague quantities) in a markdown text, each with its sentence"""
+    found = []
+    for s in sentences(prose(text)):
+        flat = " ".join(s.split())
+        hits = [m.group(0) for m in NUMBER.finditer(s)]
+        if ATTRIBUTED.search(s):
+            hits = []
+        hits = [h for h in hits if (stem, " ".join(h.split())) not in TYPED_OK]
+        unquoted = re.sub(r"\"[^\"]*\"|“[^”]*”", "QUOTE", s)         # a quotation keeps its source's words
+        hits += [f"vague '{m.group(0).strip()}'" for m in VAGUE.finditer(unquoted)]
+        found += [f"{h!r} in: {flat[:160]}" for h in hits]
+    return found
+
+
+def markdown_texts():
+    for stem in PROSE:
+        for k, cell in enumerate(notebook(stem)["cells"]):
+            if cell["cell_type"] == "markdown":
+                yield stem, f"{stem} cell {k} ({cell.get('id')})", "".join(cell["source"])
+    for page in PAGES:
+        yield page, page, (BOOK / page).read_text(encoding="utf-8")
+
+
+# --- the checks on the book ---------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("stem", notebooks())
+def test_glue_only_in_hidden_cells(stem):
+    bad = visible_glue(notebook(stem))
+    if bad and (stem, "glue") in PENDING:
+        pytest.skip(PENDING[stem, "glue"])
+    assert not bad, f"{stem}: glue( in a visible code cell (move it to a remove-input cell after it): {bad}"
+
+
+@pytest.mark.parametrize("stem", notebooks())
+def test_code_cells_are_short(stem):
+    bad = long_cells(notebook(stem))
+    if bad and (stem, "long") in PENDING:
+        pytest.skip(PENDING[stem, "long"])
+    assert not bad, f"{stem}: code cells longer than {MAX_LINES} lines (split them into steps): {bad}"
+
+
+def test_pending_entries_are_still_needed():
+    check = {"glue": visible_glue, "long": long_cells}
+    stale = [key for key in PENDING if not check[key[1]](notebook(key[0]))]
+    assert not stale, f"these PENDING entries no longer apply, remove them: {stale}"
+
+
+def test_prose_numbers_are_computed():
+    bad = [f"{where}: {hit}" for stem, where, text in markdown_texts() for hit in typed_numbers(text, stem)]
+    assert not bad, "typed numbers or vague quantities in prose (glue them, or say what is meant):\n" + "\n".join(bad)
+
+
+def test_typed_ok_entries_are_used():
+    texts = {}
+    for stem, _, text in markdown_texts():
+        texts[stem] = texts.get(stem, "") + "\n\n" + prose(text)
+    unused = [key for key in TYPED_OK if key[1] not in " ".join(texts.get(key[0], "").split())]
+    assert not unused, f"TYPED_OK entries whose number is no longer in the prose, remove them: {unused}"
+
+
+# --- the checks can fail ------------------------------------------------------------------------------------------
+
+def fake(cells):
+    return {"cells": [dict(cell_type=kind, id=f"c{k}", metadata={"tags": tags}, source=src)
+                      for k, (kind, src, tags) in enumerate(cells)]}
+
+
+def test_the_checks_catch_what_they_should():
+    nb = fake([("code", "x = 1\nglue('x', Markdown(f'{x}'), display=False)\n", []),
+               ("code", "glue('x', Markdown('1'), display=False)\n", ["remove-input"]),
+               ("code", "\n".join(f"y{k} = {k}" for k in range(MAX_LINES + 1)), []),
+               ("code", "def gl(n, v):\n    glue(n, v)\n", ["hide-input"])])
+    assert visible_glue(nb) == ["cell 0 (c0)", "cell 3 (c3)"]
+    assert long_cells(nb) == [f"cell 2 (c2): {MAX_LINES + 1} lines"]
+    assert typed_numbers("The platform falls 0.47 m in 0.3 s.") != []
+    assert typed_numbers("It takes roughly a second.") != []
+    assert typed_numbers("The run takes about {glue:md}`t_run` s.") != []
+    assert typed_numbers("It is 35 times faster.") != []
+    for fine in ("The platform falls {glue:md}`dz` m, as Fig. 4.5 and Table 6.2 show (§6.1.2, Eq. (2.4)).",
+                 "The thesis prints 0.1764 for it.", "We solve $x = 0.5$ in 2019.", "Use `tol=0.005` here.",
+                 "Chapter 5.2 and Section 3.1 derive it.", "A quote: \"0.3 g\".",
+                 "The rod weighs 11.34 kg in Table A.1."):
+        assert typed_numbers(fine) == [], fine
