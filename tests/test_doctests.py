@@ -8,7 +8,7 @@ import pytest
 # modules whose docstrings carry examples; each must have at least one and all must pass
 MODULES = ["pmdyn", "pmdyn.data", "pmdyn.validation", "pmdyn.formulations.extended", "pmdyn.formulations.srspm",
            "pmdyn.formulations.six_rss", "pmdyn.simulation.simulate", "pmdyn.control.tracking", "pmdyn.numerics",
-           "pmdyn.ode", "pmdyn.simulation.integrators", "pmdyn.viz.mechanism"]
+           "pmdyn.ode", "pmdyn.simulation.integrators", "pmdyn.viz.mechanism", "pmdyn.report"]
 
 
 @pytest.mark.parametrize("name", MODULES)
