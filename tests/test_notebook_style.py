@@ -168,6 +168,29 @@ def test_code_cells_are_short(stem):
     assert not bad, f"{stem}: code cells longer than {MAX_LINES} lines (split them into steps): {bad}"
 
 
+def figure_cells(nb: dict) -> list[str]:
+    """problems with the numbered-figure metadata (mystnb.figure): a name on two cells, or on a cell that draws none"""
+    seen, bad = {}, []
+    for k, cell, _ in code_cells(nb):
+        figure = cell.get("metadata", {}).get("mystnb", {}).get("figure")
+        if not figure:
+            continue
+        name = figure.get("name")
+        if name in seen:
+            bad.append(f"{name} on cells {seen[name]} and {k}")
+        seen[name] = k
+        if not any({"image/png", "image/svg+xml"} & set(out.get("data", {})) for out in cell.get("outputs", [])):
+            bad.append(f"{name} on cell {k} ({cell.get('id')}), which draws no figure")
+    return bad
+
+
+@pytest.mark.parametrize("stem", notebooks())
+def test_figure_captions_sit_on_the_cell_that_draws(stem):
+    # splitting a cell must move its caption to the part that draws; the label is lost otherwise
+    bad = figure_cells(notebook(stem))
+    assert not bad, f"{stem}: {bad}"
+
+
 def test_pending_entries_are_still_needed():
     check = {"glue": visible_glue, "long": long_cells}
     stale = [key for key in PENDING if not check[key[1]](notebook(key[0]))]
@@ -201,6 +224,8 @@ def test_the_checks_catch_what_they_should():
                ("code", "def gl(n, v):\n    glue(n, v)\n", ["hide-input"])])
     assert visible_glue(nb) == ["cell 0 (c0)", "cell 3 (c3)"]
     assert long_cells(nb) == [f"cell 2 (c2): {MAX_LINES + 1} lines"]
+    nb["cells"][2]["metadata"]["mystnb"] = {"figure": {"name": "fig-x", "caption": "x"}}
+    assert figure_cells(nb) == ["fig-x on cell 2 (c2), which draws no figure"]
     assert typed_numbers("The platform falls 0.47 m in 0.3 s.") != []
     assert typed_numbers("It takes roughly a second.") != []
     assert typed_numbers("The run takes about {glue:md}`t_run` s.") != []
