@@ -40,6 +40,7 @@ PENDING = {
     ("06-comparison-of-formulations", "long"): "Chapter 6's comparison cells are being split on the compiled-paths "
                                                "branch (Table 6.2)",
     ("09-beyond-control", "glue"): "Chapter 9's cells are being rewritten on the control-speed branch",
+    ("09-beyond-control", "long"): "Chapter 9's cells are being rewritten on the control-speed branch",
 }
 
 # Typed numbers in prose that are right as typed (notebook stem, number as typed) -> reason.

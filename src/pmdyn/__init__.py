@@ -18,12 +18,33 @@ Layers (imports flow one way, top to bottom):
 The user-facing names are exported here (``pmdyn.simulate``, ``pmdyn.ExtendedTask``, ``pmdyn.models()``, ...)
 and loaded on first use.
 
+Examples
+--------
+>>> import pmdyn
+>>> pmdyn.SRSPMParameters.__name__, {"3rpr", "six-rss", "srspm"} <= set(pmdyn.models())
+('SRSPMParameters', True)
+
+Argument order (one rule for every public entry): **time, state, inputs, parameters**. The entries of the
+dynamics take time ``t`` (s) first, as scipy's and :mod:`pmdyn.ode`'s ``f(t, y)``: ``Formulation.rhs(t, y)``,
+``Formulation.accelerations(t, y, forces)``, ``TaskSpace.inverse_dynamics(t, x, xdot, xddot)`` and
+``inverse_dynamics_reference``, ``TaskSpace.inverse_unchecked(t, y, xddot)``, ``ComputedTorque.forces(t, x,
+xdot)``; ``t`` may be None where it only locates a failure in an error message. The state follows, coordinates
+before their rates and accelerations; then the inputs (actuator forces or torques); then the run-time
+parameters: ``Model.evaluate(q, qd, u, p)`` and ``Model.reference(q, qd, u, p)``, the generated kernel's own
+order (``u=None`` is zero input), ``Model.energy(q, qd, p)``, ``Model.constraints(q, p)``. Maps of the state
+alone (``configuration``, ``expand``, the kinematics, ``control.input_map``/``task_model``) take no time, or
+only an optional trailing ``t=`` keyword that words an error.
+Counts of outputs are intervals: ``samples=N`` gives N + 1 output times, t = 0 included, in
+:func:`pmdyn.simulate`, :func:`pmdyn.simulate_tracking` and the peers' ``simulate_rk4``.
+
 Citations of the form "conventions §x" or "conventions §x item y" in the docstrings and tests refer to the
 book's Appendix D (book/d-conventions.md), which restates the conventions of the thesis's companion code and
 its differences from the thesis text.
 """
 
 __version__ = "0.1.0"
+
+from .lazy import exports as _exports  # noqa: E402 - after the version, before the exports
 
 # The user-facing names, loaded on first use (``import pmdyn`` stays light): ``pmdyn.simulate``,
 # ``pmdyn.ExtendedTask``, ``pmdyn.models()``, ...
@@ -43,20 +64,7 @@ _EXPORTS = {
 __all__ = ["__version__", *_EXPORTS]
 
 
-def __getattr__(name):
-    """The names of :data:`__all__`, imported on first use.
-
-    >>> import pmdyn
-    >>> pmdyn.SRSPMParameters.__name__, {"3rpr", "six-rss", "srspm"} <= set(pmdyn.models())
-    ('SRSPMParameters', True)
-    """
-    if name in _EXPORTS:
-        import importlib
-
-        value = getattr(importlib.import_module(_EXPORTS[name]), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'pmdyn' has no attribute {name!r}")
+__getattr__ = _exports(__name__, _EXPORTS, globals())      # the names of __all__, imported on first use
 
 
 def __dir__():

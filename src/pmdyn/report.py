@@ -13,8 +13,8 @@ zero never prints with a sign ("-0.000").
 * :func:`passes`  -- the boolean behind :func:`below`
 * :func:`setting` -- a value the code chose (an end time, a step, a gain) as it was typed, for the prose
 
-Example
--------
+Examples
+--------
 >>> below(3.4e-16, 1e-12)
 '< 1e-12 ✓'
 >>> below([2e-15, 4e-9], 1e-12)

@@ -11,13 +11,15 @@ Beyond the thesis (issue 15):
 * :mod:`pmdyn.control.loop` -- the sampled closed loop :func:`run_loop` (zero-order hold, delay, noise,
   saturation, a plant that differs from the model: :func:`perturb`).
 * :mod:`pmdyn.control.wrench` -- the thesis's wrench-transformation matrix H and conditioning maps.
+* :mod:`pmdyn.control.compiled` -- computed torque and operational-space control as one compiled step
+  (:func:`~pmdyn.control.compiled.compile_law`) and the whole closed loop in C (used by :func:`run_loop`).
 """
 
 from .tracking import (KP, KV, ComputedTorque, ReferenceTrajectory, TrackingResult, circle, error_ode_solution,
-                       leg_kinematics, lissajous, rectangle, simulate_tracking, task_trajectory)
+                       lissajous, rectangle, simulate_tracking, task_trajectory)
 
 __all__ = ["ReferenceTrajectory", "task_trajectory", "circle", "lissajous", "rectangle", "ComputedTorque", "TrackingResult",
-           "simulate_tracking", "error_ode_solution", "leg_kinematics", "KP", "KV"]
+           "simulate_tracking", "error_ode_solution", "KP", "KV"]
 
 # ---- beyond the thesis (issue 15) ----
 from .operational import OperationalSpace, input_map, task_model  # noqa: E402

@@ -41,6 +41,7 @@ import numpy as np
 from .. import validation as check
 from ..errors import ParameterError
 from ..formulations.extended import TaskSpace
+from ..ode import rk4_step
 from .tracking import ComputedTorque
 
 __all__ = ["perturb", "run_loop", "LoopResult", "SETTLE", "summary", "parse_plant", "NOMINAL_PEAK", "FORCE_LIMIT",
@@ -82,6 +83,14 @@ def perturb(params, platform_mass_scale=1.0, payload=0.0, reading=None, **fields
         ``"table-labels"``, which swaps the two leg bodies' masses) instead of ``params``.
     **fields
         Any other field of the parameters object, replaced as given.
+
+    Examples
+    --------
+    >>> from pmdyn.mechanisms.srspm_parameters import SRSPMParameters
+    >>> p = SRSPMParameters.thesis()
+    >>> q = perturb(p, platform_mass_scale=1.2, payload=2.0)
+    >>> round(q.platform_mass - 1.2 * p.platform_mass, 12)
+    2.0
     """
     if reading is not None:
         params = type(params).thesis(reading, gravity=params.gravity)
@@ -111,7 +120,15 @@ def parse_plant(text, params):
 
 @dataclass
 class LoopResult:
-    """One sampled closed-loop run: one row per control step k at ``t[k] = k / rate``."""
+    """One sampled closed-loop run: one row per control step k at ``t[k] = k / rate``.
+
+    Examples
+    --------
+    >>> from pmdyn.control import OperationalSpace, circle, run_loop
+    >>> from pmdyn.formulations.srspm import ExtendedTask
+    >>> res = run_loop(OperationalSpace(ExtendedTask(), circle()), t_end=0.01, force_limit=100.0)
+    >>> res.pose.shape, res.forces.shape, bool(res.saturated.any()), float(abs(res.forces).max())
+    ((10, 6), (10, 6), True, 100.0)"""
 
     t: np.ndarray            # (K,) s
     pose: np.ndarray         # (K, n) actual pose at t_k
@@ -121,7 +138,8 @@ class LoopResult:
     forces: np.ndarray       # (K, m) the inputs the plant receives from t_k to t_{k+1} (saturated)
     error: np.ndarray        # (K,) |p_d - p|, m
     solve_s: np.ndarray      # (K,) controller compute time of the step (wall clock), s
-    cpu_s: np.ndarray        # (K,) the same in the thread's CPU time (preemption by other processes excluded), s
+    cpu_s: np.ndarray        # (K,) the same in the thread's CPU time (preemption by other processes excluded), s;
+    #                          NaN in the compiled loop (reading the thread's CPU clock costs as much as the step)
     force_limit: float | None
     rate: float
     controller: str
@@ -140,12 +158,9 @@ class LoopResult:
 
 
 def _rk4(f, t, y, h, n):
+    """n RK4 steps of size h under the held input (the step is :func:`pmdyn.ode.rk4_step`)."""
     for _ in range(n):
-        k1 = f(t, y)
-        k2 = f(t + h / 2, y + h / 2 * k1)
-        k3 = f(t + h / 2, y + h / 2 * k2)
-        k4 = f(t + h, y + h * k3)
-        y = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        y = rk4_step(f, t, y, h)
         t += h
     return y
 
@@ -161,7 +176,7 @@ def _forward(kin, l_meas, guess, iterations=2):
 
 
 def run_loop(controller, plant=None, rate=1000.0, delay=0, noise=0.0, seed=None, force_limit=None, t_end=None,
-             x0=None, substeps=1):
+             x0=None, substeps=1, compiled=None):
     """Run ``controller`` in a sampled closed loop on ``plant`` (see the module docstring).
 
     Parameters
@@ -186,6 +201,20 @@ def run_loop(controller, plant=None, rate=1000.0, delay=0, noise=0.0, seed=None,
         Initial pose, at rest (default: the reference's pose at t = 0).
     substeps : int
         RK4 steps per control period.
+    compiled : bool or None
+        Run the whole loop in compiled code (:func:`pmdyn.control.compiled.run_compiled`: computed torque and
+        operational-space control on models with compiled kernels). None (default): where it applies, else the
+        Python loop; True: require it (:class:`~pmdyn.errors.ParameterError` where it does not apply); False: the
+        Python loop (the reference). Both give the same results (to rounding) from the same seed: the noise is
+        drawn beforehand, one row of the actuated coordinates per step.
+
+    Examples
+    --------
+    >>> from pmdyn.control import ComputedTorque, circle, run_loop
+    >>> from pmdyn.formulations.srspm import ExtendedTask
+    >>> res = run_loop(ComputedTorque(ExtendedTask(), circle()), t_end=0.02, delay=1, noise=1e-5, seed=7)
+    >>> res.t[:3].tolist(), res.controller, bool(res.error.max() < 0.02)   # starts at rest, the reference does not
+    ([0.0, 0.001, 0.002], 'ComputedTorque', True)
     """
     task = controller.task
     plant = task if plant is None else plant
@@ -205,8 +234,29 @@ def run_loop(controller, plant=None, rate=1000.0, delay=0, noise=0.0, seed=None,
     x_start = ref(0.0)[0] if x0 is None else task.check_task(x0, "x0")
     y = plant.initial_state(x_start)
     rng = np.random.default_rng(seed)
-    kin_p, kin_c = plant.kinematics, task.kinematics
     T = np.arange(steps) * dt
+    compiled = None if compiled is None else check.flag(compiled, "compiled")
+    if compiled is not False:
+        from .compiled import compile_law, model_side, run_compiled
+        law = compile_law(controller)
+        side = None if law is None else model_side(plant)
+        if side is None and compiled:
+            raise ParameterError(f"compiled=True: no compiled closed loop for {type(controller).__name__} on "
+                                 f"{type(plant).__name__} (computed torque and operational-space control on models "
+                                 "with compiled kernels only)")
+        if side is not None:
+            start = time.perf_counter()
+            X, Xd, Xdd = ref.samples(T)
+            draws = rng.normal(0.0, noise, (steps, side.struct.na)) if noise > 0 else None
+            Y, D, U, S, C = run_compiled(law, side, np.hstack([X, Xd, Xdd]), y, steps, dt, delay, draws,
+                                         force_limit, substeps)
+            wall = time.perf_counter() - start
+            return LoopResult(t=T, pose=Y[:, :n], velocity=Y[:, n:], desired=X, demand=D, forces=U,
+                              error=np.linalg.norm(X[:, :3] - Y[:, :3], axis=1), solve_s=S, cpu_s=C,
+                              force_limit=force_limit, rate=rate, controller=type(controller).__name__,
+                              trajectory=ref.name, wall_time=wall)
+    kin_p, kin_c = plant.kinematics, task.kinematics
+    draws = None
     Y = np.empty((steps, 2 * n))
     D = np.empty((steps, m))
     U = np.empty((steps, m))
@@ -222,7 +272,9 @@ def run_loop(controller, plant=None, rate=1000.0, delay=0, noise=0.0, seed=None,
         x, xd = y[:n], y[n:]
         if noise > 0:
             l, ld, _, _ = kin_p(x, xd)
-            estimate = _forward(kin_c, l + rng.normal(0.0, noise, len(l)), estimate)
+            if draws is None:                 # drawn beforehand, as the compiled loop does (same numbers)
+                draws = rng.normal(0.0, noise, (steps, len(l)))
+            estimate = _forward(kin_c, l + draws[k], estimate)
             J = kin_c(estimate, np.zeros(n))[3]
             meas.append((estimate, np.linalg.solve(J, ld)))
         else:
@@ -247,11 +299,21 @@ def run_loop(controller, plant=None, rate=1000.0, delay=0, noise=0.0, seed=None,
 
 def summary(res: LoopResult, settle=SETTLE):
     """The table row of a run: RMS and max position error after ``settle`` (m), peak |force| (N), time in
-    saturation (s), median and p99 compute time per step (s)."""
+    saturation (s), median and p99 compute time per step (s).
+
+    Examples
+    --------
+    >>> from pmdyn.control import OperationalSpace, circle, run_loop
+    >>> from pmdyn.formulations.srspm import ExtendedTask
+    >>> row = summary(run_loop(OperationalSpace(ExtendedTask(), circle()), t_end=0.05), settle=0.0)
+    >>> sorted(row)[:4], row["saturated_s"]
+    (['cpu_median', 'cpu_p99', 'max_error', 'peak_demand'], 0.0)"""
     mask = res.after(settle)
     e = res.error[mask]
+    cpu = res.cpu_s[np.isfinite(res.cpu_s)]     # the compiled loop does not measure each step's CPU time
     return {"rms_error": float(np.sqrt(np.mean(e ** 2))), "max_error": float(e.max()),
             "peak_force": float(np.abs(res.forces).max()), "peak_demand": float(np.abs(res.demand).max()),
             "saturated_s": float(res.saturated.sum() / res.rate),
             "solve_median": float(np.median(res.solve_s)), "solve_p99": float(np.percentile(res.solve_s, 99)),
-            "cpu_median": float(np.median(res.cpu_s)), "cpu_p99": float(np.percentile(res.cpu_s, 99))}
+            "cpu_median": float(np.median(cpu)) if len(cpu) else math.nan,
+            "cpu_p99": float(np.percentile(cpu, 99)) if len(cpu) else math.nan}

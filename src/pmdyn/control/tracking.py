@@ -20,7 +20,7 @@ Example
 >>> from pmdyn.control import ComputedTorque, circle, simulate_tracking
 >>> from pmdyn.formulations.srspm import ExtendedTask
 >>> ref = circle()
->>> res = simulate_tracking(ComputedTorque(ExtendedTask(), ref), *ref(0.0)[:2], t_end=0.1, samples=11)
+>>> res = simulate_tracking(ComputedTorque(ExtendedTask(), ref), *ref(0.0)[:2], t_end=0.1, samples=10)
 >>> bool(res.error.max() < 1e-7)
 True
 
@@ -40,12 +40,10 @@ from .. import validation as check
 from ..errors import ParameterError, SingularityError
 from ..numerics import COND_LIMIT, condition_number
 from ..formulations.extended import TaskSpace
-from ..kinematics.rotations import cayley, cayley_rate_world
-from ..kinematics.srspm import MIN_LEG_LENGTH, leg_jacobian
 from ..ode import integrate
 
 __all__ = ["ReferenceTrajectory", "task_trajectory", "circle", "lissajous", "rectangle", "ComputedTorque", "TrackingResult",
-           "simulate_tracking", "error_ode_solution", "leg_kinematics", "KP", "KV"]
+           "simulate_tracking", "error_ode_solution", "KP", "KV"]
 
 KP = 2000.0                       # 1/s^2, the thesis's gain (conventions §7)
 KV = 2.0 * math.sqrt(2000.0)      # 1/s, critical damping: omega_n = sqrt(Kp) = 44.72 rad/s
@@ -61,6 +59,13 @@ class ReferenceTrajectory:
     ``position(t)`` returns the platform centre, its rate and acceleration (each shape (3,)); with
     ``task=True`` it returns the whole task-coordinate vectors instead (any mechanism's, e.g. a planar one's
     (x, y, phi)), see :func:`task_trajectory`.
+
+    Examples
+    --------
+    >>> ref = circle(radius=0.05, height=0.35)                  # a ReferenceTrajectory
+    >>> x, xd, xdd = ref(0.0)
+    >>> type(ref).__name__, x.shape, ref.breakpoints
+    ('ReferenceTrajectory', (6,), ())
     """
 
     name: str
@@ -68,6 +73,7 @@ class ReferenceTrajectory:
     position: object = field(repr=False)          # t -> (p, pd, pdd), each shape (3,) (or the task vectors)
     breakpoints: tuple = ()
     task: bool = False
+    vectorised: bool = False                      # position(t) also takes a column (K, 1) of times
 
     def __call__(self, t):
         t = float(t)
@@ -81,13 +87,28 @@ class ReferenceTrajectory:
 
     def path(self, times):
         """Desired poses at many times, shape (K, 6)."""
-        return np.array([self(t)[0] for t in np.asarray(times, float)])
+        return self.samples(times)[0]
+
+    def samples(self, times):
+        """``(x_d, xd_d, xdd_d)`` at many times, each shape (K, n): one vectorised call of ``position`` where
+        it takes an array of times (the shipped references), else one call per time."""
+        times = np.asarray(times, float)
+        if self.vectorised and len(times) and np.isfinite(times).all():
+            p, pd, pdd = (np.asarray(v, float) for v in self.position(times[:, None]))
+            if not self.task:
+                z = np.zeros((len(times), 3))
+                p, pd, pdd = (np.hstack([v, z]) for v in (p, pd, pdd))
+            return p, pd, pdd
+        rows = [self(t) for t in times]
+        return tuple(np.array([r[i] for r in rows]).reshape(len(times), -1) for i in range(3))
 
 
 def task_trajectory(name, duration, position, breakpoints=()):
     """A reference in any mechanism's task coordinates: ``position(t) -> (x_d, xd_d, xdd_d)``, arrays of the
     task dimension (e.g. a planar manipulator's (x, y, phi)).
 
+    Examples
+    --------
     >>> import numpy as np
     >>> from pmdyn.control.tracking import task_trajectory
     >>> ref = task_trajectory("still", 1.0, lambda t: (np.array([0.1, 0.2, 0.0]), np.zeros(3), np.zeros(3)))
@@ -111,17 +132,32 @@ def circle(radius=0.3, height=1.0, period=math.pi):
 
     Defaults: radius 0.3 m at z = 1 m, one revolution in pi s, starting at (-r, 0, z), clockwise seen from +z.
     (The thesis text says radius 0.4 m in 1.57 s.)
+
+    Examples
+    --------
+    >>> x, xd, xdd = circle()(0.0)
+    >>> x.tolist()                                             # starts at (-r, 0, z)
+    [-0.3, 0.0, 1.0, 0.0, 0.0, 0.0]
     """
     w = 2.0 * math.pi / period
     return ReferenceTrajectory("circle", period,
-                               _sines([radius, radius, 0.0], [w, w, 0.0], [math.pi / 2, 0.0, 0.0], [0, 0, height]))
+                               _sines([radius, radius, 0.0], [w, w, 0.0], [math.pi / 2, 0.0, 0.0], [0, 0, height]),
+                               vectorised=True)
 
 
 def lissajous(duration=math.pi):
     """The thesis's 3-D Lissajous curve (§7.2.2, Table A.2): ``x = 0.4 sin(2t - pi/2)``, ``y = 0.2 sin(8t)``,
-    ``z = 1 + (0.4/3) sin(4t - pi/2)``; run for pi s by default (one period)."""
+    ``z = 1 + (0.4/3) sin(4t - pi/2)``; run for pi s by default (one period).
+
+    Examples
+    --------
+    >>> ref = lissajous()
+    >>> bool(abs(ref(0.0)[0][0] + 0.4) < 1e-15), len(ref(0.0))
+    (True, 3)
+    """
     return ReferenceTrajectory("lissajous", duration,
-                               _sines([0.4, 0.2, 0.4 / 3], [2.0, 8.0, 4.0], [math.pi / 2, 0.0, math.pi / 2], [0, 0, 1.0]))
+                               _sines([0.4, 0.2, 0.4 / 3], [2.0, 8.0, 4.0], [math.pi / 2, 0.0, math.pi / 2], [0, 0, 1.0]),
+                               vectorised=True)
 
 
 RECTANGLE_CORNERS = np.array([[0.5, 0.5], [-0.5, 0.5], [-0.5, -0.5], [0.5, -0.5]])
@@ -131,7 +167,14 @@ def rectangle(side_time=1.0, corners=RECTANGLE_CORNERS, height=1.0):
     """Straight sides at constant speed through ``corners`` (m, in the plane z = ``height``) and back to the
     first, ``side_time`` s per side; ``xdd_d = 0``, the velocity jumps at the corners (right-continuous).
     Periodic beyond one lap. Default: the companion code's (0.5, 0.5) -> (-0.5, 0.5) -> (-0.5, -0.5) ->
-    (0.5, -0.5) -> (0.5, 0.5)."""
+    (0.5, -0.5) -> (0.5, 0.5).
+
+    Examples
+    --------
+    >>> ref = rectangle()
+    >>> ref(0.0)[0][:3].tolist(), ref.duration
+    ([0.5, 0.5, 1.0], 4.0)
+    """
     side_time = float(side_time)
     if not side_time > 0 or not math.isfinite(side_time):
         raise ParameterError(f"side_time must be a positive number of seconds, got {side_time!r}")
@@ -142,6 +185,15 @@ def rectangle(side_time=1.0, corners=RECTANGLE_CORNERS, height=1.0):
     lap = n * side_time
 
     def position(t):
+        if np.ndim(t):                         # a column of times: the same arithmetic, row by row
+            s = t[:, 0] % lap
+            k = np.minimum((s // side_time).astype(int), n - 1)
+            a, b = C[k], C[(k + 1) % n]
+            v = (b - a) / side_time
+            p = a + v * (s - k * side_time)[:, None]
+            z = np.zeros(len(s))
+            return (np.column_stack([p, np.full(len(s), float(height))]), np.column_stack([v, z]),
+                    np.zeros((len(s), 3)))
         s = t % lap
         k = min(int(s // side_time), n - 1)
         a, b = C[k], C[(k + 1) % n]
@@ -149,63 +201,23 @@ def rectangle(side_time=1.0, corners=RECTANGLE_CORNERS, height=1.0):
         p = a + v * (s - k * side_time)
         return np.array([p[0], p[1], height]), np.array([v[0], v[1], 0.0]), np.zeros(3)
     return ReferenceTrajectory(f"rectangle-{side_time:g}s", lap, position,
-                               tuple(k * side_time for k in range(1, n)))
+                               tuple(k * side_time for k in range(1, n)), vectorised=True)
 
 
 def error_ode_solution(t, e0, ed0, kp=KP):
     """The critically damped error ``e(t) = (e0 + (ed0 + w e0) t) exp(-w t)``, ``w = sqrt(kp)``
-    (solution of ``e'' + 2 w e' + w^2 e = 0``); ``t`` shape (K,), ``e0, ed0`` shape (6,); returns (K, 6)."""
+    (solution of ``e'' + 2 w e' + w^2 e = 0``); ``t`` shape (K,), ``e0, ed0`` shape (6,); returns (K, 6).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> e = error_ode_solution(np.array([0.0, 1.0]), np.ones(6), np.zeros(6), kp=4.0)
+    >>> e.shape, e[0].tolist() == [1.0] * 6, bool(np.allclose(e[1], 3 * np.exp(-2.0)))
+    ((2, 6), True, True)
+    """
     w = math.sqrt(kp)
     t = np.asarray(t, float)[:, None]
     return (np.asarray(e0) + (np.asarray(ed0) + w * np.asarray(e0)) * t) * np.exp(-w * t)
-
-
-def _cross(a, b):
-    """Row-wise cross products of (6, 3) arrays (or a (3,) with a (6, 3)); np.cross costs ~20 us here."""
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
-
-
-# ---- leg kinematics of one pose (the controller's inner loop) -------------------------------------------
-def leg_kinematics(params, x, xdot, xddot=None):
-    """The SRSPM's leg lengths and their rates at one pose: ``(l, ldot, lddot, J)`` with ``J = dl/dx`` (6, 6),
-    written out by hand. The controller uses the generated, mechanism-independent
-    :class:`~pmdyn.formulations.extended.ActuatorKinematics` instead (the tests compare the two).
-
-    The leg-length rows of :func:`~pmdyn.kinematics.srspm.ik`, :func:`~pmdyn.kinematics.srspm.ik_velocity`,
-    :func:`~pmdyn.kinematics.srspm.ik_acceleration` and :func:`~pmdyn.kinematics.srspm.leg_jacobian` in one
-    pass (the tests compare them). ``xddot=None`` gives ``lddot = Jdot xdot``. A leg that is too short or
-    outside the stroke raises the kinematics module's :class:`~pmdyn.errors.KinematicsError`.
-    """
-    if not hasattr(params, "stroke"):
-        raise ParameterError(f"leg_kinematics is the SRSPM's (SRSPMParameters); for {type(params).__name__} use the "
-                             "generated ActuatorKinematics (TaskSpace.kinematics)")
-    x, xdot = np.asarray(x, float), np.asarray(xdot, float)
-    c, cd = x[3:], xdot[3:]
-    r = params.platform_points @ cayley(c).T                 # (6, 3) R a_l
-    d = r + (x[:3] - params.base_points)
-    l = np.sqrt(np.einsum("ij,ij->i", d, d))
-    if not (np.isfinite(l).all() and (l >= MIN_LEG_LENGTH).all()) or (
-            params.stroke is not None and ((l < params.stroke[0]) | (l > params.stroke[1])).any()):
-        leg_jacobian(params, x)                              # raises the worded error
-    u = d / l[:, None]
-    G = cayley_rate_world(c)
-    w = G @ cd
-    wr = _cross(w, r)
-    dd = xdot[:3] + wr
-    ld = np.einsum("ij,ij->i", u, dd)
-    J = np.concatenate([u, _cross(r, u) @ G], axis=1)
-    # alpha_w = G cddot - (2 c.cdot / (1 + c.c)) omega_w (rotations.alpha_world)
-    a = -(2.0 * (c @ cd) / (1.0 + c @ c)) * w
-    ddd = _cross(w, wr)
-    if xddot is not None:
-        xddot = np.asarray(xddot, float)
-        a = a + G @ xddot[3:]
-        ddd = ddd + xddot[:3]
-    ddd = ddd + _cross(a, r)
-    ldd = (np.einsum("ij,ij->i", dd, dd) + np.einsum("ij,ij->i", d, ddd) - ld * ld) / l
-    return l, ld, ldd, J
 
 
 # ---- controller ----------------------------------------------------------------------------------------
@@ -277,13 +289,22 @@ class ComputedTorque:
                 f"{cond:.3g} >= {self.cond_limit:.3g}) at pose x = {np.array2string(x, precision=5)}",
                 matrix="dl/dx", cond=cond, time=t, state=np.concatenate([x, xdot]))
         xdd = Jinv @ (tau - Jd_xd)
-        return self.task.inverse_unchecked(np.concatenate([x, xdot]), xdd, t)[0]
+        return self.task.inverse_unchecked(t, np.concatenate([x, xdot]), xdd)[0]
 
 
 # ---- closed loop ---------------------------------------------------------------------------------------
 @dataclass
 class TrackingResult:
-    """A closed-loop run; arrays sampled at ``t`` (K,)."""
+    """A closed-loop run; arrays sampled at ``t`` (K,).
+
+    Examples
+    --------
+    >>> from pmdyn.formulations.srspm import ExtendedTask
+    >>> ref = circle()
+    >>> res = simulate_tracking(ComputedTorque(ExtendedTask(), ref), *ref(0.0)[:2], t_end=0.01, samples=1)
+    >>> type(res).__name__, res.pose.shape, res.forces.shape
+    ('TrackingResult', (2, 6), (2, 6))
+    """
 
     t: np.ndarray              # s
     pose: np.ndarray           # (K, 6) actual pose
@@ -308,7 +329,7 @@ def _pieces(t_end, breakpoints):
     return list(zip(edges[:-1], edges[1:]))
 
 
-def simulate_tracking(controller, x0, xdot0=None, t_end=None, samples=315, method="dop853", rtol=1e-10,
+def simulate_tracking(controller, x0, xdot0=None, t_end=None, samples=314, method="dop853", rtol=1e-10,
                       atol=1e-10, hold=None):
     """Integrate the closed loop (plant = ``controller.task``) from the pose x0 and rate xdot0.
 
@@ -316,20 +337,30 @@ def simulate_tracking(controller, x0, xdot0=None, t_end=None, samples=315, metho
     zero-order hold with sampling time dt (s): the forces are computed at t = k dt from the state there and
     kept constant until the next sample (the integration restarts at every sample). Without hold the
     integration restarts at the reference's breakpoints (corners of the rectangle).
-    Outputs at ``samples`` equally spaced times in [0, t_end] (default ``t_end``: the trajectory's duration).
+    Outputs at ``samples + 1`` equally spaced times in [0, t_end] (``samples`` output intervals, as in
+    :func:`pmdyn.simulate`; default ``t_end``: the trajectory's duration).
+
+    Examples
+    --------
+    >>> from pmdyn.control.tracking import ComputedTorque, simulate_tracking, circle
+    >>> from pmdyn.formulations.srspm import ExtendedTask
+    >>> ref = circle()
+    >>> res = simulate_tracking(ComputedTorque(ExtendedTask(), ref), *ref(0.0)[:2], t_end=0.02, samples=2)
+    >>> res.t.tolist(), res.pose.shape                          # samples intervals: samples + 1 outputs
+    ([0.0, 0.01, 0.02], (3, 6))
     """
     if not isinstance(controller, ComputedTorque):
         raise ParameterError(f"controller must be a ComputedTorque, got {type(controller).__name__}")
     task, ref = controller.task, controller.trajectory
     t_end = check.number(ref.duration if t_end is None else t_end, "t_end", low=0.0, low_open=True, unit="s")
-    samples = check.count(samples, "samples", minimum=2)
+    samples = check.count(samples, "samples")
     check.choice(method, "method", ("rkf45", "dop853"))
     rtol, atol = check.tolerances(rtol, atol)
     if hold is not None:
         hold = check.number(hold, "hold", low=0.0, low_open=True, unit="s")
     y = task.initial_state(x0, xdot0)
     n = task.n_indep
-    t_out = np.linspace(0.0, t_end, int(samples))
+    t_out = np.linspace(0.0, t_end, samples + 1)
     Y = np.empty((len(t_out), 2 * n))
     U = np.empty((len(t_out), task.n_inputs))
     Y[0] = y

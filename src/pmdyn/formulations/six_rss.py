@@ -70,10 +70,10 @@ class SixRSSTask(TaskSpace):
     :func:`pmdyn.mechanisms.six_rss.extended_mechanism`). ``compiled=False`` (older spelling ``fast=False``)
     selects the numpy path.
 
-    Example
-    -------
+    Examples
+    --------
     >>> from pmdyn.formulations.six_rss import SixRSSTask
-    >>> tau, _ = SixRSSTask().inverse_dynamics([0, 0, 0.3, 0, 0, 0], [0] * 6, [0] * 6)
+    >>> tau, _ = SixRSSTask().inverse_dynamics(0.0, [0, 0, 0.3, 0, 0, 0], [0] * 6, [0] * 6)
     >>> tau.shape
     (6,)
     """
@@ -94,7 +94,15 @@ class SixRSSTask(TaskSpace):
 
 class SixRSSActuator(ActuatorSpace):
     """6-RSS ECS mapped to actuator space: the state is (theta, thetadot), the crank angles
-    (:class:`~pmdyn.formulations.extended.ActuatorSpace` on :data:`SPEC`)."""
+    (:class:`~pmdyn.formulations.extended.ActuatorSpace` on :data:`SPEC`).
+
+    Examples
+    --------
+    >>> act = SixRSSActuator()
+    >>> y0 = act.initial_state([0, 0, 0.3, 0, 0, 0])           # the crank angles and their rates
+    >>> y0.shape, act.n_inputs
+    ((12,), 6)
+    """
 
     name = "six-rss-actuator"
 
@@ -128,4 +136,4 @@ def heave_torques(form: SixRSSTask, t, **profile):
     """Motor torques (N m), shape (len(t), 6), along :func:`heave_profile` (exact velocities and
     accelerations; the companion's J xdd + Jdot xdd slip, conventions §8 item 16, is not reproduced)."""
     X, Xd, Xdd = heave_profile(t, **profile)
-    return np.array([form.inverse_dynamics(x, xd, xdd)[0] for x, xd, xdd in zip(X, Xd, Xdd)])
+    return np.array([form.inverse_dynamics(None, x, xd, xdd)[0] for x, xd, xdd in zip(X, Xd, Xdd)])

@@ -29,7 +29,6 @@ and/or a Gauss-Newton projection after each step.
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -37,40 +36,20 @@ import numpy as np
 from ..kinematics.rotations import cayley, cayley_rate_body, skew
 from ..kinematics.srspm import ik, ik_velocity
 from ..mechanisms.srspm_parameters import SRSPMParameters
+from .common import (ClosedLoop, RK4Result, available, constraint_solver, normalize_quaternion, optional,
+                     quaternion_rate, require, run_rk4)
 
-try:  # the peer is optional (pip install -e '.[peers]')
-    import pinocchio as pin
-except ImportError as exc:  # pragma: no cover - depends on the environment
-    pin = None
-    IMPORT_ERROR = exc
-else:
-    IMPORT_ERROR = None
+pin, IMPORT_ERROR = optional("pinocchio")
+
 
 __all__ = ["PinocchioSRSPM", "build", "to_pinocchio", "from_pinocchio", "task_acceleration", "forward_dynamics",
            "loop_closure", "project", "simulate_rk4", "RK4Result", "available", "IMPORT_ERROR"]
 
 
-def available() -> bool:
-    """True when ``pinocchio`` (PyPI ``pin``) is importable."""
-    return pin is not None
-
-
-def _require():
-    if pin is None:
-        raise ImportError("pmdyn.peers.pinocchio_srspm needs Pinocchio: pip install -e '.[peers]' "
-                          f"(PyPI name 'pin'); import failed with: {IMPORT_ERROR}")
-
-
 @dataclass
-class PinocchioSRSPM:
+class PinocchioSRSPM(ClosedLoop):
     """A built closed-loop model: Pinocchio model/data, the six loop constraints and index maps."""
 
-    params: SRSPMParameters
-    model: object
-    data: object
-    cmodels: object
-    cdatas: object
-    prox: object
     ff: int                               # free-flyer joint id
     legs: list                            # [(ry, rx, pz)] joint ids per leg
     q_ff: slice                           # free-flyer entries in q (7) and v (6)
@@ -97,7 +76,7 @@ def build(params: SRSPMParameters | None = None, *, baumgarte=(0.0, 0.0), mu=0.0
         ``pin.ProximalSettings``. With mu = 0 the KKT system is solved exactly (the 18 constraints are
         independent away from singularities); mu > 0 regularises and iterates to ``accuracy``.
     """
-    _require()
+    require(__name__)
     P = params if params is not None else SRSPMParameters.thesis()
     model = pin.Model()
     model.name = "srspm"
@@ -128,11 +107,7 @@ def build(params: SRSPMParameters | None = None, *, baumgarte=(0.0, 0.0), mu=0.0
         cm.corrector.Kp[:] = kp
         cm.corrector.Kd[:] = kd
         cmodels.append(cm)
-    cdatas = pin.StdVec_RigidConstraintData()
-    for cm in cmodels:
-        cdatas.append(cm.createData())
-    pin.initConstraintDynamics(model, data, cmodels)
-    prox = pin.ProximalSettings(accuracy, mu, max_iter)
+    cdatas, prox = constraint_solver(model, data, cmodels, accuracy, mu, max_iter)
     j = model.joints
     iq = lambda jid: j[jid].idx_q  # noqa: E731
     iv = lambda jid: j[jid].idx_v  # noqa: E731
@@ -264,35 +239,14 @@ def project(sys: PinocchioSRSPM, q, v, tol=1e-14, max_iter=4):
     return q, v
 
 
-@dataclass
-class RK4Result:
-    """Fixed-step RK4 run: output times, pmdyn poses (K, 6), leg lengths (K, 6), loop-closure violations
-    (position m, velocity m/s) at the outputs, final (q, v), wall time (s) of the integration loop."""
-
-    t: np.ndarray
-    pose: np.ndarray
-    legs: np.ndarray
-    violation: np.ndarray
-    q: np.ndarray
-    v: np.ndarray
-    seconds: float
-    dt: float
-    steps: int
-
-
 def simulate_rk4(sys: PinocchioSRSPM, x0, xdot0=None, *, t_end=1.0, dt=1e-3, forces=None, samples=100,
                  projection=False) -> RK4Result:
     """Fixed-step RK4 of the closed-loop dynamics from the pmdyn pose x0 (rates xdot0), constant leg
     forces (N) on the PZ joints. ``projection`` = project onto the loop-closure manifold after each step
     (otherwise only the Baumgarte gains given to :func:`build` act). Outputs every ``t_end / samples``
-    (must be a multiple of dt)."""
-    _require()
-    n = int(round(t_end / dt))
-    if abs(n * dt - t_end) > 1e-12 * max(1.0, t_end):
-        raise ValueError(f"t_end = {t_end} is not a multiple of dt = {dt}")
-    every = n // samples
-    if every * samples != n:
-        raise ValueError(f"{n} steps cannot be split into {samples} output intervals")
+    (must be a multiple of dt): an :class:`~pmdyn.peers.pinocchio_common.RK4Result` (``run.legs``: the
+    leg lengths; violations as (position m, velocity m/s))."""
+    require(__name__)
     model, data, cm, cd, prox = sys.model, sys.data, sys.cmodels, sys.cdatas, sys.prox
     tau = _tau(sys, forces)
     qf, vf = sys.q_ff, sys.v_ff
@@ -303,25 +257,17 @@ def simulate_rk4(sys: PinocchioSRSPM, x0, xdot0=None, *, t_end=1.0, dt=1e-3, for
     legs_v = np.r_[sys.v_phi, sys.v_psi, sys.v_l]
     cdyn = pin.constraintDynamics
 
-    def f(y):
-        q = y[:nq].copy()
-        q[h0:h1] /= np.sqrt(q[h0:h1] @ q[h0:h1])
+    def f(t, y):
+        q = normalize_quaternion(y[:nq].copy(), h0)
         v = y[nq:]
         a = cdyn(model, data, q, v, tau, cm, cd, prox)
         qd = np.empty(nq)
-        x, yy, z, w = q[h0:h1]
-        vl, om = v[vf.start:vf.start + 3], v[vf.start + 3:vf.start + 6]
-        qd[p0:p1] = _quat_matrix(q[h0:h1]) @ vl
-        qv = np.array([x, yy, z])
-        qd[h0:h0 + 3] = 0.5 * (w * om + np.cross(qv, om))
-        qd[h0 + 3] = -0.5 * (qv @ om)
+        qd[p0:p1] = _quat_matrix(q[h0:h1]) @ v[vf.start:vf.start + 3]
+        qd[h0:h1] = quaternion_rate(q[h0:h1], v[vf.start + 3:vf.start + 6])
         qd[legs_q] = v[legs_v]
         return np.concatenate([qd, a])
 
-    q, v = to_pinocchio(sys, x0, xdot0)
-    y = np.concatenate([q, v])
     K = samples + 1
-    T = np.linspace(0.0, n * dt, K)
     pose, L, viol = np.zeros((K, 6)), np.zeros((K, 6)), np.zeros((K, 2))
 
     def record(k, y):
@@ -329,22 +275,13 @@ def simulate_rk4(sys: PinocchioSRSPM, x0, xdot0=None, *, t_end=1.0, dt=1e-3, for
         L[k] = y[:nq][sys.q_l]
         viol[k] = loop_closure(sys, y[:nq], y[nq:])
 
-    record(0, y)
-    seconds = 0.0
-    t0 = time.perf_counter()
-    for step in range(1, n + 1):
-        k1 = f(y)
-        k2 = f(y + 0.5 * dt * k1)
-        k3 = f(y + 0.5 * dt * k2)
-        k4 = f(y + dt * k3)
-        y = y + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        y[h0:h1] /= np.sqrt(y[h0:h1] @ y[h0:h1])
+    def after_step(y):
+        normalize_quaternion(y, h0)
         if projection:
             qq, vv = project(sys, y[:nq], y[nq:])
             y = np.concatenate([qq, vv])
-        if step % every == 0:
-            seconds += time.perf_counter() - t0
-            record(step // every, y)
-            t0 = time.perf_counter()
-    seconds += time.perf_counter() - t0
-    return RK4Result(T, pose, L, viol, y[:nq].copy(), y[nq:].copy(), seconds, dt, n)
+        return y
+
+    y, T, seconds, n = run_rk4(f, np.concatenate(to_pinocchio(sys, x0, xdot0)), t_end=t_end, dt=dt,
+                               samples=samples, record=record, after_step=after_step)
+    return RK4Result(T, pose, L, viol, y[:nq].copy(), y[nq:].copy(), seconds, dt, n, "legs")
