@@ -29,19 +29,15 @@ HIDDEN = {"remove-input", "remove-cell"}
 # Chapters, appendices and pages whose prose this check reads. Chapter 6, Appendix B and Chapter 9 are rewritten
 # on other branches (compiled paths and Table 6.2; control speed); they join this list when those branches land.
 PROSE = ["01-introduction", "02-lagrangian-formulation", "03-kinematics", "04-configuration-actuator-task-space",
-         "05-extended-configuration-space", "06b-six-rss", "06c-describing-a-mechanism",
-         "07-trajectory-tracking-control", "08-conclusion", "a-parameters", "c-integrators", "e-ledger"]
+         "05-extended-configuration-space", "06-comparison-of-formulations", "06b-six-rss", "06c-describing-a-mechanism",
+         "07-trajectory-tracking-control", "08-conclusion", "09-beyond-control", "a-parameters",
+         "b-compilers-and-engines", "c-integrators", "e-ledger"]
 # (d-conventions.md transcribes the companion code's conventions and values: a static page with no kernel to glue from.)
 PAGES = ["index.md", "glossary.md"]
 
 # Code cells of notebooks rewritten on other open branches (cell id -> reason). An entry goes when its branch lands;
 # a stale entry fails `test_pending_entries_are_still_needed`, so the list cannot outlive its reason.
-PENDING = {
-    ("06-comparison-of-formulations", "long"): "Chapter 6's comparison cells are being split on the compiled-paths "
-                                               "branch (Table 6.2)",
-    ("09-beyond-control", "glue"): "Chapter 9's cells are being rewritten on the control-speed branch",
-    ("09-beyond-control", "long"): "Chapter 9's cells are being rewritten on the control-speed branch",
-}
+PENDING: dict = {}
 
 # Typed numbers in prose that are right as typed (notebook stem, number as typed) -> reason.
 TYPED_OK = {
