@@ -287,7 +287,7 @@ def pmdyn_call(key: str, s: dict):
     def call(coupler="companion", fast=True):
         # what simulate does for an SRSPM formulation, on the 6-RSS (simulate has no option for the companion's
         # coupler): GSL's driver in C with the outputs generated in C where available, else the Python rkf45
-        form = SixRSSTask(fast=fast, coupler=coupler)
+        form = SixRSSTask(compiled=fast, coupler=coupler)
         x0 = np.asarray(X0)
         y0 = form.initial_state(x0)
         t_eval = np.linspace(0.0, s["t_end"], s["outputs"] + 1)
@@ -431,9 +431,9 @@ def rhs_limit(quick: bool, simulate_ms: float | None = None) -> dict:
 
     cc = compiler()
     form = ExtendedTask()
-    if cc is None or form.fast is None:
+    if cc is None or form.reduced is None:
         return dict(skipped="no C compiler: the compiled right-hand side is not built")
-    fk = form.fast
+    fk = form.reduced
     traj = pmdyn.simulate(X0, formulation="ecs-task", t_end=1.0, samples=100, method="rkf45", rtol=0.0, atol=1e-6,
                           h0=1e-6)
     nx = fk.nx

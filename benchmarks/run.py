@@ -96,8 +96,8 @@ def compiled_rows(quick):
     from pmdyn.formulations.srspm import ExtendedTask
     from pmdyn.simulation.integrators import integrate
 
-    fast, slow = ExtendedTask(), ExtendedTask(fast=False)
-    if fast.fast is None:
+    fast, slow = ExtendedTask(), ExtendedTask(compiled=False)
+    if fast.reduced is None:
         return dict(skipped="no C compiler: the compiled path is not built")
     y0 = fast.initial_state([0, 0, 1.1, 0, 0, 0])
     y = np.r_[0.02, -0.03, 1.15, 0.03, -0.02, 0.05, 0.1, -0.2, 0.3, 0.2, 0.1, -0.3]
@@ -118,7 +118,7 @@ def compiled_rows(quick):
         sol = run()
         row[f"free_fall_{label}_ms"] = median_time(run, 5 if quick else 21) * 1e3
         row["free_fall_rhs_calls"] = sol.nfev
-    meta = fast.fast.meta
+    meta = fast.reduced.meta
     from pmdyn.codegen.reduced import solve_flops
     solve = solve_flops(6)
     by_type = meta["inverse_ops_by_type"] or {}

@@ -94,7 +94,7 @@ def _build_twist_inverse():
     from pmdyn.formulations.inverse_ne import TwistInverse
     from pmdyn.formulations.srspm import ExtendedTask
 
-    TwistInverse(ExtendedTask(fast=False))
+    TwistInverse(ExtendedTask(compiled=False))
 
 
 def _build_srspm_configuration():
@@ -108,7 +108,7 @@ def _build_six_rss():
     from pmdyn.mechanisms.six_rss import SixRSSParameters
 
     task = SixRSSTask(SixRSSParameters.thesis())
-    SixRSSTask(task.params, fast=False, coupler="companion")
+    SixRSSTask(task.params, compiled=False, coupler="companion")
 
 
 #: the expensive generated models (minutes each on a cold cache), the test modules that need them, and the

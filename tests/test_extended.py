@@ -47,7 +47,7 @@ def test_generic_task_space_is_the_srspm_formulation():
     a, b = ExtendedTask(compiled=False), TaskSpace("srspm", compiled=False)
     y = a.initial_state([0.02, -0.01, 1.05, 0.01, 0.02, -0.03], [0.1, 0, -0.2, 0.05, 0, 0.01])
     np.testing.assert_array_equal(a.rhs(0.0, y), b.rhs(0.0, y))
-    assert ExtendedTask(fast=False).fast is None and not ExtendedTask(compiled=False).compiled
+    assert ExtendedTask(compiled=False).reduced is None and not ExtendedTask(compiled=False).compiled
 
 
 def test_generated_closed_form_matches_the_numeric_ik():
@@ -310,11 +310,11 @@ def test_a_formulation_written_against_the_older_extended_task_still_works():
             self.projection = Projection(24, self.indep, bJ.rows, bJ.cols, 18)
             self.cond_limit = cond_limit
             self._forces = np.zeros(6)
-            self.fast = fs.reduced_task_kernel(self.model, self.projection, cond_limit) if fast else None
-            if self.fast is not None:
-                self.fast.set_parameters(self.p, np.zeros(0))
-                self.fast.u[:] = self._forces
-                self._forces = self.fast.u
+            self.reduced = fs.reduced_task_kernel(self.model, self.projection, cond_limit) if fast else None
+            if self.reduced is not None:
+                self.reduced.set_parameters(self.p, np.zeros(0))
+                self.reduced.u[:] = self._forces
+                self._forces = self.reduced.u
 
         def configuration(self, x, t=None):
             theta, phi, psi = six_rss.ik(self.params, x)

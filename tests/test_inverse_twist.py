@@ -10,7 +10,7 @@ from pmdyn.formulations.srspm import ExtendedTask
 
 @pytest.fixture(scope="module")
 def twist():
-    return TwistInverse(ExtendedTask(fast=False))
+    return TwistInverse(ExtendedTask(compiled=False))
 
 
 def _states(n, seed):

@@ -28,7 +28,7 @@ def params():
 @pytest.fixture(scope="module")
 def task(params):
     t = ExtendedTask(params)
-    if t.fast is None:
+    if t.reduced is None:
         pytest.skip("no C compiler: the compiled path is not built")
     return t
 
@@ -172,7 +172,7 @@ def test_python_backend_and_numpy_path_give_the_compiled_trajectory():
     fast = pmdyn.simulate(x0, t_end=0.2, samples=20)
     slow = pmdyn.simulate(x0, t_end=0.2, samples=20, compiled=False)
     python = pmdyn.simulate(x0, t_end=0.2, samples=20, backend="python")
-    assert ExtendedTask(backend="python").fast is None
+    assert ExtendedTask(backend="python").reduced is None
     # same integrator steps; the right-hand sides differ only by rounding
     assert fast.nfev == slow.nfev == python.nfev
     assert np.abs(fast.pose - slow.pose).max() < 1e-12

@@ -89,7 +89,7 @@ def test_free_fall_against_the_cpp_numbers(task):
     velocity we reproduce the C++ numbers to their printed digits. The consistent coupler (our model)
     differs by what item 13 changes, measured: 3e-7 m at 0.007 s, 2.8e-5 m at 0.35 s, 1.34e-3 m at 0.7 s,
     and 9.0e-4 m/s^2 in zdd(0.007)."""
-    companion = SixRSSTask(task.params, fast=False, coupler="companion")
+    companion = SixRSSTask(task.params, compiled=False, coupler="companion")
     sol, zdd = _free_fall(companion)
     for k, z in CPP_Z.items():
         unit = 1e-6 if k == 50 else 1e-5                   # the last printed digit of each C++ number

@@ -50,7 +50,7 @@ class _SideOf:
 def model_side(task):
     """The compiled control library's view of a model (a TaskSpace with compiled kernels), or None where the
     compiled path does not apply (no C backend, no compiled inverse dynamics, sizes beyond the library's)."""
-    if not isinstance(task, TaskSpace) or task.fast is None or not task.fast.has_inverse:
+    if not isinstance(task, TaskSpace) or task.reduced is None or not task.reduced.has_inverse:
         return None
     kin = task.kinematics
     K = kin.kernel
@@ -61,7 +61,7 @@ def model_side(task):
     ng = blocks[4].shape[0]
     if max(n, m, na) > cc.MAXN or K.n_out > cc.MAXK or m != n:
         return None
-    fast = task.fast
+    fast = task.reduced
     if not (np.array_equal(kin.p, fast.p) and np.array_equal(kin.lim, fast.lim)):
         return None
     kidx = np.empty(K.n_out, dtype=np.intc)

@@ -682,20 +682,21 @@ class TaskSpace(Extended):
 
     def __init__(self, spec, params=None, backend=None, cond_limit=COND_LIMIT, compiled=True, **options):
         super().__init__(spec, params, backend, cond_limit, **options)
+        # the compiled right-hand side and inverse dynamics (a ReducedKernel), or None on the numpy path
         if check.flag(compiled, "compiled") and self.projection.solver.batched:
-            self.fast = task_kernel(self.model, self.projection, self.spec.inverse_kinematics, self.spec.limits(),
-                                    cond_limit)
+            self.reduced = task_kernel(self.model, self.projection, self.spec.inverse_kinematics, self.spec.limits(),
+                                       cond_limit)
         else:
-            self.fast = None
-        if self.fast is not None:
-            self.fast.set_parameters(self.p, np.asarray(self.spec.limit_values(self.params), dtype=float))
-            self.fast.u[:] = self._forces
-            self._forces = self.fast.u
+            self.reduced = None
+        if self.reduced is not None:
+            self.reduced.set_parameters(self.p, np.asarray(self.spec.limit_values(self.params), dtype=float))
+            self.reduced.u[:] = self._forces
+            self._forces = self.reduced.u
 
     @property
     def compiled(self):
-        """Whether :meth:`rhs` and :meth:`inverse_dynamics` run the compiled kernel (:attr:`fast`)."""
-        return self.fast is not None
+        """Whether :meth:`rhs` and :meth:`inverse_dynamics` run the compiled kernel (:attr:`reduced`)."""
+        return self.reduced is not None
 
     def _fail(self, code, t, y):
         """Word the failure of the compiled path: the numpy path raises the precise error at the same state."""
@@ -704,29 +705,29 @@ class TaskSpace(Extended):
                 FORCE_MAP_SINGULAR: "actuator map singular"}.get(code, f"code {code}")
         err = KinematicsError if code == GUARD else SingularityError
         raise err(f"compiled ECS->task right-hand side failed ({what}){_Where(t, y, slice(0, self.n_indep))}, but the "
-                  f"numpy path did not: info = {self.fast.info.tolist()}")
+                  f"numpy path did not: info = {self.reduced.info.tolist()}")
 
     def driver_rhs(self):
         """(address, context) of the compiled right-hand side for :mod:`pmdyn.codegen.driver`, or None: the C
         function ``int rhs(const double *y, double *dydt, double *ctx)`` and its context block (parameters,
         limits, inputs, info: the inputs set on this object are read from it)."""
-        if self.fast is None:
+        if self.reduced is None:
             return None
-        return ctypes.cast(self.fast.call_rhs, ctypes.c_void_p).value, self.fast.ctx
+        return ctypes.cast(self.reduced.call_rhs, ctypes.c_void_p).value, self.reduced.ctx
 
     def driver_sampler(self):
         """(sampler, p, lim) of the generated per-output samples (pose, actuated coordinates, energy) for
         :mod:`pmdyn.codegen.driver`, or None (generated on first use)."""
-        if self.fast is None:
+        if self.reduced is None:
             return None
         s = task_sampler(self.model, self.projection, self.spec.inverse_kinematics, self.task_index,
                          self.actuated_index, self.spec.limits())
         if s is None:
             return None
-        return s, self.fast.p, self.fast.lim
+        return s, self.reduced.p, self.reduced.lim
 
     def rhs_unchecked(self, t, y):
-        fast = self.fast
+        fast = self.reduced
         if fast is None:
             return super().rhs_unchecked(t, y)
         fast.y[:] = y                     # inlined ReducedKernel.rhs: this is the integrator's inner loop
@@ -745,8 +746,8 @@ class TaskSpace(Extended):
     def inverse_unchecked(self, t, y, xddot):
         """:meth:`inverse_dynamics` at the state y = (x, xdot) without the argument and result checks (the
         controller's inner loop, :class:`pmdyn.control.tracking.ComputedTorque`)."""
-        if self.fast is not None and self.fast.has_inverse:
-            code, out = self.fast.inverse(y, xddot)
+        if self.reduced is not None and self.reduced.has_inverse:
+            code, out = self.reduced.inverse(y, xddot)
             if code == 0:
                 n = self.n_indep
                 return out[n:n + self.n_inputs].copy(), out[:n].copy()

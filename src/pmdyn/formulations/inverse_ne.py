@@ -50,7 +50,7 @@ def twist_system(task: ExtendedTask | None = None, legs="kane"):
     Returns a dict: ``prologue``, ``A``, ``W``, ``dets``, ``QT`` (:func:`~pmdyn.symbolic.newton_euler.
     twist_inverse_system`), ``guards`` (the IK's guards, in the leg vectors), ``inputs`` (the argument groups
     x, xd, xdd, p, lim of the generated function)."""
-    task = ExtendedTask(fast=False) if task is None else task
+    task = ExtendedTask(compiled=False) if task is None else task
     model, projection = task.model, task.projection
     mech = model.mechanism
     B = sp.Matrix(mech.forces).jacobian(sp.Matrix(mech.inputs))
@@ -180,7 +180,7 @@ def inverse_ops(task: ExtendedTask | None = None, legs="kane", zero=()):
     costs (e.g. :data:`SIMPLIFIED`: the products of inertia and the joints' z offsets, which hand-derived counts
     such as Khalil and Guegan's take as zero); the generated code never does this.
     """
-    meta, _ = _generated(ExtendedTask(fast=False) if task is None else task, legs, zero)
+    meta, _ = _generated(ExtendedTask(compiled=False) if task is None else task, legs, zero)
     return meta["ops"]
 
 
@@ -189,7 +189,7 @@ class TwistInverse:
     6 x 6 solve): ``(f, Q_x)`` at (x, xdot, xddot), to compare with :meth:`ExtendedTask.inverse_dynamics`."""
 
     def __init__(self, task: ExtendedTask | None = None, legs="kane"):
-        self.task = ExtendedTask(fast=False) if task is None else task
+        self.task = ExtendedTask(compiled=False) if task is None else task
         meta, src = _generated(self.task, legs)
         self.meta = meta
         scope = {}

@@ -67,7 +67,7 @@ class SixRSSTask(TaskSpace):
     The inputs (:attr:`torques`, alias :attr:`forces`) are the six motor torques (N m) about the crank axes.
     :meth:`inverse_dynamics` returns (tau, Q_x); :meth:`legs` gives the crank angles theta.
     ``coupler="companion"`` selects the companion's inconsistent coupler angular velocity (for comparison only,
-    :func:`pmdyn.mechanisms.six_rss.extended_mechanism`). ``compiled=False`` (older spelling ``fast=False``)
+    :func:`pmdyn.mechanisms.six_rss.extended_mechanism`). ``compiled=False``
     selects the numpy path.
 
     Examples
@@ -80,10 +80,9 @@ class SixRSSTask(TaskSpace):
 
     name = "six-rss-task"
 
-    def __init__(self, params: SixRSSParameters | None = None, backend=None, cond_limit=COND_LIMIT, fast=None,
+    def __init__(self, params: SixRSSParameters | None = None, backend=None, cond_limit=COND_LIMIT,
                  coupler="consistent", compiled=True):
-        super().__init__(SPEC, params, backend, cond_limit, compiled=compiled if fast is None else fast,
-                         coupler=coupler)
+        super().__init__(SPEC, params, backend, cond_limit, compiled=compiled, coupler=coupler)
 
     torques = TaskSpace.inputs
 

@@ -82,7 +82,7 @@ class ExtendedTask(TaskSpace):
     """The SRSPM's ECS mapped to task space: the state is (x, xdot), x = (x, y, z, c1, c2, c3)
     (:class:`~pmdyn.formulations.extended.TaskSpace` on :data:`SPEC`).
 
-    ``compiled=False`` selects the numpy path (``fast=`` is its older spelling). :meth:`inverse_dynamics`
+    ``compiled=False`` selects the numpy path. :meth:`inverse_dynamics`
     returns the leg forces (N) and the task-space force Q_x.
 
     Examples
@@ -98,8 +98,8 @@ class ExtendedTask(TaskSpace):
 
     name = "ecs-task"
 
-    def __init__(self, params=None, backend=None, cond_limit=COND_LIMIT, fast=None, compiled=True):
-        super().__init__(SPEC, params, backend, cond_limit, compiled=compiled if fast is None else fast)
+    def __init__(self, params=None, backend=None, cond_limit=COND_LIMIT, compiled=True):
+        super().__init__(SPEC, params, backend, cond_limit, compiled=compiled)
 
 
 class ExtendedActuator(ActuatorSpace):
