@@ -28,7 +28,9 @@ from . import cache
 from ..errors import CompilerError
 from .kernel import CFLAGS, compile_c, compiler, generate
 
-DRIVER_VERSION = "pmdyn-gsl-driver-1"
+DRIVER_VERSION = "pmdyn-gsl-driver-2"
+#: the C files of the driver library (``kinematics.h`` is included by ``actuated.c`` and the control library)
+SOURCES = ("driver.c", "tracked.c", "actuated.c", "kinematics.h")
 #: failure codes of the driver besides a right-hand side's own (> 0)
 NONFINITE, SAMPLE_GUARD, NO_PROGRESS_COLLAPSE, NO_PROGRESS_BUDGET = -1, -2, -3, -4
 #: GSL status codes the driver can return (gsl_errno.h)
@@ -68,6 +70,8 @@ class Driver:
         self.mapped_rhs = address(lib, "pmdyn_mapped_rhs")
         self.mapped_coordinates = address(lib, "pmdyn_mapped_coordinates")
         self.identity_coordinates = address(lib, "pmdyn_identity_coordinates")
+        self.actuated_rhs = address(lib, "pmdyn_actuated_rhs")
+        self.actuated_coordinates = address(lib, "pmdyn_actuated_coordinates")
         self.loop = lib.pmdyn_rhs_loop
         self.loop.restype = D
         self.loop.argtypes = [P, P, P, P, L]
@@ -83,17 +87,17 @@ def library():
         _LIB.update(lib=None, why="no C compiler")
         return None
     here = resources.files("pmdyn.codegen")
-    source, tracked = here.joinpath("driver.c").read_text(), here.joinpath("tracked.c").read_text()
+    texts = {name: here.joinpath(name).read_text() for name in SOURCES}
     cflags, libs, version = _gsl_flags()
-    key = hashlib.sha256("|".join([DRIVER_VERSION, source, tracked, " ".join(CFLAGS), " ".join(cflags + libs), version,
-                                   cc]).encode()).hexdigest()
+    key = hashlib.sha256("|".join([DRIVER_VERSION, *texts.values(), " ".join(CFLAGS), " ".join(cflags + libs),
+                                   version, cc]).encode()).hexdigest()
 
     def build(tmp: Path):
-        (tmp / "driver.c").write_text(source)
-        (tmp / "tracked.c").write_text(tracked)
+        for name, text in texts.items():
+            (tmp / name).write_text(text)
         t0 = time.perf_counter()
-        compile_c([cc, *CFLAGS, *cflags, "-o", str(tmp / "driver.so"), str(tmp / "driver.c"), str(tmp / "tracked.c"),
-                   *libs], "the GSL driver")
+        compile_c([cc, *CFLAGS, *cflags, "-o", str(tmp / "driver.so"),
+                   *[str(tmp / name) for name in SOURCES if name.endswith(".c")], *libs], "the GSL driver")
         return dict(generator=DRIVER_VERSION, gsl=version, seconds=dict(compile=time.perf_counter() - t0))
 
     try:
@@ -316,6 +320,80 @@ class Tracked:
                        coords_p=ctypes.addressof(self.struct))
 
 
+class _ActuatedC(ctypes.Structure):
+    P, I, D = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
+    _fields_ = [("n", I), ("na", I), ("kin", P), ("kp", P), ("klim", P), ("kidx", P), ("nk", I), ("ng", I),
+                ("kflat", P), ("kdense", P), ("task", P), ("task_ctx", P), ("coords", P), ("cp", P), ("clim", P),
+                ("n_coords", I), ("guess", P), ("tol", D), ("cond_limit", D), ("max_iter", I), ("info", P)]
+
+
+#: failure codes of the ECS -> actuator right-hand side by the block structure (actuated.c); a code above
+#: ACTUATED_TASK is ACTUATED_TASK + the ECS -> task right-hand side's own code
+ACTUATED_DIVERGED, ACTUATED_SINGULAR, ACTUATED_NOT_CONVERGED, ACTUATED_GUARD, ACTUATED_TASK = 1, 2, 3, 5, 10
+
+
+class Actuated:
+    """The right-hand side of the ECS mapped to actuator space by the per-leg block structure (actuated.c): the
+    state (theta, thetad); the pose x by Newton on the task coordinates with the residual a(x) - theta and
+    J = da/dx of the generated actuator-kinematics kernel ``kin`` (inputs x, xd, xdd, lim, p; outputs a, ad,
+    add, J, guards), warm-started from the previous call's pose (:attr:`guess`); xd = J^-1 thetad; xdd from the
+    compiled ECS -> task right-hand side ``task`` (a :class:`pmdyn.codegen.reduced.ReducedKernel`, whose
+    inputs buffer is read); thetadd = J xdd + Jdot xd from the same kinematics kernel.
+
+    ``samples``: the ECS -> task per-output :class:`Sampler` (its coordinates kernel is evaluated at the pose
+    and rates found the same way)."""
+
+    def __init__(self, lib: Driver, kin, p, lim, task, samples, tol, max_iter, cond_limit):
+        self.lib = lib
+        blocks = [kin.block(name) for name in ("a", "ad", "add", "J", "guards")]
+        n, na, ng = blocks[3].shape[1], blocks[0].shape[0], blocks[4].shape[0]
+        kidx = np.empty(kin.n_out, dtype=np.intc)
+        for b, start in zip(blocks, [0, na, 2 * na, 3 * na, 3 * na + na * n]):
+            slots = b.rows if b.name != "J" else b.rows * n + b.cols
+            kidx[b.offset:b.offset + b.size] = start + slots
+        self.n, self.na = n, na
+        self.kp = np.ascontiguousarray(p, dtype=float).copy()
+        self.klim = np.ascontiguousarray(lim if len(lim) else [0.0], dtype=float).copy()
+        self.kidx = kidx
+        self.kflat, self.kdense = np.zeros(max(kin.n_out, 1)), np.zeros(3 * na + na * n + ng)
+        self.task = task
+        self.guess = np.zeros(n)
+        self.info = np.zeros(4)
+        self.samples = samples
+        coords = samples.coords_address if samples is not None else None
+        n_coords = samples.dst.size if samples is not None else 0
+        self.struct = _ActuatedC(n, na, kin.address, self.kp.ctypes.data, self.klim.ctypes.data, kidx.ctypes.data,
+                                 kin.n_out, ng, self.kflat.ctypes.data, self.kdense.ctypes.data,
+                                 ctypes.cast(task.call_rhs, ctypes.c_void_p).value, task.ctx.ctypes.data, coords,
+                                 task.p.ctypes.data, task.lim.ctypes.data, n_coords, self.guess.ctypes.data,
+                                 float(tol), float(cond_limit), int(max_iter), self.info.ctypes.data)
+        #: the context block the right-hand side takes (the structure's address)
+        self.ctx = _Address(ctypes.addressof(self.struct))
+        self.rhs_address = lib.actuated_rhs
+
+    @property
+    def u(self):
+        """The inputs buffer the right-hand side reads (the ECS -> task kernel's)."""
+        return self.task.u
+
+    def sampler(self):
+        """The driver's :class:`Sampler`: the task samples' coordinates at the pose found by the same Newton,
+        then the energy (None without the task samples)."""
+        s = self.samples
+        if s is None:
+            return None
+        return Sampler(self.lib.actuated_coordinates, s.dst, s.energy, s.n, self.na, s.pose, s.legs,
+                       coords_p=ctypes.addressof(self.struct))
+
+
+def actuated(kin, p, lim, task, samples, tol=1e-13, max_iter=25, cond_limit=1e12):
+    """An :class:`Actuated` right-hand side (None without the C kernels or the driver library)."""
+    lib = library()
+    if lib is None or task is None or kin.address is None:
+        return None
+    return Actuated(lib, kin, p, lim, task, samples, tol, max_iter, cond_limit)
+
+
 class _Address:
     """An address with the ``ctypes.data`` spelling of an array (what :func:`run` reads of a context)."""
 
@@ -343,5 +421,5 @@ def loop_seconds(lib: Driver, rhs_address, ctx, y, reps):
 
 
 __all__ = ["library", "unavailable", "run", "loop_seconds", "sample_kernel", "Sampler", "Driver", "address",
-           "Tracked", "tracked", "Mapped", "mapped",
+           "Tracked", "tracked", "Mapped", "mapped", "Actuated", "actuated",
            "NONFINITE", "SAMPLE_GUARD"]

@@ -43,7 +43,7 @@ import numpy as np
 import sympy as sp
 
 from .. import validation as check
-from ..codegen.driver import sample_kernel, tracked
+from ..codegen.driver import actuated, sample_kernel, tracked
 from ..codegen.kernel import generate
 from ..codegen.model import Model
 from ..codegen.reduced import BLOCK_SINGULAR, FORCE_MAP_SINGULAR, GUARD, NOT_SPD, ReducedKernel, generate_reduced
@@ -849,10 +849,25 @@ class ActuatorSpace(Extended):
         q[self.dep] = yd
         return q.copy()
 
+    #: the right-hand side that :meth:`driver_rhs` offers GSL's driver: "blocks" (the pose by Newton on the task
+    #: coordinates with the generated actuator kinematics, then the compiled ECS -> task right-hand side:
+    #: :class:`pmdyn.codegen.driver.Actuated`) or "tracked" (Newton over every dependent coordinate with the
+    #: dense constraint Jacobian: :class:`pmdyn.codegen.driver.Tracked`); "blocks" falls back to "tracked" for a
+    #: specification without equal per-leg blocks
+    driver_path = "blocks"
+
     def driver_rhs(self):
-        """(address, context) of the right-hand side in C with the tracking in C too
-        (:class:`pmdyn.codegen.driver.Tracked`, around the model's compiled kernels), or None; the tracker's
-        warm start and the inputs are copied into its context (call after :meth:`initial_state`)."""
+        """(address, context) of the right-hand side in C (see :attr:`driver_path`), or None; the warm start
+        (the pose, or the tracked coordinates) and the inputs are copied into its context (call after
+        :meth:`initial_state`)."""
+        ac = self._actuated()
+        if ac is not None:
+            ac.u[:self.n_inputs] = self._forces
+            if self._guess is not None:
+                q = np.zeros(self.model.n)
+                q[self.dep] = self._guess
+                ac.guess[:] = q[self.task_index]
+            return ac.rhs_address, ac.ctx
         tr = self._tracked()
         if tr is None:
             return None
@@ -862,23 +877,54 @@ class ActuatorSpace(Extended):
         return tr.rhs_address, tr.ctx
 
     def driver_sampler(self):
-        """(sampler, p, lim) of the per-output samples in C (the same tracking, then the energy kernel), or None."""
+        """(sampler, p, lim) of the per-output samples in C (the same pose or tracking, then the energy kernel),
+        or None."""
+        ac = self._actuated()
+        if ac is not None:
+            s = ac.sampler()
+            return None if s is None else (s, self.p, np.zeros(1))
         tr = self._tracked()
         if tr is None:
             return None
         return tr.sampler(self.model.energy_kernel, self.task_index, self.actuated_index), self.p, np.zeros(1)
 
     def driver_sync(self):
-        """Take the C tracker's warm start back (after a run in C: the Python path continues from it)."""
-        if self._c is not None:
+        """Take the C side's warm start back (after a run in C: the Python path continues from it); the pose of
+        the block path gives the tracked coordinates by the closed-form IK (the branch the run followed)."""
+        if self._ac is not None and self.driver_path == "blocks":
+            q = np.asarray(self._closed_form(self._ac.guess.copy()), dtype=float)
+            self._guess = q[self.dep]
+        elif self._c is not None:
             self._guess = self._c.guess.copy()
 
     _c = None
+    _ac = None
 
     def _tracked(self):
         if self._c is None and self.model.kernel.kind == "c":
             self._c = tracked(self.model, self.indep, self.dep, self.p, self.tol, self.max_iter, self.cond_limit)
         return self._c
+
+    def _actuated(self):
+        if self.driver_path != "blocks" or self.model.kernel.kind != "c":
+            return None
+        if self._ac is None:
+            mech = self.model.mechanism
+            b = self.model.constraint_kernel.block("J")
+            task = Projection(mech.n, self.task_index, b.rows, b.cols, mech.k)
+            kin = self.kinematics
+            if not task.solver.batched or kin.kernel.address is None or kin.n_task != kin.n_act:
+                return None
+            lim = np.asarray(self.spec.limit_values(self.params), dtype=float)
+            fast = task_kernel(self.model, task, self.spec.inverse_kinematics, self.spec.limits(), self.cond_limit)
+            if fast is None:
+                return None
+            fast.set_parameters(self.p, lim)
+            samples = task_sampler(self.model, task, self.spec.inverse_kinematics, self.task_index,
+                                   self.actuated_index, self.spec.limits())
+            self._ac = actuated(kin.kernel, self.p, kin.lim, fast, samples, self.tol, self.max_iter,
+                                self.cond_limit)
+        return self._ac
 
     def jacobian_det(self, l, t=None):
         """det(J_eta,y) at the actuated coordinates l: the quantity the thesis reports at the singular pose."""
