@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
+from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -35,7 +36,7 @@ from .kernel import CFLAGS, compile_c, compiler
 __all__ = ["CONTROL_VERSION", "CTC", "OSC", "CODES", "MAXN", "MAXK", "Side", "Law", "Step", "Loop",
            "ControlLibrary", "library", "address"]
 
-CONTROL_VERSION = "pmdyn-control-3"
+CONTROL_VERSION = "pmdyn-control-4"
 
 #: the control laws
 CTC, OSC = 0, 1
@@ -94,80 +95,18 @@ typedef struct {
     double *fail;           /* step, stage, 2n state, info[4] */
 } loop_t;
 
+@KINEMATICS@
+
 /* dense buffer of the actuator kinematics: a, ad, add (na each), J (na x n), guards (ng); 0 or failing guard + 1 */
 static int kin_eval(const side_t *s, const double *x, const double *xd, const double *xdd, double *D, double *info)
 {
     double flat[MAXK];
-    ((kin_fn)s->kin)(x, xd, xdd, s->lim, s->p, flat);
-    int size = 3 * s->na + s->na * s->n + s->ng;
-    memset(D, 0, (size_t)size * sizeof(double));
-    for (int k = 0; k < s->nk; k++) D[s->kidx[k]] = flat[k];
-    const double *g = D + 3 * s->na + s->na * s->n;
-    for (int i = 0; i < s->ng; i++)
-        if (!(g[i] > 0.0)) { info[0] = i; info[1] = g[i]; return i + 1; }
-    return 0;
+    return pmdyn_kin_dense((pmdyn_kin_fn)s->kin, s->p, s->lim, s->kidx, s->nk, s->n, s->na, s->ng, x, xd, xdd, flat,
+                           D, info);
 }
 
-/* inverse by Gauss-Jordan with partial pivoting; returns the 1-norm condition number (INFINITY if singular) */
-static double invert(int s, const double *A, double *Ai)
-{
-    double W[MAXN * 2 * MAXN];
-    int w = 2 * s;
-    for (int i = 0; i < s; i++)
-        for (int j = 0; j < s; j++) { W[i * w + j] = A[i * s + j]; W[i * w + s + j] = (i == j) ? 1.0 : 0.0; }
-    for (int k = 0; k < s; k++) {
-        int piv = k;
-        for (int i = k + 1; i < s; i++)
-            if (fabs(W[i * w + k]) > fabs(W[piv * w + k])) piv = i;
-        if (W[piv * w + k] == 0.0 || !isfinite(W[piv * w + k])) return INFINITY;
-        if (piv != k)
-            for (int j = 0; j < w; j++) { double t = W[k * w + j]; W[k * w + j] = W[piv * w + j]; W[piv * w + j] = t; }
-        double d = W[k * w + k];
-        for (int j = 0; j < w; j++) W[k * w + j] /= d;
-        for (int i = 0; i < s; i++) {
-            if (i == k) continue;
-            double f = W[i * w + k];
-            if (f != 0.0)
-                for (int j = 0; j < w; j++) W[i * w + j] -= f * W[k * w + j];
-        }
-    }
-    double na = 0.0, ni = 0.0;
-    for (int j = 0; j < s; j++) {
-        double ca = 0.0, ci = 0.0;
-        for (int i = 0; i < s; i++) { ca += fabs(A[i * s + j]); ci += fabs(W[i * w + s + j]); Ai[i * s + j] = W[i * w + s + j]; }
-        if (ca > na) na = ca;
-        if (ci > ni) ni = ci;
-    }
-    double c = na * ni;
-    return isfinite(c) ? c : INFINITY;
-}
-
-/* z = A^-1 r by Gaussian elimination with partial pivoting; 0 if singular */
-static int solve(int s, const double *A, const double *r, double *z)
-{
-    double W[MAXN * (MAXN + 1)];
-    int w = s + 1;
-    for (int i = 0; i < s; i++) { for (int j = 0; j < s; j++) W[i * w + j] = A[i * s + j]; W[i * w + s] = r[i]; }
-    for (int k = 0; k < s; k++) {
-        int piv = k;
-        for (int i = k + 1; i < s; i++)
-            if (fabs(W[i * w + k]) > fabs(W[piv * w + k])) piv = i;
-        if (W[piv * w + k] == 0.0 || !isfinite(W[piv * w + k])) return 0;
-        if (piv != k)
-            for (int j = k; j < w; j++) { double t = W[k * w + j]; W[k * w + j] = W[piv * w + j]; W[piv * w + j] = t; }
-        for (int i = k + 1; i < s; i++) {
-            double f = W[i * w + k] / W[k * w + k];
-            if (f != 0.0)
-                for (int j = k; j < w; j++) W[i * w + j] -= f * W[k * w + j];
-        }
-    }
-    for (int i = s - 1; i >= 0; i--) {
-        double t = W[i * w + s];
-        for (int j = i + 1; j < s; j++) t -= W[i * w + j] * z[j];
-        z[i] = t / W[i * w + i];
-    }
-    return 1;
-}
+#define invert pmdyn_invert
+#define solve pmdyn_solve
 
 static int law_step(const law_t *L, const double *x, const double *xd, const double *ref, double *u, double *info)
 {
@@ -301,8 +240,10 @@ int pmdyn_control_loop(const loop_t *L)
 
 
 def source():
-    """The C source of the control library."""
-    return _SOURCE.replace("@MAXN@", str(MAXN)).replace("@MAXK@", str(MAXK))
+    """The C source of the control library (with the actuator-kinematics numerics it shares with the GSL driver,
+    ``kinematics.h``, written in)."""
+    shared = resources.files("pmdyn.codegen").joinpath("kinematics.h").read_text()
+    return _SOURCE.replace("@MAXN@", str(MAXN)).replace("@MAXK@", str(MAXK)).replace("@KINEMATICS@", shared)
 
 
 class Side(ctypes.Structure):
