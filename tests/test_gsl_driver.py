@@ -146,3 +146,81 @@ def test_the_c_loop_times_the_right_hand_side():
     address, ctx = form.driver_rhs()
     y0 = form.initial_state(SRSPM_HOME)
     assert 0.0 < driver.loop_seconds(driver.library(), address, ctx, y0, 100) < 1.0
+
+
+ACT_CASES = [(0.48, 48, None), (0.2, 40, FORCES)]
+
+
+@pytest.mark.parametrize("t_end, samples, inputs", ACT_CASES, ids=["free-0.48", "forced"])
+def test_ecs_actuator_by_blocks_equals_the_numpy_path_and_the_tracked_c_path(t_end, samples, inputs, monkeypatch):
+    # the default compiled ECS -> actuator right-hand side: the pose by Newton on the 6 task coordinates, the
+    # compiled ECS -> task right-hand side, thetadd = J xdd + Jdot xd (codegen/actuated.c)
+    from pmdyn.formulations.extended import ActuatorSpace
+    kw = dict(formulation="ecs-actuator", t_end=t_end, samples=samples, rtol=1e-6, atol=1e-6, inputs=inputs)
+    form = make_formulation("ecs-actuator")
+    form.initial_state(SRSPM_HOME)
+    assert form.driver_rhs()[0] == driver.library().actuated_rhs
+    c = simulate(SRSPM_HOME, **kw)
+    ref = simulate(SRSPM_HOME, compiled=False, **kw)
+    monkeypatch.setattr(ActuatorSpace, "driver_path", "tracked")    # the 18-dim tracking in C, still reachable
+    tr = simulate(SRSPM_HOME, **kw)
+    assert make_formulation("ecs-actuator").driver_rhs()[0] == driver.library().tracked_rhs
+    for other in (ref, tr):
+        assert (c.nfev, c.nsteps, c.nrejected) == (other.nfev, other.nsteps, other.nrejected)
+        assert np.abs(c.state - other.state).max() < 1e-10
+        assert np.abs(c.pose - other.pose).max() < 1e-10
+        assert np.abs(c.legs - other.legs).max() < 1e-10
+        assert np.abs(c.energy - other.energy).max() < 1e-10 * max(1.0, np.abs(other.energy).max())
+    assert c.nfev == 1 + 6 * (c.nsteps + c.nrejected)
+    free = simulate(SRSPM_HOME, **dict(kw, inputs=None))
+    if inputs is None:
+        assert c.pose[-1, 2] < SRSPM_HOME[2] - 0.05          # it falls: the test can fail
+    else:
+        assert np.abs(free.state - c.state).max() > 1e-4     # the forces act: the test can fail
+
+
+def test_ecs_actuator_by_blocks_right_hand_side_equals_the_numpy_one():
+    form = make_formulation("ecs-actuator")
+    form.inputs = FORCES
+    x0, xd0 = np.array([0.02, -0.01, 1.05, 0.03, -0.02, 0.04]), np.array([0.1, 0.05, -0.2, 0.3, -0.1, 0.2])
+    y = form.initial_state(x0, xd0)
+    ref = form.rhs_unchecked(0.0, y)                          # numpy: Newton over the 18 dependent coordinates
+    address, ctx = form.driver_rhs()
+    ac = form._actuated()
+    out = np.zeros_like(y)
+    lib = driver.library()
+    f = ctypes_rhs(address)
+    assert f(y.ctypes.data, out.ctypes.data, ctx.ctypes.data) == 0
+    assert np.abs(out - ref).max() < 1e-10 * max(1.0, np.abs(ref).max())
+    assert np.abs(ac.guess - x0).max() < 1e-12               # the pose it found (and warm-starts from)
+    assert np.abs(ref[6:]).max() > 1.0                       # a state that accelerates: the test can fail
+    assert 0.0 < driver.loop_seconds(lib, address, ctx, y, 100) < 1.0
+
+
+def ctypes_rhs(address):
+    import ctypes
+    proto = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p)
+    return proto(address)
+
+
+def test_ecs_actuator_by_blocks_stops_at_the_singular_pose_like_the_tracked_path():
+    # both C paths stop in the same step attempt near the singular pose (t ~ 0.4876 s): the 6-dim Newton on the
+    # pose and the 18-dim one on every dependent coordinate do not converge there; the numpy path words the error
+    from pmdyn.errors import SingularityError
+    T = np.linspace(0, 0.6, 61)
+    runs = {}
+    for path in ("blocks", "tracked"):
+        form = make_formulation("ecs-actuator")
+        form.driver_path = path
+        y0 = form.initial_state(SRSPM_HOME)
+        with pytest.raises(SimulationError) as exc:
+            compiled.integrate(form, y0, T, rtol=1e-6, atol=1e-6, h0=1e-6)
+        runs[path] = exc.value
+    a, b = runs["blocks"], runs["tracked"]
+    assert isinstance(a.cause, SingularityError) and isinstance(b.cause, SingularityError)
+    assert "Newton-Raphson root tracking did not converge" in str(a)
+    ta, tb = (float(re.search(r"at t = ([-0-9.e]+)", str(e)).group(1)) for e in (a, b))
+    assert abs(ta - tb) < 1e-9 and 0.48 < ta < 0.49
+    assert (a.partial.nfev, a.partial.nsteps) == (b.partial.nfev, b.partial.nsteps)
+    assert len(a.partial.t) == len(b.partial.t) == 49
+    assert np.abs(a.partial.y - b.partial.y).max() < 1e-9
