@@ -322,9 +322,10 @@ class Tracked:
 
 class _ActuatedC(ctypes.Structure):
     P, I, D = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
-    _fields_ = [("n", I), ("na", I), ("kin", P), ("kp", P), ("klim", P), ("kidx", P), ("nk", I), ("ng", I),
-                ("kflat", P), ("kdense", P), ("task", P), ("task_ctx", P), ("coords", P), ("cp", P), ("clim", P),
-                ("n_coords", I), ("guess", P), ("tol", D), ("cond_limit", D), ("max_iter", I), ("info", P)]
+    _fields_ = [("n", I), ("na", I), ("kp", P), ("klim", P), ("kin", P), ("kidx", P), ("nk", I), ("ng", I),
+                ("kflat", P), ("kdense", P), ("task", P), ("task_ctx", P), ("nq", I), ("act", P), ("coords", P), ("cp", P), ("clim", P), ("n_coords", I), ("guess", P), ("last", P),
+                ("primed", I), ("tol", D), ("cond_limit", D), ("max_iter", I), ("info", P),
+                ("evaluations", ctypes.c_long)]
 
 
 #: failure codes of the ECS -> actuator right-hand side by the block structure (actuated.c); a code above
@@ -332,49 +333,69 @@ class _ActuatedC(ctypes.Structure):
 ACTUATED_DIVERGED, ACTUATED_SINGULAR, ACTUATED_NOT_CONVERGED, ACTUATED_GUARD, ACTUATED_TASK = 1, 2, 3, 5, 10
 
 
+def _dense_slots(kernel, n, na):
+    """flat output k of a part of the actuator kinematics -> its slot in the dense buffer a, ad, add (na each),
+    J (na x n), guards."""
+    start = dict(a=0, ad=na, add=2 * na, J=3 * na, guards=3 * na + na * n)
+    slots = np.empty(kernel.n_out, dtype=np.intc)
+    for name, b in kernel.blocks.items():
+        slots[b.offset:b.offset + b.size] = start[name] + (b.rows * n + b.cols if name == "J" else b.rows)
+    return slots
+
+
 class Actuated:
     """The right-hand side of the ECS mapped to actuator space by the per-leg block structure (actuated.c): the
     state (theta, thetad); the pose x by Newton on the task coordinates with the residual a(x) - theta and
-    J = da/dx of the generated actuator-kinematics kernel ``kin`` (inputs x, xd, xdd, lim, p; outputs a, ad,
-    add, J, guards), warm-started from the previous call's pose (:attr:`guess`); xd = J^-1 thetad; xdd from the
-    compiled ECS -> task right-hand side ``task`` (a :class:`pmdyn.codegen.reduced.ReducedKernel`, whose
-    inputs buffer is read); thetadd = J xdd + Jdot xd from the same kinematics kernel.
+    J = da/dx of ``newton``, the part (a, J, guards) of the generated actuator kinematics (inputs x, xd, xdd,
+    lim, p), warm-started from the previous call's pose (:attr:`guess`) moved by the chord step of its J;
+    xd = J^-1 thetad; xdd and every coordinate's acceleration from the compiled ECS -> task right-hand side
+    ``task`` (a :class:`pmdyn.codegen.reduced.ReducedKernel`, whose inputs buffer is read); thetadd =
+    J xdd + Jdot xd is qdd at the actuated coordinates ``act`` (indices into q).
 
     ``samples``: the ECS -> task per-output :class:`Sampler` (its coordinates kernel is evaluated at the pose
     and rates found the same way)."""
 
-    def __init__(self, lib: Driver, kin, p, lim, task, samples, tol, max_iter, cond_limit):
+    def __init__(self, lib: Driver, newton, p, lim, task, samples, act, nq, tol, max_iter, cond_limit):
         self.lib = lib
-        blocks = [kin.block(name) for name in ("a", "ad", "add", "J", "guards")]
-        n, na, ng = blocks[3].shape[1], blocks[0].shape[0], blocks[4].shape[0]
-        kidx = np.empty(kin.n_out, dtype=np.intc)
-        for b, start in zip(blocks, [0, na, 2 * na, 3 * na, 3 * na + na * n]):
-            slots = b.rows if b.name != "J" else b.rows * n + b.cols
-            kidx[b.offset:b.offset + b.size] = start + slots
+        n, na, ng = newton.block("J").shape[1], newton.block("a").shape[0], newton.block("guards").shape[0]
         self.n, self.na = n, na
         self.kp = np.ascontiguousarray(p, dtype=float).copy()
         self.klim = np.ascontiguousarray(lim if len(lim) else [0.0], dtype=float).copy()
-        self.kidx = kidx
-        self.kflat, self.kdense = np.zeros(max(kin.n_out, 1)), np.zeros(3 * na + na * n + ng)
+        self.kidx = _dense_slots(newton, n, na)
+        self.kflat = np.zeros(max(newton.n_out, 1))
+        self.kdense = np.zeros(3 * na + na * n + ng)
+        self.act = np.ascontiguousarray(act, dtype=np.intc)
         self.task = task
         self.guess = np.zeros(n)
+        self.last = np.zeros(na + n * na)
         self.info = np.zeros(4)
         self.samples = samples
         coords = samples.coords_address if samples is not None else None
         n_coords = samples.dst.size if samples is not None else 0
-        self.struct = _ActuatedC(n, na, kin.address, self.kp.ctypes.data, self.klim.ctypes.data, kidx.ctypes.data,
-                                 kin.n_out, ng, self.kflat.ctypes.data, self.kdense.ctypes.data,
-                                 ctypes.cast(task.call_rhs, ctypes.c_void_p).value, task.ctx.ctypes.data, coords,
-                                 task.p.ctypes.data, task.lim.ctypes.data, n_coords, self.guess.ctypes.data,
-                                 float(tol), float(cond_limit), int(max_iter), self.info.ctypes.data)
-        #: the context block the right-hand side takes (the structure's address)
-        self.ctx = _Address(ctypes.addressof(self.struct))
+        self.struct = _ActuatedC(n, na, self.kp.ctypes.data, self.klim.ctypes.data,
+                                 newton.address, self.kidx.ctypes.data, newton.n_out, ng, self.kflat.ctypes.data,
+                                 self.kdense.ctypes.data, task.rhs_qdd_address, task.ctx.ctypes.data, int(nq),
+                                 self.act.ctypes.data, coords, task.p.ctypes.data, task.lim.ctypes.data, n_coords,
+                                 self.guess.ctypes.data, self.last.ctypes.data, 0, float(tol), float(cond_limit),
+                                 int(max_iter), self.info.ctypes.data, 0)
+        #: the context block the right-hand side takes (the structure's address; it keeps this object alive)
+        self.ctx = _Address(ctypes.addressof(self.struct), self)
         self.rhs_address = lib.actuated_rhs
 
     @property
     def u(self):
         """The inputs buffer the right-hand side reads (the ECS -> task kernel's)."""
         return self.task.u
+
+    @property
+    def evaluations(self):
+        """Calls of Newton's kernel (a, J) so far."""
+        return int(self.struct.evaluations)
+
+    def start(self, pose):
+        """Start the Newton iterations of the next call from ``pose`` (no predictor step from the last call)."""
+        self.guess[:] = pose
+        self.struct.primed = 0
 
     def sampler(self):
         """The driver's :class:`Sampler`: the task samples' coordinates at the pose found by the same Newton,
@@ -386,20 +407,22 @@ class Actuated:
                        coords_p=ctypes.addressof(self.struct))
 
 
-def actuated(kin, p, lim, task, samples, tol=1e-13, max_iter=25, cond_limit=1e12):
+def actuated(newton, p, lim, task, samples, act, nq, tol=1e-13, max_iter=25, cond_limit=1e12):
     """An :class:`Actuated` right-hand side (None without the C kernels or the driver library)."""
     lib = library()
-    if lib is None or task is None or kin.address is None:
+    if lib is None or task is None or newton.address is None:
         return None
-    return Actuated(lib, kin, p, lim, task, samples, tol, max_iter, cond_limit)
+    return Actuated(lib, newton, p, lim, task, samples, act, nq, tol, max_iter, cond_limit)
 
 
 class _Address:
-    """An address with the ``ctypes.data`` spelling of an array (what :func:`run` reads of a context)."""
+    """An address with the ``ctypes.data`` spelling of an array (what :func:`run` reads of a context); ``owner``,
+    if given, is kept alive with it (the structure and the buffers it points to)."""
 
-    def __init__(self, address):
+    def __init__(self, address, owner=None):
         self.ctypes = self
         self.data = address
+        self.owner = owner
 
 
 def tracked(model, indep, dep, p, tol=1e-13, max_iter=25, cond_limit=1e12, multipliers=False):

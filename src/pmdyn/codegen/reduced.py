@@ -40,7 +40,7 @@ from ..errors import CompilerError
 from .kernel import CFLAGS, GENERATOR_VERSION, Kernel, compile_c, compiler, compiler_failed, lower
 from .progress import stage
 
-REDUCED_VERSION = "pmdyn-reduced-9"
+REDUCED_VERSION = "pmdyn-reduced-10"   # 10: _rhs_qdd_ctx (every coordinate's acceleration)
 
 # the driver's loops have compile-time bounds (the sizes are #defines): unrolled they run ~1.3x faster (measured)
 DRIVER_FLAGS = ("-funroll-loops",)
@@ -219,9 +219,10 @@ static void st_times(const reduced_t *r, const double *v, double *w)
     }
 }
 
-/* dy = (xd, xdd) at y = (x, xd) under inputs u */
-int @NAME@_rhs(const double *restrict y, const double *restrict u, const double *restrict p,
-               const double *restrict lim, double *restrict out, double *restrict info)
+/* dy = (xd, xdd) at y = (x, xd) under inputs u; qdd (N, if not NULL): every coordinate's acceleration
+   S xdd + c */
+static int rhs_qdd(const double *restrict y, const double *restrict u, const double *restrict p,
+                   const double *restrict lim, double *restrict out, double *restrict info, double *restrict qdd)
 {
     reduced_t r;
     int code = prepare(y, u, p, lim, &r, info);
@@ -273,7 +274,19 @@ int @NAME@_rhs(const double *restrict y, const double *restrict u, const double 
         out[NX + i] = s / A[i * NX + i];
     }
     for (int i = 0; i < NX; i++) out[i] = y[NX + i];
+    if (qdd != NULL)
+        for (int i = 0; i < N; i++) {
+            double s = r.c[i];
+            for (int a = 0; a < NX; a++) s += r.S[i * NX + a] * out[NX + a];
+            qdd[i] = s;
+        }
     return 0;
+}
+
+int @NAME@_rhs(const double *restrict y, const double *restrict u, const double *restrict p,
+               const double *restrict lim, double *restrict out, double *restrict info)
+{
+    return rhs_qdd(y, u, p, lim, out, info, NULL);
 }
 
 /* the same functions with one context block per caller: p (NP), lim (NLIM), u (NUB), info (4); three or four
@@ -281,6 +294,13 @@ int @NAME@_rhs(const double *restrict y, const double *restrict u, const double 
 int @NAME@_rhs_ctx(const double *restrict y, double *restrict out, double *restrict ctx)
 {
     return @NAME@_rhs(y, ctx + NP + NLIM, ctx, ctx + NP, out, ctx + NP + NLIM + NUB);
+}
+
+/* the right-hand side and every coordinate's acceleration qdd (N), e.g. the actuated ones of the ECS mapped to
+   actuator space (pmdyn.codegen.driver.Actuated) */
+int @NAME@_rhs_qdd_ctx(const double *restrict y, double *restrict out, double *restrict ctx, double *restrict qdd)
+{
+    return rhs_qdd(y, ctx + NP + NLIM, ctx, ctx + NP, out, ctx + NP + NLIM + NUB, qdd);
 }
 
 /* inverse dynamics from the generated system H u = r (pmdyn.symbolic.inverse): out = (Q_x, u), Q_x = -r the
@@ -364,6 +384,9 @@ class ReducedKernel:
         lib = ctypes.CDLL(str(self.entry / "reduced.so"))
         self._lib = lib
         self._rhs = getattr(lib, meta["func"] + "_rhs_ctx")
+        #: the address of ``int rhs_qdd(y, out, ctx, qdd)``: the right-hand side and every coordinate's
+        #: acceleration (N) into qdd
+        self.rhs_qdd_address = ctypes.cast(getattr(lib, meta["func"] + "_rhs_qdd_ctx"), ctypes.c_void_p).value
         self._rhs.restype, self._rhs.argtypes = ctypes.c_int, [ctypes.c_void_p] * 3
         self._inv = getattr(lib, meta["func"] + "_inverse_ctx") if self.has_inverse else None
         if self._inv is not None:

@@ -458,9 +458,18 @@ class ActuatorKinematics:
 
         key = hashlib.sha256(f"{KINEMATICS_VERSION}|{self.model.key}|{spec.task}|{spec.actuated}".encode()).hexdigest()
         kind = self.model.kernel.kind
-        self._kin = generate(key, f"{mech.name}-actuator-kinematics",
-                             [("x", x), ("xd", xd), ("xdd", xdd), ("lim", lim), ("p", mech.parameters)],
-                             lambda: derivation()["outputs"], kind, prologue=lambda: derivation()["prologue"])
+        inputs = [("x", x), ("xd", xd), ("xdd", xdd), ("lim", lim), ("p", mech.parameters)]
+        self._kin = generate(key, f"{mech.name}-actuator-kinematics", inputs, lambda: derivation()["outputs"], kind,
+                             prologue=lambda: derivation()["prologue"])
+        self._parts = {}
+
+        def part(names):
+            # the same derivation with some outputs only: the definitions they do not use are dropped
+            return generate(hashlib.sha256(f"{key}|{'|'.join(names)}".encode()).hexdigest(),
+                            f"{mech.name}-actuator-kinematics-{'-'.join(names)}", inputs,
+                            lambda: [o for o in derivation()["outputs"] if o[0] in names], kind,
+                            prologue=lambda: derivation()["prologue"])
+        self._part = part
         b = self._kin.blocks
         self._b = [b[k] for k in ("a", "ad", "add", "J", "guards")]
         self._cf = None
@@ -475,6 +484,19 @@ class ActuatorKinematics:
         """The generated kernel (:class:`~pmdyn.codegen.kernel.Kernel`): inputs x, xd, xdd, lim, p; outputs
         ``a``, ``ad``, ``add`` (theta and its rates), ``J`` and ``guards`` (e.g. for a compiled controller)."""
         return self._kin
+
+    def part(self, *names):
+        """A kernel of some of :attr:`kernel`'s outputs only (same inputs, the same derivation; generated on first
+        use), e.g. ``part("a", "J", "guards")`` for a Newton iteration on the pose, ``part("add")`` for the
+        accelerations: the definitions that the chosen outputs do not use are dropped."""
+        names = tuple(names)
+        unknown = set(names) - set(self._kin.blocks)
+        if unknown:
+            raise ValueError(f"no output {sorted(unknown)} in the actuator kinematics (outputs: "
+                             f"{list(self._kin.blocks)})")
+        if names not in self._parts:
+            self._parts[names] = self._part(names)
+        return self._parts[names]
 
     def _guard_labels(self):
         if self._guards is None:
@@ -866,7 +888,7 @@ class ActuatorSpace(Extended):
             if self._guess is not None:
                 q = np.zeros(self.model.n)
                 q[self.dep] = self._guess
-                ac.guess[:] = q[self.task_index]
+                ac.start(q[self.task_index])
             return ac.rhs_address, ac.ctx
         tr = self._tracked()
         if tr is None:
@@ -909,11 +931,9 @@ class ActuatorSpace(Extended):
         if self.driver_path != "blocks" or self.model.kernel.kind != "c":
             return None
         if self._ac is None:
-            mech = self.model.mechanism
-            b = self.model.constraint_kernel.block("J")
-            task = Projection(mech.n, self.task_index, b.rows, b.cols, mech.k)
-            kin = self.kinematics
-            if not task.solver.batched or kin.kernel.address is None or kin.n_task != kin.n_act:
+            task = task_projection(self.model, self.task_index)
+            parts = actuator_parts(self)
+            if not task.solver.batched or parts is None:
                 return None
             lim = np.asarray(self.spec.limit_values(self.params), dtype=float)
             fast = task_kernel(self.model, task, self.spec.inverse_kinematics, self.spec.limits(), self.cond_limit)
@@ -922,8 +942,8 @@ class ActuatorSpace(Extended):
             fast.set_parameters(self.p, lim)
             samples = task_sampler(self.model, task, self.spec.inverse_kinematics, self.task_index,
                                    self.actuated_index, self.spec.limits())
-            self._ac = actuated(kin.kernel, self.p, kin.lim, fast, samples, self.tol, self.max_iter,
-                                self.cond_limit)
+            self._ac = actuated(parts, self.p, lim, fast, samples, self.actuated_index, self.model.n, self.tol,
+                                self.max_iter, self.cond_limit)
         return self._ac
 
     def jacobian_det(self, l, t=None):
@@ -931,6 +951,33 @@ class ActuatorSpace(Extended):
         q = self.configuration(l, t)
         _, J = self.model.constraints(q, self.p)
         return float(np.linalg.det(J[:, self.dep]))
+
+
+_PARTS, _PROJECTIONS = {}, {}
+
+
+def task_projection(model: Model, task_index):
+    """The projection of a model onto its task coordinates (its structure only: the block layout that
+    :func:`task_kernel` and :func:`task_sampler` generate for; built once per process and model)."""
+    key = (model.key, tuple(map(int, task_index)))
+    if key not in _PROJECTIONS:
+        mech = model.mechanism
+        b = model.constraint_kernel.block("J")
+        _PROJECTIONS[key] = Projection(mech.n, list(key[1]), b.rows, b.cols, mech.k)
+    return _PROJECTIONS[key]
+
+
+
+def actuator_parts(form: Extended):
+    """The part (a, J, guards) of the generated actuator kinematics of a formulation's model, Newton's kernel on
+    the pose (:meth:`ActuatorKinematics.part`; loaded once per process and model), or None without compiled C
+    kernels or with unequal numbers of task and actuated coordinates."""
+    key = (form.model.key, form.model.kernel.kind, form.spec.task, form.spec.actuated)
+    if key not in _PARTS:
+        kin = form.kinematics
+        newton = kin.part("a", "J", "guards")
+        _PARTS[key] = newton if kin.n_task == kin.n_act and newton.address is not None else None
+    return _PARTS[key]
 
 
 #: the generic formulations by name
