@@ -195,6 +195,17 @@ def test_ecs_actuator_by_blocks_right_hand_side_equals_the_numpy_one():
     assert np.abs(ac.guess - x0).max() < 1e-12               # the pose it found (and warm-starts from)
     assert np.abs(ref[6:]).max() > 1.0                       # a state that accelerates: the test can fail
     assert 0.0 < driver.loop_seconds(lib, address, ctx, y, 100) < 1.0
+    # a second formulation shares the loaded ECS -> task kernel but not its inputs (each has its own context)
+    free = make_formulation("ecs-actuator")
+    y_free = free.initial_state(x0, xd0)
+    a_free, c_free = free.driver_rhs()
+    assert free._actuated().task is ac.task
+    out_free = np.zeros_like(y)
+    assert f(y_free.ctypes.data, out_free.ctypes.data, c_free.ctypes.data) == 0
+    assert np.abs(out_free - free.rhs_unchecked(0.0, y_free)).max() < 1e-10 * max(1.0, np.abs(ref).max())
+    assert np.abs(out_free - out).max() > 1e-3
+    assert f(y.ctypes.data, out.ctypes.data, ctx.ctypes.data) == 0
+    assert np.abs(out - ref).max() < 1e-10 * max(1.0, np.abs(ref).max())
 
 
 def ctypes_rhs(address):

@@ -333,6 +333,9 @@ class _ActuatedC(ctypes.Structure):
 ACTUATED_DIVERGED, ACTUATED_SINGULAR, ACTUATED_NOT_CONVERGED, ACTUATED_GUARD, ACTUATED_TASK = 1, 2, 3, 5, 10
 
 
+_SLOTS = {}                  # Newton kernel's address -> its dense slots
+
+
 def _dense_slots(kernel, n, na):
     """flat output k of a part of the actuator kinematics -> its slot in the dense buffer a, ad, add (na each),
     J (na x n), guards."""
@@ -349,7 +352,8 @@ class Actuated:
     J = da/dx of ``newton``, the part (a, J, guards) of the generated actuator kinematics (inputs x, xd, xdd,
     lim, p), warm-started from the previous call's pose (:attr:`guess`) moved by the chord step of its J;
     xd = J^-1 thetad; xdd and every coordinate's acceleration from the compiled ECS -> task right-hand side
-    ``task`` (a :class:`pmdyn.codegen.reduced.ReducedKernel`, whose inputs buffer is read); thetadd =
+    ``task`` (a :class:`pmdyn.codegen.reduced.ReducedKernel`, which may be shared: this object keeps its own
+    context block of it, parameters ``p``, limits ``lim`` and the inputs :attr:`u`); thetadd =
     J xdd + Jdot xd is qdd at the actuated coordinates ``act`` (indices into q).
 
     ``samples``: the ECS -> task per-output :class:`Sampler` (its coordinates kernel is evaluated at the pose
@@ -361,11 +365,19 @@ class Actuated:
         self.n, self.na = n, na
         self.kp = np.ascontiguousarray(p, dtype=float).copy()
         self.klim = np.ascontiguousarray(lim if len(lim) else [0.0], dtype=float).copy()
-        self.kidx = _dense_slots(newton, n, na)
+        if newton.address not in _SLOTS:
+            _SLOTS[newton.address] = _dense_slots(newton, n, na)
+        self.kidx = _SLOTS[newton.address]
         self.kflat = np.zeros(max(newton.n_out, 1))
         self.kdense = np.zeros(3 * na + na * n + ng)
         self.act = np.ascontiguousarray(act, dtype=np.intc)
+        # this right-hand side's own context block of the shared ECS -> task kernel: p, lim, u, info
         self.task = task
+        self.task_ctx = np.zeros_like(task.ctx)
+        n_p, n_lim = task.p.size, task.lim.size
+        self.task_p, self.task_lim = self.task_ctx[:n_p], self.task_ctx[n_p:n_p + n_lim]
+        self.task_p[:], self.task_lim[:] = p, lim
+        self._u = self.task_ctx[n_p + n_lim:n_p + n_lim + task.u.size]
         self.guess = np.zeros(n)
         self.last = np.zeros(na + n * na)
         self.info = np.zeros(4)
@@ -374,8 +386,9 @@ class Actuated:
         n_coords = samples.dst.size if samples is not None else 0
         self.struct = _ActuatedC(n, na, self.kp.ctypes.data, self.klim.ctypes.data,
                                  newton.address, self.kidx.ctypes.data, newton.n_out, ng, self.kflat.ctypes.data,
-                                 self.kdense.ctypes.data, task.rhs_qdd_address, task.ctx.ctypes.data, int(nq),
-                                 self.act.ctypes.data, coords, task.p.ctypes.data, task.lim.ctypes.data, n_coords,
+                                 self.kdense.ctypes.data, task.rhs_qdd_address, self.task_ctx.ctypes.data, int(nq),
+                                 self.act.ctypes.data, coords, self.task_p.ctypes.data, self.task_lim.ctypes.data,
+                                 n_coords,
                                  self.guess.ctypes.data, self.last.ctypes.data, 0, float(tol), float(cond_limit),
                                  int(max_iter), self.info.ctypes.data, 0)
         #: the context block the right-hand side takes (the structure's address; it keeps this object alive)
@@ -384,8 +397,8 @@ class Actuated:
 
     @property
     def u(self):
-        """The inputs buffer the right-hand side reads (the ECS -> task kernel's)."""
-        return self.task.u
+        """The inputs buffer the right-hand side reads (in its ECS -> task context block)."""
+        return self._u
 
     @property
     def evaluations(self):

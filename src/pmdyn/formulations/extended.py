@@ -840,7 +840,7 @@ class ActuatorSpace(Extended):
         that branch."""
         x0, xdot0 = self._initial_arguments(x0, xdot0)
         q = np.asarray(self._closed_form(x0), dtype=float)
-        self._guess = q[self.dep]
+        self._guess, self._pose = q[self.dep], None
         ldot = np.zeros(self.n_indep)
         if xdot0 is not None:
             _, J = self.model.constraints(q, self.p)
@@ -853,7 +853,17 @@ class ActuatorSpace(Extended):
         b = self.model.constraint_kernel.block("J")
         return b.rows, b.cols
 
+    #: the pose a run in C ended at (:meth:`driver_sync`), or None: the tracked coordinates' warm start is its
+    #: closed-form IK (the branch the run followed), taken when the Python path next needs it
+    _pose = None
+
+    def _take_pose(self):
+        if self._pose is not None:
+            q = np.asarray(self._closed_form(self._pose), dtype=float)
+            self._guess, self._pose = q[self.dep], None
+
     def configuration(self, l, t=None):
+        self._take_pose()
         if self._guess is None:
             raise RuntimeError("call initial_state() first: the tracker needs the branch to follow")
         q = np.empty(self.model.n)
@@ -885,7 +895,9 @@ class ActuatorSpace(Extended):
         ac = self._actuated()
         if ac is not None:
             ac.u[:self.n_inputs] = self._forces
-            if self._guess is not None:
+            if self._pose is not None:
+                ac.start(self._pose)
+            elif self._guess is not None:
                 q = np.zeros(self.model.n)
                 q[self.dep] = self._guess
                 ac.start(q[self.task_index])
@@ -894,6 +906,7 @@ class ActuatorSpace(Extended):
         if tr is None:
             return None
         tr.u[:self.n_inputs] = self._forces
+        self._take_pose()
         if self._guess is not None:
             tr.guess[:] = self._guess
         return tr.rhs_address, tr.ctx
@@ -914,10 +927,9 @@ class ActuatorSpace(Extended):
         """Take the C side's warm start back (after a run in C: the Python path continues from it); the pose of
         the block path gives the tracked coordinates by the closed-form IK (the branch the run followed)."""
         if self._ac is not None and self.driver_path == "blocks":
-            q = np.asarray(self._closed_form(self._ac.guess.copy()), dtype=float)
-            self._guess = q[self.dep]
+            self._pose = self._ac.guess.copy()   # the tracked coordinates follow when the Python path needs them
         elif self._c is not None:
-            self._guess = self._c.guess.copy()
+            self._guess, self._pose = self._c.guess.copy(), None
 
     _c = None
     _ac = None
@@ -936,10 +948,13 @@ class ActuatorSpace(Extended):
             if not task.solver.batched or parts is None:
                 return None
             lim = np.asarray(self.spec.limit_values(self.params), dtype=float)
-            fast = task_kernel(self.model, task, self.spec.inverse_kinematics, self.spec.limits(), self.cond_limit)
+            key = (self.model.key, self.model.kernel.kind, self.cond_limit, tuple(self.task_index))
+            if key not in _TASK_RHS:             # one loaded kernel; each right-hand side has its own context
+                _TASK_RHS[key] = task_kernel(self.model, task, self.spec.inverse_kinematics, self.spec.limits(),
+                                             self.cond_limit)
+            fast = _TASK_RHS[key]
             if fast is None:
                 return None
-            fast.set_parameters(self.p, lim)
             samples = task_sampler(self.model, task, self.spec.inverse_kinematics, self.task_index,
                                    self.actuated_index, self.spec.limits())
             self._ac = actuated(parts, self.p, lim, fast, samples, self.actuated_index, self.model.n, self.tol,
@@ -953,7 +968,7 @@ class ActuatorSpace(Extended):
         return float(np.linalg.det(J[:, self.dep]))
 
 
-_PARTS, _PROJECTIONS = {}, {}
+_PARTS, _PROJECTIONS, _TASK_RHS = {}, {}, {}
 
 
 def task_projection(model: Model, task_index):
