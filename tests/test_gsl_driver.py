@@ -235,3 +235,17 @@ def test_ecs_actuator_by_blocks_stops_at_the_singular_pose_like_the_tracked_path
     assert (a.partial.nfev, a.partial.nsteps) == (b.partial.nfev, b.partial.nsteps)
     assert len(a.partial.t) == len(b.partial.t) == 49
     assert np.abs(a.partial.y - b.partial.y).max() < 1e-9
+
+
+def test_ecs_actuator_by_blocks_serves_any_specification_with_actuator_kinematics():
+    # the 6-RSS (actuated: crank angles) takes the same path: its generated kinematics and ECS -> task kernel
+    kw = dict(model="six-rss", formulation="ecs-actuator", t_end=0.2, samples=20, rtol=1e-6, atol=1e-6)
+    form = make_formulation("ecs-actuator", model="six-rss")
+    form.initial_state(SIX_RSS_HOME)
+    assert form.driver_rhs()[0] == driver.library().actuated_rhs
+    c = simulate(SIX_RSS_HOME, **kw)
+    ref = simulate(SIX_RSS_HOME, compiled=False, **kw)
+    assert (c.nfev, c.nsteps, c.nrejected) == (ref.nfev, ref.nsteps, ref.nrejected)
+    assert np.abs(c.state - ref.state).max() < 1e-10 and np.abs(c.pose - ref.pose).max() < 1e-10
+    assert np.abs(c.energy - ref.energy).max() < 1e-10 * max(1.0, np.abs(ref.energy).max())
+    assert np.abs(c.pose[-1] - c.pose[0]).max() > 1e-3       # it moves: the test can fail
