@@ -8,6 +8,11 @@ generated kernels at every output (the coordinates and rates, then the model's e
 GSL's headers or libraries (or a compiler) :func:`library` returns None, once per process, and the caller keeps
 the Python port :func:`pmdyn.ode.rkf45` (same step sequence: GSL semantics).
 
+The library also holds generic right-hand sides around generated kernels (``tracked.c``: Newton tracking of a
+model's dependent coordinates, the multipliers, a closed-form map; ``actuated.c``: the ECS mapped to actuator
+space by the per-leg block structure, :class:`Actuated`, with ``kinematics.h``, numerics it shares with the
+control library).
+
 :func:`run` returns the raw arrays and codes; :mod:`pmdyn.simulation.compiled` turns them into a
 :class:`~pmdyn.ode.Solution` or the named error.
 """
@@ -247,7 +252,7 @@ class Mapped:
         self.u, self.info = self.base.u, self.base.info
         self.struct = _MappedC(self.base.struct, map_kernel.address, self.lim.ctypes.data, dst.size, dst.ctypes.data,
                                self.flat.ctypes.data)
-        self.ctx = _Address(ctypes.addressof(self.struct))
+        self.ctx = _Address(ctypes.addressof(self.struct), self)
         self.rhs_address = lib.mapped_rhs
 
     def sampler(self, energy, pose, legs):
@@ -306,7 +311,7 @@ class Tracked:
         self._keep = keep
         self.struct = _TrackedC(*args)
         #: the context block the right-hand side takes (the structure's address, as an array's ``ctypes.data``)
-        self.ctx = _Address(ctypes.addressof(self.struct))
+        self.ctx = _Address(ctypes.addressof(self.struct), self)
         self.multipliers = multipliers
         self.rhs_address = lib.multipliers_rhs if multipliers else lib.tracked_rhs
 
@@ -323,8 +328,8 @@ class Tracked:
 class _ActuatedC(ctypes.Structure):
     P, I, D = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
     _fields_ = [("n", I), ("na", I), ("kp", P), ("klim", P), ("kin", P), ("kidx", P), ("nk", I), ("ng", I),
-                ("kflat", P), ("kdense", P), ("task", P), ("task_ctx", P), ("nq", I), ("act", P), ("coords", P), ("cp", P), ("clim", P), ("n_coords", I), ("guess", P), ("last", P),
-                ("primed", I), ("tol", D), ("cond_limit", D), ("max_iter", I), ("info", P),
+                ("kflat", P), ("kdense", P), ("task", P), ("task_ctx", P), ("nq", I), ("act", P), ("coords", P),
+                ("cp", P), ("clim", P), ("n_coords", I), ("guess", P), ("last", P), ("primed", I), ("tol", D), ("cond_limit", D), ("max_iter", I), ("info", P),
                 ("evaluations", ctypes.c_long)]
 
 

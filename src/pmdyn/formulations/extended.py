@@ -815,7 +815,9 @@ class TaskSpace(Extended):
 class ActuatorSpace(Extended):
     """ECS mapped to actuator space: the state is (theta, thetadot), the actuated coordinates. The dependent
     coordinates are tracked by Newton-Raphson from the last solution (thesis Method 3); :meth:`initial_state`
-    starts the tracker on the closed-form IK branch of a task pose.
+    starts the tracker on the closed-form IK branch of a task pose. That is the numpy path; under GSL's driver
+    the right-hand side runs in C by the per-leg block structure (:attr:`driver_path`): Newton on the pose with
+    the generated actuator kinematics, then the compiled ECS -> task right-hand side.
 
     Examples
     --------
