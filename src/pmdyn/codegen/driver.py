@@ -8,6 +8,11 @@ generated kernels at every output (the coordinates and rates, then the model's e
 GSL's headers or libraries (or a compiler) :func:`library` returns None, once per process, and the caller keeps
 the Python port :func:`pmdyn.ode.rkf45` (same step sequence: GSL semantics).
 
+The library also holds generic right-hand sides around generated kernels (``tracked.c``: Newton tracking of a
+model's dependent coordinates, the multipliers, a closed-form map; ``actuated.c``: the ECS mapped to actuator
+space by the per-leg block structure, :class:`Actuated`, with ``kinematics.h``, numerics it shares with the
+control library).
+
 :func:`run` returns the raw arrays and codes; :mod:`pmdyn.simulation.compiled` turns them into a
 :class:`~pmdyn.ode.Solution` or the named error.
 """
@@ -28,7 +33,9 @@ from . import cache
 from ..errors import CompilerError
 from .kernel import CFLAGS, compile_c, compiler, generate
 
-DRIVER_VERSION = "pmdyn-gsl-driver-1"
+DRIVER_VERSION = "pmdyn-gsl-driver-2"
+#: the C files of the driver library (``kinematics.h`` is included by ``actuated.c`` and the control library)
+SOURCES = ("driver.c", "tracked.c", "actuated.c", "kinematics.h")
 #: failure codes of the driver besides a right-hand side's own (> 0)
 NONFINITE, SAMPLE_GUARD, NO_PROGRESS_COLLAPSE, NO_PROGRESS_BUDGET = -1, -2, -3, -4
 #: GSL status codes the driver can return (gsl_errno.h)
@@ -68,6 +75,8 @@ class Driver:
         self.mapped_rhs = address(lib, "pmdyn_mapped_rhs")
         self.mapped_coordinates = address(lib, "pmdyn_mapped_coordinates")
         self.identity_coordinates = address(lib, "pmdyn_identity_coordinates")
+        self.actuated_rhs = address(lib, "pmdyn_actuated_rhs")
+        self.actuated_coordinates = address(lib, "pmdyn_actuated_coordinates")
         self.loop = lib.pmdyn_rhs_loop
         self.loop.restype = D
         self.loop.argtypes = [P, P, P, P, L]
@@ -83,17 +92,17 @@ def library():
         _LIB.update(lib=None, why="no C compiler")
         return None
     here = resources.files("pmdyn.codegen")
-    source, tracked = here.joinpath("driver.c").read_text(), here.joinpath("tracked.c").read_text()
+    texts = {name: here.joinpath(name).read_text() for name in SOURCES}
     cflags, libs, version = _gsl_flags()
-    key = hashlib.sha256("|".join([DRIVER_VERSION, source, tracked, " ".join(CFLAGS), " ".join(cflags + libs), version,
-                                   cc]).encode()).hexdigest()
+    key = hashlib.sha256("|".join([DRIVER_VERSION, *texts.values(), " ".join(CFLAGS), " ".join(cflags + libs),
+                                   version, cc]).encode()).hexdigest()
 
     def build(tmp: Path):
-        (tmp / "driver.c").write_text(source)
-        (tmp / "tracked.c").write_text(tracked)
+        for name, text in texts.items():
+            (tmp / name).write_text(text)
         t0 = time.perf_counter()
-        compile_c([cc, *CFLAGS, *cflags, "-o", str(tmp / "driver.so"), str(tmp / "driver.c"), str(tmp / "tracked.c"),
-                   *libs], "the GSL driver")
+        compile_c([cc, *CFLAGS, *cflags, "-o", str(tmp / "driver.so"),
+                   *[str(tmp / name) for name in SOURCES if name.endswith(".c")], *libs], "the GSL driver")
         return dict(generator=DRIVER_VERSION, gsl=version, seconds=dict(compile=time.perf_counter() - t0))
 
     try:
@@ -243,7 +252,7 @@ class Mapped:
         self.u, self.info = self.base.u, self.base.info
         self.struct = _MappedC(self.base.struct, map_kernel.address, self.lim.ctypes.data, dst.size, dst.ctypes.data,
                                self.flat.ctypes.data)
-        self.ctx = _Address(ctypes.addressof(self.struct))
+        self.ctx = _Address(ctypes.addressof(self.struct), self)
         self.rhs_address = lib.mapped_rhs
 
     def sampler(self, energy, pose, legs):
@@ -302,7 +311,7 @@ class Tracked:
         self._keep = keep
         self.struct = _TrackedC(*args)
         #: the context block the right-hand side takes (the structure's address, as an array's ``ctypes.data``)
-        self.ctx = _Address(ctypes.addressof(self.struct))
+        self.ctx = _Address(ctypes.addressof(self.struct), self)
         self.multipliers = multipliers
         self.rhs_address = lib.multipliers_rhs if multipliers else lib.tracked_rhs
 
@@ -316,12 +325,122 @@ class Tracked:
                        coords_p=ctypes.addressof(self.struct))
 
 
-class _Address:
-    """An address with the ``ctypes.data`` spelling of an array (what :func:`run` reads of a context)."""
+class _ActuatedC(ctypes.Structure):
+    P, I, D = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
+    _fields_ = [("n", I), ("na", I), ("kp", P), ("klim", P), ("kin", P), ("kidx", P), ("nk", I), ("ng", I),
+                ("kflat", P), ("kdense", P), ("task", P), ("task_ctx", P), ("nq", I), ("act", P), ("coords", P),
+                ("cp", P), ("clim", P), ("n_coords", I), ("guess", P), ("last", P), ("primed", I), ("tol", D), ("cond_limit", D), ("max_iter", I), ("info", P),
+                ("evaluations", ctypes.c_long)]
 
-    def __init__(self, address):
+
+#: failure codes of the ECS -> actuator right-hand side by the block structure (actuated.c); a code above
+#: ACTUATED_TASK is ACTUATED_TASK + the ECS -> task right-hand side's own code
+ACTUATED_DIVERGED, ACTUATED_SINGULAR, ACTUATED_NOT_CONVERGED, ACTUATED_GUARD, ACTUATED_TASK = 1, 2, 3, 5, 10
+
+
+_SLOTS = {}                  # Newton kernel's address -> its dense slots
+
+
+def _dense_slots(kernel, n, na):
+    """flat output k of a part of the actuator kinematics -> its slot in the dense buffer a, ad, add (na each),
+    J (na x n), guards."""
+    start = dict(a=0, ad=na, add=2 * na, J=3 * na, guards=3 * na + na * n)
+    slots = np.empty(kernel.n_out, dtype=np.intc)
+    for name, b in kernel.blocks.items():
+        slots[b.offset:b.offset + b.size] = start[name] + (b.rows * n + b.cols if name == "J" else b.rows)
+    return slots
+
+
+class Actuated:
+    """The right-hand side of the ECS mapped to actuator space by the per-leg block structure (actuated.c): the
+    state (theta, thetad); the pose x by Newton on the task coordinates with the residual a(x) - theta and
+    J = da/dx of ``newton``, the part (a, J, guards) of the generated actuator kinematics (inputs x, xd, xdd,
+    lim, p), warm-started from the previous call's pose (:attr:`guess`) moved by the chord step of its J;
+    xd = J^-1 thetad; xdd and every coordinate's acceleration from the compiled ECS -> task right-hand side
+    ``task`` (a :class:`pmdyn.codegen.reduced.ReducedKernel`, which may be shared: this object keeps its own
+    context block of it, parameters ``p``, limits ``lim`` and the inputs :attr:`u`); thetadd =
+    J xdd + Jdot xd is qdd at the actuated coordinates ``act`` (indices into q).
+
+    ``samples``: the ECS -> task per-output :class:`Sampler` (its coordinates kernel is evaluated at the pose
+    and rates found the same way)."""
+
+    def __init__(self, lib: Driver, newton, p, lim, task, samples, act, nq, tol, max_iter, cond_limit):
+        self.lib = lib
+        n, na, ng = newton.block("J").shape[1], newton.block("a").shape[0], newton.block("guards").shape[0]
+        self.n, self.na = n, na
+        self.kp = np.ascontiguousarray(p, dtype=float).copy()
+        self.klim = np.ascontiguousarray(lim if len(lim) else [0.0], dtype=float).copy()
+        if newton.address not in _SLOTS:
+            _SLOTS[newton.address] = _dense_slots(newton, n, na)
+        self.kidx = _SLOTS[newton.address]
+        self.kflat = np.zeros(max(newton.n_out, 1))
+        self.kdense = np.zeros(3 * na + na * n + ng)
+        self.act = np.ascontiguousarray(act, dtype=np.intc)
+        # this right-hand side's own context block of the shared ECS -> task kernel: p, lim, u, info
+        self.task = task
+        self.task_ctx = np.zeros_like(task.ctx)
+        n_p, n_lim = task.p.size, task.lim.size
+        self.task_p, self.task_lim = self.task_ctx[:n_p], self.task_ctx[n_p:n_p + n_lim]
+        self.task_p[:], self.task_lim[:] = p, lim
+        self._u = self.task_ctx[n_p + n_lim:n_p + n_lim + task.u.size]
+        self.guess = np.zeros(n)
+        self.last = np.zeros(na + n * na)
+        self.info = np.zeros(4)
+        self.samples = samples
+        coords = samples.coords_address if samples is not None else None
+        n_coords = samples.dst.size if samples is not None else 0
+        self.struct = _ActuatedC(n, na, self.kp.ctypes.data, self.klim.ctypes.data,
+                                 newton.address, self.kidx.ctypes.data, newton.n_out, ng, self.kflat.ctypes.data,
+                                 self.kdense.ctypes.data, task.rhs_qdd_address, self.task_ctx.ctypes.data, int(nq),
+                                 self.act.ctypes.data, coords, self.task_p.ctypes.data, self.task_lim.ctypes.data,
+                                 n_coords,
+                                 self.guess.ctypes.data, self.last.ctypes.data, 0, float(tol), float(cond_limit),
+                                 int(max_iter), self.info.ctypes.data, 0)
+        #: the context block the right-hand side takes (the structure's address; it keeps this object alive)
+        self.ctx = _Address(ctypes.addressof(self.struct), self)
+        self.rhs_address = lib.actuated_rhs
+
+    @property
+    def u(self):
+        """The inputs buffer the right-hand side reads (in its ECS -> task context block)."""
+        return self._u
+
+    @property
+    def evaluations(self):
+        """Calls of Newton's kernel (a, J) so far."""
+        return int(self.struct.evaluations)
+
+    def start(self, pose):
+        """Start the Newton iterations of the next call from ``pose`` (no predictor step from the last call)."""
+        self.guess[:] = pose
+        self.struct.primed = 0
+
+    def sampler(self):
+        """The driver's :class:`Sampler`: the task samples' coordinates at the pose found by the same Newton,
+        then the energy (None without the task samples)."""
+        s = self.samples
+        if s is None:
+            return None
+        return Sampler(self.lib.actuated_coordinates, s.dst, s.energy, s.n, self.na, s.pose, s.legs,
+                       coords_p=ctypes.addressof(self.struct))
+
+
+def actuated(newton, p, lim, task, samples, act, nq, tol=1e-13, max_iter=25, cond_limit=1e12):
+    """An :class:`Actuated` right-hand side (None without the C kernels or the driver library)."""
+    lib = library()
+    if lib is None or task is None or newton.address is None:
+        return None
+    return Actuated(lib, newton, p, lim, task, samples, act, nq, tol, max_iter, cond_limit)
+
+
+class _Address:
+    """An address with the ``ctypes.data`` spelling of an array (what :func:`run` reads of a context); ``owner``,
+    if given, is kept alive with it (the structure and the buffers it points to)."""
+
+    def __init__(self, address, owner=None):
         self.ctypes = self
         self.data = address
+        self.owner = owner
 
 
 def tracked(model, indep, dep, p, tol=1e-13, max_iter=25, cond_limit=1e12, multipliers=False):
@@ -343,5 +462,5 @@ def loop_seconds(lib: Driver, rhs_address, ctx, y, reps):
 
 
 __all__ = ["library", "unavailable", "run", "loop_seconds", "sample_kernel", "Sampler", "Driver", "address",
-           "Tracked", "tracked", "Mapped", "mapped",
+           "Tracked", "tracked", "Mapped", "mapped", "Actuated", "actuated",
            "NONFINITE", "SAMPLE_GUARD"]

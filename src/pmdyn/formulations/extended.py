@@ -43,7 +43,7 @@ import numpy as np
 import sympy as sp
 
 from .. import validation as check
-from ..codegen.driver import sample_kernel, tracked
+from ..codegen.driver import actuated, sample_kernel, tracked
 from ..codegen.kernel import generate
 from ..codegen.model import Model
 from ..codegen.reduced import BLOCK_SINGULAR, FORCE_MAP_SINGULAR, GUARD, NOT_SPD, ReducedKernel, generate_reduced
@@ -458,9 +458,18 @@ class ActuatorKinematics:
 
         key = hashlib.sha256(f"{KINEMATICS_VERSION}|{self.model.key}|{spec.task}|{spec.actuated}".encode()).hexdigest()
         kind = self.model.kernel.kind
-        self._kin = generate(key, f"{mech.name}-actuator-kinematics",
-                             [("x", x), ("xd", xd), ("xdd", xdd), ("lim", lim), ("p", mech.parameters)],
-                             lambda: derivation()["outputs"], kind, prologue=lambda: derivation()["prologue"])
+        inputs = [("x", x), ("xd", xd), ("xdd", xdd), ("lim", lim), ("p", mech.parameters)]
+        self._kin = generate(key, f"{mech.name}-actuator-kinematics", inputs, lambda: derivation()["outputs"], kind,
+                             prologue=lambda: derivation()["prologue"])
+        self._parts = {}
+
+        def part(names):
+            # the same derivation with some outputs only: the definitions they do not use are dropped
+            return generate(hashlib.sha256(f"{key}|{'|'.join(names)}".encode()).hexdigest(),
+                            f"{mech.name}-actuator-kinematics-{'-'.join(names)}", inputs,
+                            lambda: [o for o in derivation()["outputs"] if o[0] in names], kind,
+                            prologue=lambda: derivation()["prologue"])
+        self._part = part
         b = self._kin.blocks
         self._b = [b[k] for k in ("a", "ad", "add", "J", "guards")]
         self._cf = None
@@ -475,6 +484,19 @@ class ActuatorKinematics:
         """The generated kernel (:class:`~pmdyn.codegen.kernel.Kernel`): inputs x, xd, xdd, lim, p; outputs
         ``a``, ``ad``, ``add`` (theta and its rates), ``J`` and ``guards`` (e.g. for a compiled controller)."""
         return self._kin
+
+    def part(self, *names):
+        """A kernel of some of :attr:`kernel`'s outputs only (same inputs, the same derivation; generated on first
+        use), e.g. ``part("a", "J", "guards")`` for a Newton iteration on the pose, ``part("add")`` for the
+        accelerations: the definitions that the chosen outputs do not use are dropped."""
+        names = tuple(names)
+        unknown = set(names) - set(self._kin.blocks)
+        if unknown:
+            raise ValueError(f"no output {sorted(unknown)} in the actuator kinematics (outputs: "
+                             f"{list(self._kin.blocks)})")
+        if names not in self._parts:
+            self._parts[names] = self._part(names)
+        return self._parts[names]
 
     def _guard_labels(self):
         if self._guards is None:
@@ -794,7 +816,9 @@ class TaskSpace(Extended):
 class ActuatorSpace(Extended):
     """ECS mapped to actuator space: the state is (theta, thetadot), the actuated coordinates. The dependent
     coordinates are tracked by Newton-Raphson from the last solution (thesis Method 3); :meth:`initial_state`
-    starts the tracker on the closed-form IK branch of a task pose.
+    starts the tracker on the closed-form IK branch of a task pose. That is the numpy path; under GSL's driver
+    the right-hand side runs in C by the per-leg block structure (:attr:`driver_path`): Newton on the pose with
+    the generated actuator kinematics, then the compiled ECS -> task right-hand side.
 
     Examples
     --------
@@ -819,7 +843,7 @@ class ActuatorSpace(Extended):
         that branch."""
         x0, xdot0 = self._initial_arguments(x0, xdot0)
         q = np.asarray(self._closed_form(x0), dtype=float)
-        self._guess = q[self.dep]
+        self._guess, self._pose = q[self.dep], None
         ldot = np.zeros(self.n_indep)
         if xdot0 is not None:
             _, J = self.model.constraints(q, self.p)
@@ -832,7 +856,17 @@ class ActuatorSpace(Extended):
         b = self.model.constraint_kernel.block("J")
         return b.rows, b.cols
 
+    #: the pose a run in C ended at (:meth:`driver_sync`), or None: the tracked coordinates' warm start is its
+    #: closed-form IK (the branch the run followed), taken when the Python path next needs it
+    _pose = None
+
+    def _take_pose(self):
+        if self._pose is not None:
+            q = np.asarray(self._closed_form(self._pose), dtype=float)
+            self._guess, self._pose = q[self.dep], None
+
     def configuration(self, l, t=None):
+        self._take_pose()
         if self._guess is None:
             raise RuntimeError("call initial_state() first: the tracker needs the branch to follow")
         q = np.empty(self.model.n)
@@ -850,42 +884,118 @@ class ActuatorSpace(Extended):
         q[self.dep] = yd
         return q.copy()
 
+    #: the right-hand side that :meth:`driver_rhs` offers GSL's driver: "blocks" (the pose by Newton on the task
+    #: coordinates with the generated actuator kinematics, then the compiled ECS -> task right-hand side:
+    #: :class:`pmdyn.codegen.driver.Actuated`) or "tracked" (Newton over every dependent coordinate with the
+    #: dense constraint Jacobian: :class:`pmdyn.codegen.driver.Tracked`); "blocks" falls back to "tracked" for a
+    #: specification without equal per-leg blocks
+    driver_path = "blocks"
+
     def driver_rhs(self):
-        """(address, context) of the right-hand side in C with the tracking in C too
-        (:class:`pmdyn.codegen.driver.Tracked`, around the model's compiled kernels), or None; the tracker's
-        warm start and the inputs are copied into its context (call after :meth:`initial_state`)."""
+        """(address, context) of the right-hand side in C (see :attr:`driver_path`), or None; the warm start
+        (the pose, or the tracked coordinates) and the inputs are copied into its context (call after
+        :meth:`initial_state`)."""
+        ac = self._actuated()
+        if ac is not None:
+            ac.u[:self.n_inputs] = self._forces
+            if self._pose is not None:
+                ac.start(self._pose)
+            elif self._guess is not None:
+                q = np.zeros(self.model.n)
+                q[self.dep] = self._guess
+                ac.start(q[self.task_index])
+            return ac.rhs_address, ac.ctx
         tr = self._tracked()
         if tr is None:
             return None
         tr.u[:self.n_inputs] = self._forces
+        self._take_pose()
         if self._guess is not None:
             tr.guess[:] = self._guess
         return tr.rhs_address, tr.ctx
 
     def driver_sampler(self):
-        """(sampler, p, lim) of the per-output samples in C (the same tracking, then the energy kernel), or None."""
+        """(sampler, p, lim) of the per-output samples in C (the same pose or tracking, then the energy kernel),
+        or None."""
+        ac = self._actuated()
+        if ac is not None:
+            s = ac.sampler()
+            return None if s is None else (s, self.p, np.zeros(1))
         tr = self._tracked()
         if tr is None:
             return None
         return tr.sampler(self.model.energy_kernel, self.task_index, self.actuated_index), self.p, np.zeros(1)
 
     def driver_sync(self):
-        """Take the C tracker's warm start back (after a run in C: the Python path continues from it)."""
-        if self._c is not None:
-            self._guess = self._c.guess.copy()
+        """Take the C side's warm start back (after a run in C: the Python path continues from it); the pose of
+        the block path gives the tracked coordinates by the closed-form IK (the branch the run followed)."""
+        if self._ac is not None and self.driver_path == "blocks":
+            self._pose = self._ac.guess.copy()   # the tracked coordinates follow when the Python path needs them
+        elif self._c is not None:
+            self._guess, self._pose = self._c.guess.copy(), None
 
     _c = None
+    _ac = None
 
     def _tracked(self):
         if self._c is None and self.model.kernel.kind == "c":
             self._c = tracked(self.model, self.indep, self.dep, self.p, self.tol, self.max_iter, self.cond_limit)
         return self._c
 
+    def _actuated(self):
+        if self.driver_path != "blocks" or self.model.kernel.kind != "c":
+            return None
+        if self._ac is None:
+            task = task_projection(self.model, self.task_index)
+            parts = actuator_parts(self)
+            if not task.solver.batched or parts is None:
+                return None
+            lim = np.asarray(self.spec.limit_values(self.params), dtype=float)
+            key = (self.model.key, self.model.kernel.kind, self.cond_limit, tuple(self.task_index))
+            if key not in _TASK_RHS:             # one loaded kernel; each right-hand side has its own context
+                _TASK_RHS[key] = task_kernel(self.model, task, self.spec.inverse_kinematics, self.spec.limits(),
+                                             self.cond_limit)
+            fast = _TASK_RHS[key]
+            if fast is None:
+                return None
+            samples = task_sampler(self.model, task, self.spec.inverse_kinematics, self.task_index,
+                                   self.actuated_index, self.spec.limits())
+            self._ac = actuated(parts, self.p, lim, fast, samples, self.actuated_index, self.model.n, self.tol,
+                                self.max_iter, self.cond_limit)
+        return self._ac
+
     def jacobian_det(self, l, t=None):
         """det(J_eta,y) at the actuated coordinates l: the quantity the thesis reports at the singular pose."""
         q = self.configuration(l, t)
         _, J = self.model.constraints(q, self.p)
         return float(np.linalg.det(J[:, self.dep]))
+
+
+_PARTS, _PROJECTIONS, _TASK_RHS = {}, {}, {}
+
+
+def task_projection(model: Model, task_index):
+    """The projection of a model onto its task coordinates (its structure only: the block layout that
+    :func:`task_kernel` and :func:`task_sampler` generate for; built once per process and model)."""
+    key = (model.key, tuple(map(int, task_index)))
+    if key not in _PROJECTIONS:
+        mech = model.mechanism
+        b = model.constraint_kernel.block("J")
+        _PROJECTIONS[key] = Projection(mech.n, list(key[1]), b.rows, b.cols, mech.k)
+    return _PROJECTIONS[key]
+
+
+
+def actuator_parts(form: Extended):
+    """The part (a, J, guards) of the generated actuator kinematics of a formulation's model, Newton's kernel on
+    the pose (:meth:`ActuatorKinematics.part`; loaded once per process and model), or None without compiled C
+    kernels or with unequal numbers of task and actuated coordinates."""
+    key = (form.model.key, form.model.kernel.kind, form.spec.task, form.spec.actuated)
+    if key not in _PARTS:
+        kin = form.kinematics
+        newton = kin.part("a", "J", "guards")
+        _PARTS[key] = newton if kin.n_task == kin.n_act and newton.address is not None else None
+    return _PARTS[key]
 
 
 #: the generic formulations by name
