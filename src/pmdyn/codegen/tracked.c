@@ -182,23 +182,45 @@ static void tr_basis(const pmdyn_tracked *m, const double *J, const double *Jyin
         }
 }
 
-/* dy = (xd, xdd) at y = (x, xd) */
-int pmdyn_tracked_rhs(const double *y, double *dy, double *ctx)
+/* Cholesky L L^T of the s x s matrix A in place (lower); returns -1 or the failing column */
+static int tr_cholesky(int s, double *A)
 {
-    pmdyn_tracked *m = (pmdyn_tracked *)ctx;
-    int n = m->n, k = m->k, na = m->na;
-    double q[n], qd[n], J[k * n], Jy[k * k], Jyinv[k * k], S[n * na];
-    int code = tr_configuration(m, y, q, J, Jy, Jyinv);
-    if (code) return code;
-    tr_basis(m, J, Jyinv, S);
-    for (int i = 0; i < n; i++) {
-        double s = 0.0;
-        for (int a = 0; a < na; a++) s += S[i * na + a] * y[na + a];
-        qd[i] = s;
+    for (int j = 0; j < s; j++) {
+        double d = A[j * s + j];
+        for (int l = 0; l < j; l++) d -= A[j * s + l] * A[j * s + l];
+        if (!(d > 0.0)) { A[j * s + j] = d; return j; }   /* the failing pivot, for the caller's info */
+        d = sqrt(d);
+        A[j * s + j] = d;
+        for (int i = j + 1; i < s; i++) {
+            double v = A[i * s + j];
+            for (int l = 0; l < j; l++) v -= A[i * s + l] * A[j * s + l];
+            A[i * s + j] = v / d;
+        }
     }
-    m->dyn(q, qd, m->u, m->p, m->dflat);
-    double M[n * n], f[n], gam[k], c[n];
-    memset(M, 0, sizeof M); memset(f, 0, sizeof f); memset(gam, 0, sizeof gam); memset(c, 0, sizeof c);
+    return -1;
+}
+
+/* x = (L L^T)^-1 b in place */
+static void tr_chol_solve(int s, const double *L, double *x)
+{
+    for (int i = 0; i < s; i++) {
+        double v = x[i];
+        for (int l = 0; l < i; l++) v -= L[i * s + l] * x[l];
+        x[i] = v / L[i * s + i];
+    }
+    for (int i = s - 1; i >= 0; i--) {
+        double v = x[i];
+        for (int l = i + 1; l < s; l++) v -= L[l * s + i] * x[l];
+        x[i] = v / L[i * s + i];
+    }
+}
+
+/* the dense M (both triangles) and f = Q - h - G from the dynamics kernel's stored nonzeros */
+static void tr_assemble(const pmdyn_tracked *m, double *M, double *f)
+{
+    int n = m->n;
+    memset(M, 0, (size_t)n * n * sizeof(double));
+    memset(f, 0, (size_t)n * sizeof(double));
     for (int j = 0; j < m->n_M; j++) {
         double v = m->dflat[m->M_off + j];
         M[m->M_rows[j] * n + m->M_cols[j]] = v;
@@ -207,18 +229,18 @@ int pmdyn_tracked_rhs(const double *y, double *dy, double *ctx)
     for (int j = 0; j < m->n_Q; j++) f[m->Q_rows[j]] += m->dflat[m->Q_off + j];
     for (int j = 0; j < m->n_h; j++) f[m->h_rows[j]] -= m->dflat[m->h_off + j];
     for (int j = 0; j < m->n_G; j++) f[m->G_rows[j]] -= m->dflat[m->G_off + j];
-    for (int j = 0; j < m->n_g; j++) gam[m->g_rows[j]] = m->dflat[m->g_off + j];
-    for (int i = 0; i < k; i++) {       /* c = [0; -J_y^-1 gamma] */
-        double s = 0.0;
-        for (int j = 0; j < k; j++) s += Jyinv[i * k + j] * gam[j];
-        c[m->dep[i]] = -s;
-    }
-    for (int i = 0; i < n; i++) {       /* f -= M c */
+}
+
+/* with qdd = S a + c: f -= M c, then the reduced system A a = b with A = S^T M S, b = S^T f */
+static void tr_project(int n, int na, const double *M, const double *S, const double *c, double *f, double *A,
+                       double *b)
+{
+    for (int i = 0; i < n; i++) {
         double s = 0.0;
         for (int j = 0; j < n; j++) s += M[i * n + j] * c[j];
         f[i] -= s;
     }
-    double MS[n * na], A[na * na], b[na];
+    double MS[n * na];
     for (int i = 0; i < n; i++)
         for (int a = 0; a < na; a++) {
             double s = 0.0;
@@ -235,29 +257,38 @@ int pmdyn_tracked_rhs(const double *y, double *dy, double *ctx)
         for (int i = 0; i < n; i++) s += S[i * na + a] * f[i];
         b[a] = s;
     }
-    for (int j = 0; j < na; j++) {      /* Cholesky A = L L^T (lower triangle in place) */
-        double d = A[j * na + j];
-        for (int l = 0; l < j; l++) d -= A[j * na + l] * A[j * na + l];
-        if (!(d > 0.0)) { m->info[0] = j; m->info[1] = d; return TR_NOT_SPD; }
-        d = sqrt(d);
-        A[j * na + j] = d;
-        for (int i = j + 1; i < na; i++) {
-            double s = A[i * na + j];
-            for (int l = 0; l < j; l++) s -= A[i * na + l] * A[j * na + l];
-            A[i * na + j] = s / d;
-        }
+}
+
+/* dy = (xd, xdd) at y = (x, xd) */
+int pmdyn_tracked_rhs(const double *y, double *dy, double *ctx)
+{
+    pmdyn_tracked *m = (pmdyn_tracked *)ctx;
+    int n = m->n, k = m->k, na = m->na;
+    double q[n], qd[n], J[k * n], Jy[k * k], Jyinv[k * k], S[n * na];
+    int code = tr_configuration(m, y, q, J, Jy, Jyinv);
+    if (code) return code;
+    tr_basis(m, J, Jyinv, S);
+    for (int i = 0; i < n; i++) {
+        double s = 0.0;
+        for (int a = 0; a < na; a++) s += S[i * na + a] * y[na + a];
+        qd[i] = s;
     }
-    double z[na];
-    for (int i = 0; i < na; i++) {
-        double s = b[i];
-        for (int l = 0; l < i; l++) s -= A[i * na + l] * z[l];
-        z[i] = s / A[i * na + i];
+    m->dyn(q, qd, m->u, m->p, m->dflat);
+    double M[n * n], f[n], gam[k], c[n];
+    tr_assemble(m, M, f);
+    memset(gam, 0, sizeof gam); memset(c, 0, sizeof c);
+    for (int j = 0; j < m->n_g; j++) gam[m->g_rows[j]] = m->dflat[m->g_off + j];
+    for (int i = 0; i < k; i++) {       /* c = [0; -J_y^-1 gamma] */
+        double s = 0.0;
+        for (int j = 0; j < k; j++) s += Jyinv[i * k + j] * gam[j];
+        c[m->dep[i]] = -s;
     }
-    for (int i = na - 1; i >= 0; i--) {
-        double s = z[i];
-        for (int l = i + 1; l < na; l++) s -= A[l * na + i] * dy[na + l];
-        dy[na + i] = s / A[i * na + i];
-    }
+    double A[na * na], b[na];
+    tr_project(n, na, M, S, c, f, A, b);
+    int bad = tr_cholesky(na, A);
+    if (bad >= 0) { m->info[0] = bad; m->info[1] = A[bad * na + bad]; return TR_NOT_SPD; }
+    tr_chol_solve(na, A, b);
+    for (int i = 0; i < na; i++) dy[na + i] = b[i];
     for (int i = 0; i < na; i++) dy[i] = y[na + i];
     return 0;
 }
@@ -290,39 +321,6 @@ void pmdyn_tracked_coordinates(const double *x, const double *xd, const double *
 #define TR_M_NOT_SPD 5
 #define TR_A_SINGULAR 6
 
-/* Cholesky L L^T of the s x s matrix A in place (lower); returns -1 or the failing column */
-static int tr_cholesky(int s, double *A)
-{
-    for (int j = 0; j < s; j++) {
-        double d = A[j * s + j];
-        for (int l = 0; l < j; l++) d -= A[j * s + l] * A[j * s + l];
-        if (!(d > 0.0)) return j;
-        d = sqrt(d);
-        A[j * s + j] = d;
-        for (int i = j + 1; i < s; i++) {
-            double v = A[i * s + j];
-            for (int l = 0; l < j; l++) v -= A[i * s + l] * A[j * s + l];
-            A[i * s + j] = v / d;
-        }
-    }
-    return -1;
-}
-
-/* x = (L L^T)^-1 b in place */
-static void tr_chol_solve(int s, const double *L, double *x)
-{
-    for (int i = 0; i < s; i++) {
-        double v = x[i];
-        for (int l = 0; l < i; l++) v -= L[i * s + l] * x[l];
-        x[i] = v / L[i * s + i];
-    }
-    for (int i = s - 1; i >= 0; i--) {
-        double v = x[i];
-        for (int l = i + 1; l < s; l++) v -= L[l * s + i] * x[l];
-        x[i] = v / L[i * s + i];
-    }
-}
-
 int pmdyn_multipliers_rhs(const double *y, double *dy, double *ctx)
 {
     pmdyn_tracked *m = (pmdyn_tracked *)ctx;
@@ -332,15 +330,8 @@ int pmdyn_multipliers_rhs(const double *y, double *dy, double *ctx)
     tr_constraints(m, q, eta, J);
     m->dyn(q, qd, m->u, m->p, m->dflat);
     double M[n * n], f[n], gam[k + 1];
-    memset(M, 0, sizeof M); memset(f, 0, sizeof f); memset(gam, 0, sizeof gam);
-    for (int j = 0; j < m->n_M; j++) {
-        double v = m->dflat[m->M_off + j];
-        M[m->M_rows[j] * n + m->M_cols[j]] = v;
-        M[m->M_cols[j] * n + m->M_rows[j]] = v;
-    }
-    for (int j = 0; j < m->n_Q; j++) f[m->Q_rows[j]] += m->dflat[m->Q_off + j];
-    for (int j = 0; j < m->n_h; j++) f[m->h_rows[j]] -= m->dflat[m->h_off + j];
-    for (int j = 0; j < m->n_G; j++) f[m->G_rows[j]] -= m->dflat[m->G_off + j];
+    tr_assemble(m, M, f);
+    memset(gam, 0, sizeof gam);
     for (int j = 0; j < m->n_g; j++) gam[m->g_rows[j]] = m->dflat[m->g_off + j];
     int bad = tr_cholesky(n, M);
     if (bad >= 0) { m->info[0] = bad; return TR_M_NOT_SPD; }
@@ -433,38 +424,9 @@ int pmdyn_mapped_rhs(const double *y, double *dy, double *ctx)
         qd[i] = s;
     }
     m->dyn(q, qd, m->u, m->p, m->dflat);
-    double M[n * n], f[n];
-    memset(M, 0, sizeof M); memset(f, 0, sizeof f);
-    for (int j = 0; j < m->n_M; j++) {
-        double v = m->dflat[m->M_off + j];
-        M[m->M_rows[j] * n + m->M_cols[j]] = v;
-        M[m->M_cols[j] * n + m->M_rows[j]] = v;
-    }
-    for (int j = 0; j < m->n_Q; j++) f[m->Q_rows[j]] += m->dflat[m->Q_off + j];
-    for (int j = 0; j < m->n_h; j++) f[m->h_rows[j]] -= m->dflat[m->h_off + j];
-    for (int j = 0; j < m->n_G; j++) f[m->G_rows[j]] -= m->dflat[m->G_off + j];
-    for (int i = 0; i < n; i++) {       /* f -= M c */
-        double s = 0.0;
-        for (int j = 0; j < n; j++) s += M[i * n + j] * c[j];
-        f[i] -= s;
-    }
-    double MS[n * na], A[na * na], b[na];
-    for (int i = 0; i < n; i++)
-        for (int a = 0; a < na; a++) {
-            double s = 0.0;
-            for (int j = 0; j < n; j++) s += M[i * n + j] * S[j * na + a];
-            MS[i * na + a] = s;
-        }
-    for (int a = 0; a < na; a++) {
-        for (int bb = a; bb < na; bb++) {
-            double s = 0.0;
-            for (int i = 0; i < n; i++) s += S[i * na + a] * MS[i * na + bb];
-            A[a * na + bb] = s; A[bb * na + a] = s;
-        }
-        double s = 0.0;
-        for (int i = 0; i < n; i++) s += S[i * na + a] * f[i];
-        b[a] = s;
-    }
+    double M[n * n], f[n], A[na * na], b[na];
+    tr_assemble(m, M, f);
+    tr_project(n, na, M, S, c, f, A, b);
     int bad = tr_cholesky(na, A);
     if (bad >= 0) { m->info[0] = bad; return TR_NOT_SPD; }
     tr_chol_solve(na, A, b);
