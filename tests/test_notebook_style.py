@@ -74,10 +74,25 @@ def hidden(cell: dict) -> bool:
 GLUE_CALL = re.compile(r"(?<![\w.])glue\(")
 
 
+def glue_wrappers(nb: dict) -> set[str]:
+    """names of the notebook's own functions that glue (e.g. ``put``/``gl``): calling them is glue too"""
+    names, changed = {"glue"}, True
+    while changed:            # a wrapper of a wrapper counts as well
+        changed = False
+        for _, _, src in code_cells(nb):
+            for m in re.finditer(r"^def (\w+)\(.*?(?=^\S|\Z)", src, re.M | re.S):
+                if m.group(1) not in names and any(re.search(rf"(?<![\w.]){n}\(", m.group(0)[4:]) for n in names):
+                    names.add(m.group(1))
+                    changed = True
+    return names
+
+
 def visible_glue(nb: dict) -> list[str]:
-    """cells (index and id) that call glue( without being hidden"""
+    """cells (index and id) that call glue( or one of the notebook's glue wrappers without being hidden"""
+    call = re.compile(r"(?<![\w.])(?:" + "|".join(sorted(glue_wrappers(nb))) + r")\(")
     return [f"cell {k} ({cell.get('id')})" for k, cell, src in code_cells(nb)
-            if GLUE_CALL.search(src) and not hidden(cell)]
+            if not hidden(cell) and any(call.search(line) and not line.lstrip().startswith(("def ", "#"))
+                                        for line in src.splitlines())]
 
 
 def long_cells(nb: dict, limit: int = MAX_LINES) -> list[str]:
@@ -218,8 +233,10 @@ def test_the_checks_catch_what_they_should():
     nb = fake([("code", "x = 1\nglue('x', Markdown(f'{x}'), display=False)\n", []),
                ("code", "glue('x', Markdown('1'), display=False)\n", ["remove-input"]),
                ("code", "\n".join(f"y{k} = {k}" for k in range(MAX_LINES + 1)), []),
-               ("code", "def gl(n, v):\n    glue(n, v)\n", ["hide-input"])])
-    assert visible_glue(nb) == ["cell 0 (c0)", "cell 3 (c3)"]
+               ("code", "def gl(n, v):\n    glue(n, v)\n", ["hide-input"]),
+               ("code", "def put(n, v):\n    gl(n, f'{v}')\n", ["remove-input"]),
+               ("code", "x = 2\nput('x', x)\n", [])])
+    assert visible_glue(nb) == ["cell 0 (c0)", "cell 3 (c3)", "cell 5 (c5)"]
     assert long_cells(nb) == [f"cell 2 (c2): {MAX_LINES + 1} lines"]
     nb["cells"][2]["metadata"]["mystnb"] = {"figure": {"name": "fig-x", "caption": "x"}}
     assert figure_cells(nb) == ["fig-x on cell 2 (c2), which draws no figure"]
