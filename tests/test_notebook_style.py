@@ -95,6 +95,13 @@ def visible_glue(nb: dict) -> list[str]:
                                         for line in src.splitlines())]
 
 
+def hidden_results(nb: dict) -> list[str]:
+    """hidden cells that print or return a value: nbval compares it, a reader never sees it, and a float's
+    last digits differ between machines (assign the last call: `_ = put(...)`; nbval ignores a trailing ';')"""
+    return [f"cell {k} ({cell.get('id')})" for k, cell, _ in code_cells(nb)
+            if hidden(cell) and any(o.get("output_type") in ("execute_result", "stream") for o in cell.get("outputs", []))]
+
+
 def long_cells(nb: dict, limit: int = MAX_LINES) -> list[str]:
     return [f"cell {k} ({cell.get('id')}): {len(src.splitlines())} lines" for k, cell, src in code_cells(nb)
             if len(src.splitlines()) > limit]
@@ -173,6 +180,12 @@ def test_glue_only_in_hidden_cells(stem):
 
 
 @pytest.mark.parametrize("stem", notebooks())
+def test_hidden_cells_show_nothing(stem):
+    bad = hidden_results(notebook(stem))
+    assert not bad, f"{stem}: hidden cells with a printed or returned value (assign the last call: _ = ...): {bad}"
+
+
+@pytest.mark.parametrize("stem", notebooks())
 def test_code_cells_are_short(stem):
     bad = long_cells(notebook(stem))
     if bad and (stem, "long") in PENDING:
@@ -238,6 +251,10 @@ def test_the_checks_catch_what_they_should():
                ("code", "x = 2\nput('x', x)\n", [])])
     assert visible_glue(nb) == ["cell 0 (c0)", "cell 3 (c3)", "cell 5 (c5)"]
     assert long_cells(nb) == [f"cell 2 (c2): {MAX_LINES + 1} lines"]
+    shown = fake([("code", "put('x', 1.5)\n", ["remove-input"]), ("code", "put('x', 1.5);\n", ["remove-input"])])
+    shown["cells"][0]["outputs"] = [{"output_type": "execute_result", "data": {"text/plain": "1.5"}}]
+    shown["cells"][1]["outputs"] = []
+    assert hidden_results(shown) == ["cell 0 (c0)"]
     nb["cells"][2]["metadata"]["mystnb"] = {"figure": {"name": "fig-x", "caption": "x"}}
     assert figure_cells(nb) == ["fig-x on cell 2 (c2), which draws no figure"]
     assert typed_numbers("The platform falls 0.47 m in 0.3 s.") != []
