@@ -24,7 +24,7 @@ Per program:
 
 Every pmdyn side runs compiled: GSL's own rkf45 driver in C around the formulation's compiled right-hand side,
 the outputs sampled in C (:mod:`pmdyn.simulation.compiled`). ``simulate`` has no option for the companion's
-6-RSS coupler: that row calls the same driver on :class:`pmdyn.formulations.six_rss.SixRSSTask`. Its C++ uses the companion's
+6-RSS coupler: that row calls the same driver on :class:`pmdyn.mechanisms.six_rss.specification.SixRSSTask`. Its C++ uses the companion's
 coupler angular velocity, pmdyn's default the consistent one (conventions, 6-RSS): the ratio is taken with
 ``coupler="companion"`` (the C++'s model, compiled; the same problem), the consistent model is timed beside it.
 """
@@ -279,7 +279,7 @@ def pmdyn_call(key: str, s: dict):
                 return exc.partial
         return call
 
-    from pmdyn.formulations.six_rss import SixRSSTask
+    from pmdyn.mechanisms.six_rss.specification import SixRSSTask
     from pmdyn.simulation import compiled
     from pmdyn.simulation.integrators import integrate
     from pmdyn.simulation.simulate import Trajectory, _sample
@@ -309,8 +309,8 @@ def pmdyn_call(key: str, s: dict):
 
 def configuration_rates(s):
     """The task-space rates whose leg rates are the configuration program's initial ones (leg 1 at 0.1 m/s)."""
-    from pmdyn.kinematics.srspm import leg_jacobian
-    from pmdyn.mechanisms.srspm_parameters import SRSPMParameters
+    from pmdyn.mechanisms.srspm.kinematics import leg_jacobian
+    from pmdyn.mechanisms.srspm.parameters import SRSPMParameters
 
     ldot = np.asarray(s["y0"][18 + 12:18 + 18])
     return np.linalg.solve(leg_jacobian(SRSPMParameters.thesis(), np.asarray(X0)), ldot)
@@ -427,7 +427,7 @@ def rhs_limit(quick: bool, simulate_ms: float | None = None) -> dict:
     cached reduced kernel, the trajectory's own states in turn), times the call count of the run."""
     import pmdyn
     from pmdyn.codegen.kernel import compiler
-    from pmdyn.formulations.srspm import ExtendedTask
+    from pmdyn.mechanisms.srspm.specification import ExtendedTask
 
     cc = compiler()
     form = ExtendedTask()

@@ -126,7 +126,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer repeats, a 20-run sweep")
     args = ap.parse_args(argv)
-    from pmdyn.formulations.srspm import ExtendedTask
+    from pmdyn.mechanisms.srspm.specification import ExtendedTask
     task = ExtendedTask()
     out = dict(machine=dict(platform=platform.platform(), processor=platform.processor() or platform.machine(),
                             cpus=os.cpu_count(), python=sys.version.split()[0]), load_before=load(), quick=args.quick)

@@ -10,7 +10,7 @@ Prints and writes benchmarks/peers.json:
   rtol = atol = 1e-6, and the loosest RKF45 tolerance reaching 1e-7) against Pinocchio (fixed-step RK4 with
   the largest step reaching the same pose deviation), each with its pose deviation from pmdyn's DOP853
   1e-12 reference and its loop-closure violation;
-* MuJoCo (pmdyn.peers.mujoco_srspm: soft equality loops, RK4, Newton solver): the time of one ``mj_step``
+* MuJoCo (pmdyn.mechanisms.srspm.mujoco: soft equality loops, RK4, Newton solver): the time of one ``mj_step``
   (four forward evaluations) and of one ``mj_forward``, the 1 s free fall at dt = 2e-4, 1e-4, 5e-5 (stepping
   loop only, and the whole call with its outputs) with its pose deviation and loop-closure violation, and the
   equal-accuracy ratio "pmdyn 1 s run time / MuJoCo 1 s run time", pmdyn at the loosest RKF45 tolerance
@@ -58,8 +58,8 @@ def main(argv=None):
 
     import pmdyn
     from pmdyn.errors import SimulationError
-    from pmdyn.peers import mujoco_srspm as ms
-    from pmdyn.peers import pinocchio_srspm as ps
+    from pmdyn.mechanisms.srspm import mujoco as ms
+    from pmdyn.mechanisms.srspm import pinocchio as ps
     from pmdyn.simulation import make_formulation
 
     peer = ps.build()

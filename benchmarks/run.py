@@ -44,8 +44,8 @@ def kernel_rows(quick):
     from pmdyn.codegen.model import Model
     from pmdyn.formulations import Projection, multipliers, solve_spd
     from pmdyn.mechanisms.chains import double_pendulum, four_bar, spatial_chain
-    from pmdyn.mechanisms.srspm import extended_mechanism, parameter_values
-    from pmdyn.mechanisms.srspm_parameters import SRSPMParameters
+    from pmdyn.mechanisms.srspm.description import extended_mechanism, parameter_values
+    from pmdyn.mechanisms.srspm.parameters import SRSPMParameters
 
     builders = {"double pendulum": double_pendulum, "four-bar": four_bar, "spatial chain": spatial_chain,
                 "SRSPM extended space": lambda: (extended_mechanism(), parameter_values(SRSPMParameters.thesis()))}
@@ -93,7 +93,7 @@ KHALIL_GUEGAN_OPS = 659 + 299 + 631 + 489
 
 def compiled_rows(quick):
     """ECS -> task space: the compiled right-hand side and inverse dynamics against the numpy path."""
-    from pmdyn.formulations.srspm import ExtendedTask
+    from pmdyn.mechanisms.srspm.specification import ExtendedTask
     from pmdyn.simulation.integrators import integrate
 
     fast, slow = ExtendedTask(), ExtendedTask(compiled=False)

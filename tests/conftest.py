@@ -85,27 +85,27 @@ def shared_derivations():
 
 
 def _build_srspm_ecs():
-    from pmdyn.formulations.srspm import ExtendedTask
+    from pmdyn.mechanisms.srspm.specification import ExtendedTask
 
     ExtendedTask()
 
 
 def _build_twist_inverse():
-    from pmdyn.formulations.inverse_ne import TwistInverse
-    from pmdyn.formulations.srspm import ExtendedTask
+    from pmdyn.mechanisms.srspm.inverse_ne import TwistInverse
+    from pmdyn.mechanisms.srspm.specification import ExtendedTask
 
     TwistInverse(ExtendedTask(compiled=False))
 
 
 def _build_srspm_configuration():
-    from pmdyn.formulations.srspm_classical import configuration_model
+    from pmdyn.mechanisms.srspm.classical import configuration_model
 
     configuration_model()
 
 
 def _build_six_rss():
-    from pmdyn.formulations.six_rss import SixRSSTask
-    from pmdyn.mechanisms.six_rss import SixRSSParameters
+    from pmdyn.mechanisms.six_rss.specification import SixRSSTask
+    from pmdyn.mechanisms.six_rss.description import SixRSSParameters
 
     task = SixRSSTask(SixRSSParameters.thesis())
     SixRSSTask(task.params, compiled=False, coupler="companion")
@@ -250,8 +250,8 @@ def require_peer(module, label, pypi):
 
 def random_peer_states(n, seed):
     """Random consistent (pose, rate) pairs around the home pose (pose via pmdyn's IK must exist)."""
-    from pmdyn.kinematics.srspm import ik
-    from pmdyn.mechanisms.srspm_parameters import SRSPMParameters
+    from pmdyn.mechanisms.srspm.kinematics import ik
+    from pmdyn.mechanisms.srspm.parameters import SRSPMParameters
 
     rng = np.random.default_rng(seed)
     P = SRSPMParameters.thesis()

@@ -10,7 +10,7 @@ import numpy as np
 
 from pmdyn.errors import ParameterError
 from pmdyn.kinematics.rotations import cayley, cayley_rate_world
-from pmdyn.kinematics.srspm import MIN_LEG_LENGTH, leg_jacobian
+from pmdyn.mechanisms.srspm.kinematics import MIN_LEG_LENGTH, leg_jacobian
 
 
 def _cross(a, b):
@@ -24,8 +24,8 @@ def leg_kinematics(params, x, xdot, xddot=None):
     """The SRSPM's leg lengths and their rates at one pose: ``(l, ldot, lddot, J)`` with ``J = dl/dx`` (6, 6),
     written out by hand (see the module docstring).
 
-    The leg-length rows of :func:`~pmdyn.kinematics.srspm.ik`, :func:`~pmdyn.kinematics.srspm.ik_velocity`,
-    :func:`~pmdyn.kinematics.srspm.ik_acceleration` and :func:`~pmdyn.kinematics.srspm.leg_jacobian` in one
+    The leg-length rows of :func:`~pmdyn.mechanisms.srspm.kinematics.ik`, :func:`~pmdyn.mechanisms.srspm.kinematics.ik_velocity`,
+    :func:`~pmdyn.mechanisms.srspm.kinematics.ik_acceleration` and :func:`~pmdyn.mechanisms.srspm.kinematics.leg_jacobian` in one
     pass (the tests compare them). ``xddot=None`` gives ``lddot = Jdot xdot``. A leg that is too short or
     outside the stroke raises the kinematics module's :class:`~pmdyn.errors.KinematicsError`.
     """

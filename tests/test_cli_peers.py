@@ -2,7 +2,7 @@
 
 The command line is run in-process (:func:`pmdyn.cli.main`) and writes its CSV; the columns read back (the
 model's own task and actuator names) are compared with a closed-loop Pinocchio run of the same mechanism
-(:mod:`pmdyn.peers.pinocchio_six_rss`, :mod:`pmdyn.peers.pinocchio_three_rpr`: rigid-body trees closed by
+(:mod:`pmdyn.mechanisms.six_rss.pinocchio`, :mod:`pmdyn.mechanisms.three_rpr.pinocchio`: rigid-body trees closed by
 loop-joint constraints, sharing none of pmdyn's derivation). pmdyn runs DOP853 at rtol = atol = 1e-12; the peer
 runs RK4 at dt = 1 ms, whose own error is what the differences measure (RK4 at 2 ms is >= 8x worse in
 tests/test_six_rss_peers.py). A free fall and a forced run (constant inputs, ``--inputs``) per model.
@@ -26,7 +26,8 @@ from pmdyn.simulation import read_csv
 
 require_peer("pinocchio", "Pinocchio", "pin")
 
-from pmdyn.peers import pinocchio_six_rss as ps, pinocchio_three_rpr as pr  # noqa: E402
+from pmdyn.mechanisms.six_rss import pinocchio as ps  # noqa: E402
+from pmdyn.mechanisms.three_rpr import pinocchio as pr  # noqa: E402
 
 ISSUE_TOL = 1e-7
 TOL = 1e-9

@@ -9,8 +9,8 @@ from pmdyn.control import ComputedTorque, circle, error_ode_solution, lissajous,
 from hand_kinematics import leg_kinematics
 from pmdyn.control.tracking import KP, KV
 from pmdyn.errors import KinematicsError, ParameterError, SingularityError
-from pmdyn.formulations.srspm import ExtendedTask
-from pmdyn.kinematics.srspm import ik, ik_acceleration, ik_velocity, leg_jacobian
+from pmdyn.mechanisms.srspm.specification import ExtendedTask
+from pmdyn.mechanisms.srspm.kinematics import ik, ik_acceleration, ik_velocity, leg_jacobian
 
 
 @pytest.fixture(scope="module")

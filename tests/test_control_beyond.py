@@ -7,8 +7,8 @@ from pmdyn.control import (ComputedTorque, ModelPredictive, OperationalSpace, ci
                            rectangle, run_loop, simulate_tracking, summary, task_model)
 from pmdyn.control.loop import FORCE_LIMIT, NOMINAL_PEAK, nominal_peak
 from pmdyn.errors import ParameterError
-from pmdyn.formulations.srspm import ExtendedTask
-from pmdyn.mechanisms.srspm_parameters import SRSPMParameters
+from pmdyn.mechanisms.srspm.specification import ExtendedTask
+from pmdyn.mechanisms.srspm.parameters import SRSPMParameters
 
 
 @pytest.fixture(scope="module")
@@ -150,7 +150,7 @@ def test_default_force_limit_is_computed(task):
 
 def test_six_rss_osc_error_ode_and_mpc_limits():
     """The same controllers on the 6-RSS (any TaskSpace): OSC follows the error ODE; MPC keeps its torque limits."""
-    from pmdyn.formulations.six_rss import SixRSSTask
+    from pmdyn.mechanisms.six_rss.specification import SixRSSTask
     task = SixRSSTask()
     ref = circle(radius=0.05, height=0.35)
     x_r, xd_r, _ = ref(0.0)

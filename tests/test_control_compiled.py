@@ -12,8 +12,8 @@ from pmdyn.control.compiled import compile_law, model_side
 from pmdyn.control.tracking import task_trajectory
 from pmdyn.errors import KinematicsError, ParameterError, SingularityError
 from pmdyn.formulations.extended import TaskSpace
-from pmdyn.formulations.six_rss import SixRSSTask
-from pmdyn.formulations.srspm import ExtendedTask
+from pmdyn.mechanisms.six_rss.specification import SixRSSTask
+from pmdyn.mechanisms.srspm.specification import ExtendedTask
 
 pytestmark = pytest.mark.skipif(compiler() is None, reason="needs a C compiler")
 

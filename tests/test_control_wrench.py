@@ -5,7 +5,7 @@ import pytest
 
 from pmdyn.control.wrench import conditioning, jacobians, wrench_matrices
 from pmdyn.errors import KinematicsError, SingularityError
-from pmdyn.formulations.srspm import ExtendedTask
+from pmdyn.mechanisms.srspm.specification import ExtendedTask
 
 
 @pytest.fixture(scope="module")

@@ -28,8 +28,8 @@ def _module_name(path):
 MODULES = sorted(_module_name(p) for p in SRC.rglob("*.py") if ">>> " in p.read_text(encoding="utf-8"))
 
 #: modules that must carry examples (the user-facing ones)
-REQUIRED = ["pmdyn", "pmdyn.data", "pmdyn.validation", "pmdyn.formulations.extended", "pmdyn.formulations.srspm",
-            "pmdyn.formulations.six_rss", "pmdyn.simulation.simulate", "pmdyn.control.tracking", "pmdyn.numerics",
+REQUIRED = ["pmdyn", "pmdyn.data", "pmdyn.validation", "pmdyn.formulations.extended", "pmdyn.mechanisms.srspm.specification",
+            "pmdyn.mechanisms.six_rss.specification", "pmdyn.simulation.simulate", "pmdyn.control.tracking", "pmdyn.numerics",
             "pmdyn.ode", "pmdyn.viz.mechanism", "pmdyn.control.operational", "pmdyn.control.loop",
             "pmdyn.control.mpc", "pmdyn.control.wrench", "pmdyn.control.study", "pmdyn.peers.common"]
 

@@ -13,10 +13,10 @@ from hand_kinematics import leg_kinematics
 from pmdyn.errors import KinematicsError, ParameterError
 from pmdyn.formulations.extended import (ActuatorKinematics, ActuatorSpace, Specification, TaskSpace, models,
                                          register, specification)
-from pmdyn.formulations.six_rss import SixRSSTask
-from pmdyn.formulations.srspm import SPEC as SRSPM, ExtendedTask
-from pmdyn.kinematics.srspm import ik
-from pmdyn.mechanisms import six_rss
+from pmdyn.mechanisms.six_rss.specification import SixRSSTask
+from pmdyn.mechanisms.srspm.specification import SPEC as SRSPM, ExtendedTask
+from pmdyn.mechanisms.srspm.kinematics import ik
+from pmdyn.mechanisms.six_rss import description as six_rss
 from pmdyn.simulation import make_formulation, read_csv, simulate
 
 SIX_RSS_HOME = np.array([0, 0, 0.3, 0, 0, 0.0])
@@ -295,9 +295,9 @@ def test_a_third_mechanism_runs_through_every_layer(two_rpr, tmp_path):
 def test_a_formulation_written_against_the_older_extended_task_still_works():
     # the pre-generic pattern (the old SixRSSTask): subclass ExtendedTask and set params, model, p, projection,
     # cond_limit, _forces and fast in its own constructor
-    from pmdyn.formulations import six_rss as fs
+    from pmdyn.mechanisms.six_rss import specification as fs
     from pmdyn.formulations.constrained import COND_LIMIT, Projection
-    from pmdyn.mechanisms.six_rss import SixRSSParameters, parameter_values
+    from pmdyn.mechanisms.six_rss.description import SixRSSParameters, parameter_values
 
     class Old(ExtendedTask):
         indep = list(range(6))

@@ -35,8 +35,8 @@ from pmdyn.control.tracking import ComputedTorque, circle, simulate_tracking
 from pmdyn.errors import (CacheError, InputError, IntegrationError, Interrupted, KinematicsError, ParameterError,
                           PmdynError, PmdynWarning, PoseError, SimulationError)
 from pmdyn.files import check_output, write_atomic
-from pmdyn.formulations.srspm import ExtendedTask
-from pmdyn.kinematics.srspm import ik, ik_acceleration, ik_velocity, leg_jacobian
+from pmdyn.mechanisms.srspm.specification import ExtendedTask
+from pmdyn.mechanisms.srspm.kinematics import ik, ik_acceleration, ik_velocity, leg_jacobian
 from pmdyn.simulation import integrators
 from pmdyn.simulation.integrators import dop853, integrate, rkf45
 from pmdyn.simulation.simulate import Trajectory, make_formulation, read_csv
@@ -406,7 +406,7 @@ def test_api_interrupt_keeps_the_partial_trajectory(monkeypatch):
 def test_a_failing_compiler_for_the_reduced_rhs_falls_back_to_the_numpy_path(task, monkeypatch):
     from pmdyn.codegen import kernel, reduced
     from pmdyn.errors import CompilerError
-    from pmdyn.formulations.srspm import reduced_task_kernel
+    from pmdyn.mechanisms.srspm.specification import reduced_task_kernel
 
     def failing(*args, **kwargs):
         raise CompilerError("compiling the reduced right-hand side failed (cc exit status 1):\ncc: internal error")

@@ -4,8 +4,8 @@ the ECS -> task-space inverse dynamics of ExtendedTask (its numpy path), and aga
 import numpy as np
 import pytest
 
-from pmdyn.formulations.inverse_ne import TwistInverse
-from pmdyn.formulations.srspm import ExtendedTask
+from pmdyn.mechanisms.srspm.inverse_ne import TwistInverse
+from pmdyn.mechanisms.srspm.specification import ExtendedTask
 
 
 @pytest.fixture(scope="module")

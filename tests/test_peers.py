@@ -13,13 +13,13 @@ import pytest
 from conftest import PEER_FORCES, PEER_X0, random_peer_states, require_peer
 
 import pmdyn
-from pmdyn.mechanisms.srspm_parameters import SRSPMParameters
+from pmdyn.mechanisms.srspm.parameters import SRSPMParameters
 from pmdyn.simulation import make_formulation
 from pmdyn.simulation.integrators import integrate
 
 pinocchio = require_peer("pinocchio", "Pinocchio", "pin")
 
-from pmdyn.peers import pinocchio_srspm as ps  # noqa: E402
+from pmdyn.mechanisms.srspm import pinocchio as ps  # noqa: E402
 
 X0 = PEER_X0
 #: constant leg forces (N) of the forced run: asymmetric, so the platform translates and rotates
@@ -78,7 +78,7 @@ def test_accelerations_match(peer, task, forced):
         worst = max(worst, err)
         assert err < 1e-9, (x, xd, f, xdd, xdd_pin)
         # and the leg accelerations agree with pmdyn's second-order IK
-        from pmdyn.kinematics.srspm import ik_acceleration
+        from pmdyn.mechanisms.srspm.kinematics import ik_acceleration
         ldd, phidd, psidd = ik_acceleration(peer.params, x, xd, xdd)
         assert np.allclose(a[peer.v_l], ldd, rtol=1e-9, atol=1e-9 * np.max(np.abs(ldd)))
         assert np.allclose(a[peer.v_phi], phidd, rtol=1e-9, atol=1e-9 * np.max(np.abs(phidd)))

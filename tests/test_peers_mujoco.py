@@ -4,7 +4,7 @@ MuJoCo is an optional extra (``pip install -e '.[peers]'``; PyPI name ``mujoco``
 skipped with the reason; with ``PMDYN_REQUIRE_PEERS=1`` (CI) a missing peer is a failure instead.
 
 MuJoCo's loop closures are *soft* equality constraints, so agreement is limited by their compliance, not
-by the integrator: see :mod:`pmdyn.peers.mujoco_srspm` and the tolerances below.
+by the integrator: see :mod:`pmdyn.mechanisms.srspm.mujoco` and the tolerances below.
 """
 
 from __future__ import annotations
@@ -17,14 +17,14 @@ from conftest import PEER_FORCES, PEER_X0, random_peer_states, require_peer
 
 import pmdyn
 from pmdyn.kinematics.rotations import cayley, omega_world
-from pmdyn.kinematics.srspm import ik, ik_velocity
-from pmdyn.mechanisms.srspm_parameters import SRSPMParameters
+from pmdyn.mechanisms.srspm.kinematics import ik, ik_velocity
+from pmdyn.mechanisms.srspm.parameters import SRSPMParameters
 from pmdyn.simulation import make_formulation
 from pmdyn.simulation.integrators import integrate
 
 mujoco = require_peer("mujoco", "MuJoCo", "mujoco")
 
-from pmdyn.peers import mujoco_srspm as ms  # noqa: E402
+from pmdyn.mechanisms.srspm import mujoco as ms  # noqa: E402
 
 X0 = PEER_X0
 #: constant leg forces (N) of the forced run (as in test_peers.py): the platform translates and rotates

@@ -10,11 +10,11 @@ import sympy as sp
 
 from pmdyn.codegen.kernel import compiler
 from pmdyn.errors import KinematicsError, ParameterError
-from pmdyn.formulations.srspm import ExtendedTask
-from pmdyn.kinematics.srspm import ik
+from pmdyn.mechanisms.srspm.specification import ExtendedTask
+from pmdyn.mechanisms.srspm.kinematics import ik
 from pmdyn.mechanisms.chains import four_bar
-from pmdyn.mechanisms.srspm import extended_mechanism, inverse_kinematics, parameter_values
-from pmdyn.mechanisms.srspm_parameters import SRSPMParameters
+from pmdyn.mechanisms.srspm.description import extended_mechanism, inverse_kinematics, parameter_values
+from pmdyn.mechanisms.srspm.parameters import SRSPMParameters
 from pmdyn.symbolic.lagrange import acceleration_bias
 
 needs_cc = pytest.mark.skipif(compiler() is None, reason="no C compiler: the compiled path is not built")

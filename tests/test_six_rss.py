@@ -5,8 +5,8 @@ import pytest
 import sympy as sp
 
 from pmdyn.errors import KinematicsError
-from pmdyn.formulations.six_rss import SixRSSTask, heave_profile, heave_torques
-from pmdyn.mechanisms.six_rss import (SixRSSParameters, extended_mechanism, ik, inverse_kinematics,
+from pmdyn.mechanisms.six_rss.specification import SixRSSTask, heave_profile, heave_torques
+from pmdyn.mechanisms.six_rss.description import (SixRSSParameters, extended_mechanism, ik, inverse_kinematics,
                                       parameter_values)
 from pmdyn.simulation.integrators import integrate
 

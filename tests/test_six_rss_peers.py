@@ -1,6 +1,6 @@
 """Cross-validation of the 6-RSS dynamics against Pinocchio (issue 14 point 3; conventions §8 item 13).
 
-The peer (:mod:`pmdyn.peers.pinocchio_six_rss`) builds the 6-RSS as a closed-loop rigid-body system with the
+The peer (:mod:`pmdyn.mechanisms.six_rss.pinocchio`) builds the 6-RSS as a closed-loop rigid-body system with the
 coupler turning with its world-axes angles R_y(phi) R_x(psi), and closes the 12 loop joints with exact
 acceleration constraints. pmdyn's consistent coupler model must agree with it to round-off in the
 accelerations and to the RK4 error in 1 s-scale runs; the companion's coupler (``coupler="companion"``) must
@@ -14,13 +14,13 @@ import numpy as np
 import pytest
 from conftest import require_peer
 
-from pmdyn.formulations.six_rss import SixRSSTask, heave_profile
-from pmdyn.mechanisms.six_rss import SixRSSParameters, ik
+from pmdyn.mechanisms.six_rss.specification import SixRSSTask, heave_profile
+from pmdyn.mechanisms.six_rss.description import SixRSSParameters, ik
 from pmdyn.simulation.integrators import integrate
 
 pin = require_peer("pinocchio", "Pinocchio", "pin")
 
-from pmdyn.peers import pinocchio_six_rss as ps  # noqa: E402
+from pmdyn.mechanisms.six_rss import pinocchio as ps  # noqa: E402
 
 #: the companion's free-fall start (conventions §5)
 X_FALL = np.array([0.0, 0.0, 1.1, 0.0, 0.0, 0.0])

@@ -1,12 +1,12 @@
-"""The 6-RSS scene (pmdyn.viz.six_rss): every body where the model puts it, the loops closed in the drawing."""
+"""The 6-RSS scene (pmdyn.mechanisms.six_rss.viz): every body where the model puts it, the loops closed in the drawing."""
 
 import numpy as np
 import pytest
 
 from pmdyn.errors import KinematicsError
 from pmdyn.kinematics.rotations import cayley
-from pmdyn.mechanisms.six_rss import SixRSSParameters
-from pmdyn.viz.six_rss import six_rss_frames, six_rss_scene
+from pmdyn.mechanisms.six_rss.description import SixRSSParameters
+from pmdyn.mechanisms.six_rss.viz import six_rss_frames, six_rss_scene
 
 
 @pytest.fixture(scope="module")

@@ -13,13 +13,13 @@ import sympy as sp
 
 import pmdyn
 from pmdyn.errors import ParameterError, SimulationError, SingularityError
-from pmdyn.formulations import srspm as ecs
-from pmdyn.formulations.srspm_classical import CLASSICAL, Actuator, Configuration, Task, configuration_model
+from pmdyn.mechanisms.srspm import specification as ecs
+from pmdyn.mechanisms.srspm.classical import CLASSICAL, Actuator, Configuration, Task, configuration_model
 from pmdyn.kinematics.rotations import cayley, rot_z
-from pmdyn.kinematics.srspm import ik, ik_acceleration, ik_jacobian, ik_velocity
-from pmdyn.mechanisms.srspm import parameter_values
-from pmdyn.mechanisms.srspm_configuration import check_platform_frame, platform_pose_numeric
-from pmdyn.mechanisms.srspm_parameters import SRSPMParameters
+from pmdyn.mechanisms.srspm.kinematics import ik, ik_acceleration, ik_jacobian, ik_velocity
+from pmdyn.mechanisms.srspm.description import parameter_values
+from pmdyn.mechanisms.srspm.configuration import check_platform_frame, platform_pose_numeric
+from pmdyn.mechanisms.srspm.parameters import SRSPMParameters
 
 X0 = [0, 0, 1.1, 0, 0, 0]
 T_SAFE = 0.45          # before the actuator-space singular pose (t ~ 0.4876 s)

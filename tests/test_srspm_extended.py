@@ -10,10 +10,10 @@ import pytest
 import pmdyn
 from pmdyn.data import companion_freefall
 from pmdyn.errors import ParameterError, SimulationError
-from pmdyn.formulations.srspm import ExtendedActuator, ExtendedTask, extended_model
-from pmdyn.kinematics.srspm import ik
-from pmdyn.mechanisms.srspm import parameter_values
-from pmdyn.mechanisms.srspm_parameters import SRSPMParameters
+from pmdyn.mechanisms.srspm.specification import ExtendedActuator, ExtendedTask, extended_model
+from pmdyn.mechanisms.srspm.kinematics import ik
+from pmdyn.mechanisms.srspm.description import parameter_values
+from pmdyn.mechanisms.srspm.parameters import SRSPMParameters
 from pmdyn.simulation import read_csv
 
 X0 = [0, 0, 1.1, 0, 0, 0]
@@ -67,7 +67,7 @@ def test_mass_matrix_spd_and_block_sparsity(params, task):
 
 
 def test_velocities_satisfy_constraints_and_ik_rates(params, task):
-    from pmdyn.kinematics.srspm import ik_velocity
+    from pmdyn.mechanisms.srspm.kinematics import ik_velocity
 
     rng = np.random.default_rng(9)
     for _ in range(5):

@@ -1,17 +1,17 @@
-"""Complete forward kinematics of the SRSPM by homotopy continuation (pmdyn.kinematics.srspm_fk, .homotopy)."""
+"""Complete forward kinematics of the SRSPM by homotopy continuation (pmdyn.mechanisms.srspm.fk, .homotopy)."""
 
 import numpy as np
 import pytest
 import sympy as sp
 
 from pmdyn.errors import KinematicsError
-from pmdyn.kinematics import forward_kinematics
+from pmdyn.mechanisms.srspm.fk import forward_kinematics
 from pmdyn.kinematics import homotopy as hom
-from pmdyn.kinematics import srspm as kin
-from pmdyn.kinematics import srspm_fk as fk
-from pmdyn.kinematics import srspm_tracking as trk
+from pmdyn.mechanisms.srspm import kinematics as kin
+from pmdyn.mechanisms.srspm import fk
+from pmdyn.mechanisms.srspm import tracking as trk
 from pmdyn.kinematics.rotations import cayley
-from pmdyn.mechanisms.srspm_parameters import SRSPMParameters
+from pmdyn.mechanisms.srspm.parameters import SRSPMParameters
 
 PARAMS = SRSPMParameters.thesis()
 X0 = np.array([0.0, 0.0, 1.1, 0.0, 0.0, 0.0])

@@ -1,4 +1,4 @@
-"""Tests of pmdyn.kinematics.rotations and pmdyn.kinematics.srspm (conventions §1, §3, §4.3, book Appendix D).
+"""Tests of pmdyn.kinematics.rotations and pmdyn.mechanisms.srspm.kinematics (conventions §1, §3, §4.3, book Appendix D).
 
 Reference numbers printed in conventions §1 (book Appendix D) are compared with half a unit in their last
 printed digit.
@@ -12,8 +12,8 @@ import sympy as sp
 
 from pmdyn.errors import KinematicsError
 from pmdyn.kinematics import rotations as rt
-from pmdyn.kinematics import srspm
-from pmdyn.mechanisms.srspm_parameters import SRSPMParameters
+from pmdyn.mechanisms.srspm import kinematics as srspm
+from pmdyn.mechanisms.srspm.parameters import SRSPMParameters
 
 X0 = np.array([0.0, 0.0, 1.1, 0.0, 0.0, 0.0])
 

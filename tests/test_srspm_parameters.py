@@ -1,4 +1,4 @@
-"""Tests of pmdyn.mechanisms.srspm_parameters against conventions §1, §2 and §8 (book Appendix D).
+"""Tests of pmdyn.mechanisms.srspm.parameters against conventions §1, §2 and §8 (book Appendix D).
 
 Reference numbers are the values printed in conventions §1, §2 and §8 (book Appendix D); each is compared
 with half a unit in its last printed digit (e.g. 5e-5 for 4 d.p.), plus 1e-12 for floating-point rounding.
@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from pmdyn.errors import ParameterError
-from pmdyn.mechanisms.srspm_parameters import FORMAT_TAG, SRSPMParameters, semi_regular_vertices
+from pmdyn.mechanisms.srspm.parameters import FORMAT_TAG, SRSPMParameters, semi_regular_vertices
 
 READINGS = ["companion", "table-labels", "steel-plate", "consistent-plate"]
 FIELDS = [f.name for f in dataclasses.fields(SRSPMParameters)]

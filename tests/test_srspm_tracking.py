@@ -1,4 +1,4 @@
-"""Root tracking of the SRSPM forward kinematics (pmdyn.kinematics.srspm_tracking, thesis Sec. 3.1.2).
+"""Root tracking of the SRSPM forward kinematics (pmdyn.mechanisms.srspm.tracking, thesis Sec. 3.1.2).
 
 Round trips IK -> legs -> tracked pose for Methods 3 and 1, the drift of Method 2 against an a-priori
 bound, the behaviour at the coplanar singularity of the free fall, and the error paths.
@@ -9,9 +9,9 @@ import pytest
 
 import pmdyn
 from pmdyn.errors import KinematicsError, SingularityError
-from pmdyn.kinematics import srspm_tracking as trk
-from pmdyn.kinematics.srspm import ik, ik_acceleration, ik_velocity
-from pmdyn.mechanisms.srspm_parameters import SRSPMParameters
+from pmdyn.mechanisms.srspm import tracking as trk
+from pmdyn.mechanisms.srspm.kinematics import ik, ik_acceleration, ik_velocity
+from pmdyn.mechanisms.srspm.parameters import SRSPMParameters
 
 X0 = np.array([0.0, 0.0, 1.1, 0.0, 0.0, 0.0])
 

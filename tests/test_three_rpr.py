@@ -1,6 +1,6 @@
 """The planar 3-RPR (issue 14 point 4): description, inverse and complete forward kinematics, task-space
 dynamics through the generic formulation (its registered specification ``"3rpr"``,
-:mod:`pmdyn.formulations.three_rpr`), cross-validation against Pinocchio, computed-torque tracking.
+:mod:`pmdyn.mechanisms.three_rpr.specification`), cross-validation against Pinocchio, computed-torque tracking.
 
 The dynamics are :class:`pmdyn.formulations.extended.TaskSpace` on the 3-RPR's specification, reached by name as
 any other mechanism; :func:`pmdyn.simulate` runs it. The peer tests skip without Pinocchio, and fail instead
@@ -17,7 +17,7 @@ from conftest import require_peer
 from pmdyn import simulate
 from pmdyn.errors import KinematicsError
 from pmdyn.formulations.extended import TaskSpace, specification
-from pmdyn.mechanisms import three_rpr as m3
+from pmdyn.mechanisms.three_rpr import description as m3
 
 SIX_MODES = np.array([1.05, 0.5, 1.35])     # leg lengths (m) with six assembly modes for the example geometry
 X0 = np.array([0.05, -0.05, 0.1])           # a pose inside the workspace (m, m, rad)
@@ -173,7 +173,7 @@ def _reference(params, x0, t_end, samples, forces=None):
 @pytest.fixture(scope="module")
 def peer(params):
     require_peer("pinocchio", "Pinocchio", "pin")
-    from pmdyn.peers import pinocchio_three_rpr as pr
+    from pmdyn.mechanisms.three_rpr import pinocchio as pr
     return pr, pr.build(params)
 
 

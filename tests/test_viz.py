@@ -25,10 +25,11 @@ import pytest
 import umsgpack
 
 from pmdyn import viz
+from pmdyn.mechanisms.srspm.viz import HOME_POSE, srspm_frames, srspm_scene
 from pmdyn.errors import KinematicsError, ParameterError
 from pmdyn.kinematics import rotations as rt
-from pmdyn.kinematics import srspm as kin
-from pmdyn.mechanisms.srspm_parameters import SRSPMParameters
+from pmdyn.mechanisms.srspm import kinematics as kin
+from pmdyn.mechanisms.srspm.parameters import SRSPMParameters
 from pmdyn.simulation.simulate import Trajectory
 
 K = 101                      # samples of the test motion (1 s at 10 ms)
@@ -53,12 +54,12 @@ def motion(params):
 
 @pytest.fixture(scope="module")
 def scene(params):
-    return viz.srspm_scene(params)
+    return srspm_scene(params)
 
 
 @pytest.fixture(scope="module")
 def frames(params, motion):
-    return viz.srspm_frames(params, motion.pose, motion.legs)
+    return srspm_frames(params, motion.pose, motion.legs)
 
 
 @pytest.fixture(scope="module")
@@ -138,7 +139,7 @@ def test_scene_holds_every_body_and_joint(params, scene):
                 + [n for i in range(1, 7) for n in (f"leg{i}/cylinder", f"leg{i}/cylinder/rod")]
                 + ["platform"] + [f"platform/sjoint{i}" for i in range(1, 7)])
     assert sorted(scene.names) == sorted(expected)
-    assert "world" in viz.srspm_scene(params, triad=True) and "world" not in scene
+    assert "world" in srspm_scene(params, triad=True) and "world" not in scene
     for i in range(1, 7):
         assert scene[f"leg{i}/cylinder"].geometry.length == params.cylinder_length == 0.5
         assert scene[f"leg{i}/cylinder/rod"].geometry.length == params.rod_length == 1.5
@@ -155,8 +156,8 @@ def test_scene_holds_every_body_and_joint(params, scene):
         assert area2 > 0, f"{plate} polygon must be counter-clockwise"
     assert scene["base"].geometry.z1 == pytest.approx(0.0) and scene["base"].geometry.z0 < 0
     # the joint markers sit on the joints
-    world = scene.world_transforms(viz.srspm_frames(params, viz.HOME_POSE))
-    verts = kin.platform_vertices(params, viz.HOME_POSE)
+    world = scene.world_transforms(srspm_frames(params, HOME_POSE))
+    verts = kin.platform_vertices(params, HOME_POSE)
     for i in range(6):
         np.testing.assert_allclose(world[f"base/ujoint{i + 1}"][:3, 3], params.base_points[i], atol=1e-15)
         np.testing.assert_allclose(world[f"platform/sjoint{i + 1}"][:3, 3], verts[i], atol=1e-15)
@@ -182,7 +183,7 @@ def test_frames_follow_the_model(params, motion, frames):
         np.testing.assert_allclose(frames[f"platform/sjoint{i + 1}"][:, :3, 3], a[:, i], atol=1e-14)
         np.testing.assert_allclose(cyl[:, 3], np.broadcast_to([0, 0, 0, 1], (K, 4)))
     # one pose gives 4x4s equal to the trajectory's rows
-    one = viz.srspm_frames(params, motion.pose[7])
+    one = srspm_frames(params, motion.pose[7])
     assert set(one) == set(frames)
     for name in one:
         np.testing.assert_allclose(one[name], frames[name][7], atol=1e-15)
@@ -190,15 +191,15 @@ def test_frames_follow_the_model(params, motion, frames):
 
 def test_legs_argument_places_the_rod(params, motion):
     legs = motion.legs + 0.05
-    f = viz.srspm_frames(params, motion.pose, legs)
+    f = srspm_frames(params, motion.pose, legs)
     for i in range(6):
         rod = f[f"leg{i + 1}/cylinder/rod"]
         top = rod[:, :3, 3] + params.rod_length * rod[:, :3, 2]
         np.testing.assert_allclose(np.linalg.norm(top - params.base_points[i], axis=1), legs[:, i], atol=1e-13)
     with pytest.raises(ParameterError):
-        viz.srspm_frames(params, motion.pose, motion.legs[:, :5])
+        srspm_frames(params, motion.pose, motion.legs[:, :5])
     with pytest.raises(KinematicsError):
-        viz.srspm_frames(params, [0, 0, 1.1, 0, 0, np.nan])
+        srspm_frames(params, [0, 0, 1.1, 0, 0, np.nan])
 
 
 def test_link_transform_is_the_leg_frame(params, motion, frames):
@@ -307,7 +308,7 @@ def _motion_poses():
 
 def test_export_is_reproducible(exported, scene, params):
     """The same motion gives the same bytes (uuids from the names, no dates)."""
-    anim = viz.animate(scene, np.linspace(0, 1, K), viz.srspm_frames(params, _motion_poses()))
+    anim = viz.animate(scene, np.linspace(0, 1, K), srspm_frames(params, _motion_poses()))
     again = viz.export_html(scene, anim, exported.with_name("again.html"), title="test motion")
     assert again.read_bytes() == exported.read_bytes()
 
@@ -329,13 +330,13 @@ def test_export_has_no_network_reference(exported):
     assert srcs == ["data:,", "meshcat.min.js", "pmdyn-scene.js"], srcs  # the empty favicon, the shared bundle and player
     assert re.findall(r"<script\b[^>]*\bsrc=", text) == ["<script src="] * 2
     with pytest.raises(ParameterError):
-        viz.export_html(viz.srspm_scene(SRSPMParameters.thesis()), None, exported.with_name("x.html"),
+        viz.export_html(srspm_scene(SRSPMParameters.thesis()), None, exported.with_name("x.html"),
                         js_url="https://example.org/meshcat.js")
 
 
 def test_export_of_one_pose(tmp_path, params, scene):
     x = np.array([0.1, -0.05, 1.2, 0.05, -0.1, 0.2])
-    f = viz.srspm_frames(params, x)
+    f = srspm_frames(params, x)
     path = viz.export_html(scene, f, tmp_path / "pose.html")
     cmds, _ = _decode_page(path)
     assert "set_animation" not in {c["type"] for c in cmds}
@@ -382,8 +383,8 @@ def test_still_image_draws_the_bodies_where_they_are(params):
     """The triangles matplotlib draws: each leg body on its segment, the plates through their joints."""
     from pmdyn.viz.still import world_triangles
     x = np.array([0.2, -0.1, 1.3, 0.1, 0.05, -0.2])
-    scene = viz.srspm_scene(params, triad=True)
-    tris = {obj.name: t for obj, t in world_triangles(scene, viz.srspm_frames(params, x))}
+    scene = srspm_scene(params, triad=True)
+    tris = {obj.name: t for obj, t in world_triangles(scene, srspm_frames(params, x))}
     assert set(tris) == set(scene.names)
     a = kin.platform_vertices(params, x)
     u = kin.leg_axes(params, x)
@@ -405,8 +406,8 @@ def test_still_image_draws_the_bodies_where_they_are(params):
 
 def test_still_image(tmp_path, params, scene):
     from matplotlib.image import imread
-    a = viz.still_image(scene, viz.srspm_frames(params, viz.HOME_POSE), tmp_path / "home.png", dpi=60)
-    b = viz.still_image(scene, viz.srspm_frames(params, [0.3, 0.2, 1.5, 0.2, 0.0, 0.3]), tmp_path / "moved.png", dpi=60)
+    a = viz.still_image(scene, srspm_frames(params, HOME_POSE), tmp_path / "home.png", dpi=60)
+    b = viz.still_image(scene, srspm_frames(params, [0.3, 0.2, 1.5, 0.2, 0.0, 0.3]), tmp_path / "moved.png", dpi=60)
     ia, ib = imread(a), imread(b)
     assert ia.shape == ib.shape and ia.shape[0] > 100
     orange = np.array([0xD9, 0x89, 0x2B]) / 255                # the cylinders, shaded
@@ -446,13 +447,13 @@ def _port_open(url):
 
 
 def test_live_viewer_close_stops_the_server(scene, params):
-    with viz.show(scene, frames=viz.srspm_frames(params, viz.HOME_POSE)) as viewer:
+    with viz.show(scene, frames=srspm_frames(params, HOME_POSE)) as viewer:
         pid, url = viewer.pid, viewer.web_url
         os.kill(pid, 0)                                          # running
         assert viewer.vis.window.server_proc.pid == pid
         assert _port_open(url)
         assert url in viewer._repr_html_()
-        viewer.play(viz.animate(scene, np.linspace(0, 1, 5), viz.srspm_frames(params, np.tile(viz.HOME_POSE, (5, 1)))))
+        viewer.play(viz.animate(scene, np.linspace(0, 1, 5), srspm_frames(params, np.tile(HOME_POSE, (5, 1)))))
     assert viewer.closed
     with pytest.raises(ProcessLookupError):                      # killed and reaped by close()
         os.kill(pid, 0)
@@ -466,8 +467,8 @@ def test_live_viewer_close_stops_the_server(scene, params):
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the parent-death signal is Linux only")
 def test_live_viewer_server_dies_with_a_killed_kernel():
     """nbval stops a kernel with SIGKILL (shutdown_kernel(now=True)): no atexit runs, the server must still go."""
-    code = ("from pmdyn import viz\nfrom pmdyn.mechanisms.srspm_parameters import SRSPMParameters\n"
-            "v = viz.show(viz.srspm_scene(SRSPMParameters.thesis()))\nprint(v.pid, flush=True)\n"
+    code = ("from pmdyn import viz\nfrom pmdyn.mechanisms.srspm.parameters import SRSPMParameters\n"
+            "v = viz.show(srspm_scene(SRSPMParameters.thesis()))\nprint(v.pid, flush=True)\n"
             "import time\ntime.sleep(60)\n")
     child = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     try:

@@ -19,7 +19,8 @@ import pytest
 
 from conftest import CHROMIUM_FLAGS, chromium_executable
 from pmdyn import viz
-from pmdyn.mechanisms.srspm_parameters import SRSPMParameters
+from pmdyn.mechanisms.srspm.viz import srspm_frames, srspm_scene
+from pmdyn.mechanisms.srspm.parameters import SRSPMParameters
 
 pytestmark = pytest.mark.browser
 
@@ -59,9 +60,9 @@ def scene_site(tmp_path_factory):
     w = 2 * np.pi * t / DURATION
     pose = np.column_stack([0.2 * np.sin(w), 0.1 * np.sin(2 * w), 1.1 + 0.25 * np.sin(w),
                             0.12 * np.sin(w), 0.1 * np.cos(w), 0.2 * np.sin(2 * w)])
-    scene = viz.srspm_scene(params)
+    scene = srspm_scene(params)
     viz.write_bundle(root / "scenes")
-    viz.export_html(scene, viz.animate(scene, t, viz.srspm_frames(params, pose)), root / "scenes" / "motion.html")
+    viz.export_html(scene, viz.animate(scene, t, srspm_frames(params, pose)), root / "scenes" / "motion.html")
     # a chapter-like page: the scene far below the first screen
     (root / "scenes" / "host.html").write_text(
         '<!DOCTYPE html><html><head><link rel="icon" href="data:,"></head><body><div style="height: 3000px"></div>'

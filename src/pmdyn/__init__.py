@@ -51,15 +51,15 @@ from .lazy import exports as _exports  # noqa: E402 - after the version, before 
 _EXPORTS = {
     "simulate": "pmdyn.simulation.simulate", "Trajectory": "pmdyn.simulation.simulate",
     "read_csv": "pmdyn.simulation.simulate", "make_formulation": "pmdyn.simulation.simulate",
-    "Specification": "pmdyn.formulations.extended", "TaskSpace": "pmdyn.formulations.extended",
+    "Specification": "pmdyn.formulations.registry", "TaskSpace": "pmdyn.formulations.extended",
     "ActuatorSpace": "pmdyn.formulations.extended", "ActuatorKinematics": "pmdyn.formulations.extended",
-    "models": "pmdyn.formulations.extended", "specification": "pmdyn.formulations.extended",
-    "register": "pmdyn.formulations.extended",
-    "ExtendedTask": "pmdyn.formulations.srspm", "ExtendedActuator": "pmdyn.formulations.srspm",
-    "SixRSSTask": "pmdyn.formulations.six_rss", "SixRSSActuator": "pmdyn.formulations.six_rss",
-    "SRSPMParameters": "pmdyn.mechanisms.srspm_parameters", "SixRSSParameters": "pmdyn.mechanisms.six_rss",
+    "models": "pmdyn.formulations.registry", "specification": "pmdyn.formulations.registry",
+    "register": "pmdyn.formulations.registry",
+    "ExtendedTask": "pmdyn.mechanisms.srspm.specification", "ExtendedActuator": "pmdyn.mechanisms.srspm.specification",
+    "SixRSSTask": "pmdyn.mechanisms.six_rss.specification", "SixRSSActuator": "pmdyn.mechanisms.six_rss.specification",
+    "SRSPMParameters": "pmdyn.mechanisms.srspm.parameters", "SixRSSParameters": "pmdyn.mechanisms.six_rss.description",
     "ComputedTorque": "pmdyn.control.tracking", "simulate_tracking": "pmdyn.control.tracking",
-    "forward_kinematics": "pmdyn.kinematics.srspm_fk",
+    "forward_kinematics": "pmdyn.mechanisms.srspm.fk",
 }
 __all__ = ["__version__", *_EXPORTS]
 

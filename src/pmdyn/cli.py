@@ -161,7 +161,7 @@ def _models(args):
 
 
 def _params(args):
-    from .mechanisms.srspm_parameters import SRSPMParameters
+    from .mechanisms.srspm.parameters import SRSPMParameters
 
     check_output(args.output, "--output")
     text = SRSPMParameters.thesis(args.reading, gravity=args.gravity).to_json()

@@ -58,8 +58,8 @@ def run(args, say):
     from .control.loop import parse_plant
     from .errors import ParameterError
     from .files import STDOUT, check_output, write_atomic
-    from .formulations.srspm import ExtendedTask
-    from .mechanisms.srspm_parameters import SRSPMParameters
+    from .mechanisms.srspm.specification import ExtendedTask
+    from .mechanisms.srspm.parameters import SRSPMParameters
 
     check_output(args.output, "--output")
     ref = reference(args.reference)

@@ -15,7 +15,7 @@ Example
 -------
 >>> from pmdyn.control import ComputedTorque, circle
 >>> from pmdyn.control.compiled import compile_law
->>> from pmdyn.formulations.srspm import ExtendedTask
+>>> from pmdyn.mechanisms.srspm.specification import ExtendedTask
 >>> ctl = ComputedTorque(ExtendedTask(), circle())
 >>> law = compile_law(ctl)
 >>> x, xd, _ = ctl.trajectory(0.1)

@@ -22,7 +22,7 @@ its generated ECS->task right-hand side. Every row of the result is one control 
 Example
 -------
 >>> from pmdyn.control import OperationalSpace, circle, run_loop
->>> from pmdyn.formulations.srspm import ExtendedTask
+>>> from pmdyn.mechanisms.srspm.specification import ExtendedTask
 >>> res = run_loop(OperationalSpace(ExtendedTask(), circle()), t_end=0.05)
 >>> res.t.shape, res.forces.shape
 ((50,), (50, 6))
@@ -60,7 +60,7 @@ FORCE_LIMIT = 1.2 * NOMINAL_PEAK
 
 def nominal_peak(task=None):
     """The peak |leg force| (N) of nominal computed torque on the 4 s square (see :data:`NOMINAL_PEAK`)."""
-    from ..formulations.srspm import ExtendedTask
+    from ..mechanisms.srspm.specification import ExtendedTask
     from .tracking import rectangle
     task = ExtendedTask() if task is None else task
     res = run_loop(ComputedTorque(task, rectangle(1.0)))
@@ -72,7 +72,7 @@ def perturb(params, platform_mass_scale=1.0, payload=0.0, reading=None, **fields
 
     Parameters
     ----------
-    params : parameters object (e.g. :class:`~pmdyn.mechanisms.srspm_parameters.SRSPMParameters`)
+    params : parameters object (e.g. :class:`~pmdyn.mechanisms.srspm.parameters.SRSPMParameters`)
     platform_mass_scale : float
         Factor on the platform mass (e.g. 0.8 or 1.2 for -20 % / +20 %).
     payload : float
@@ -86,7 +86,7 @@ def perturb(params, platform_mass_scale=1.0, payload=0.0, reading=None, **fields
 
     Examples
     --------
-    >>> from pmdyn.mechanisms.srspm_parameters import SRSPMParameters
+    >>> from pmdyn.mechanisms.srspm.parameters import SRSPMParameters
     >>> p = SRSPMParameters.thesis()
     >>> q = perturb(p, platform_mass_scale=1.2, payload=2.0)
     >>> round(q.platform_mass - 1.2 * p.platform_mass, 12)
@@ -125,7 +125,7 @@ class LoopResult:
     Examples
     --------
     >>> from pmdyn.control import OperationalSpace, circle, run_loop
-    >>> from pmdyn.formulations.srspm import ExtendedTask
+    >>> from pmdyn.mechanisms.srspm.specification import ExtendedTask
     >>> res = run_loop(OperationalSpace(ExtendedTask(), circle()), t_end=0.01, force_limit=100.0)
     >>> res.pose.shape, res.forces.shape, bool(res.saturated.any()), float(abs(res.forces).max())
     ((10, 6), (10, 6), True, 100.0)"""
@@ -211,7 +211,7 @@ def run_loop(controller, plant=None, rate=1000.0, delay=0, noise=0.0, seed=None,
     Examples
     --------
     >>> from pmdyn.control import ComputedTorque, circle, run_loop
-    >>> from pmdyn.formulations.srspm import ExtendedTask
+    >>> from pmdyn.mechanisms.srspm.specification import ExtendedTask
     >>> res = run_loop(ComputedTorque(ExtendedTask(), circle()), t_end=0.02, delay=1, noise=1e-5, seed=7)
     >>> res.t[:3].tolist(), res.controller, bool(res.error.max() < 0.02)   # starts at rest, the reference does not
     ([0.0, 0.001, 0.002], 'ComputedTorque', True)
@@ -304,7 +304,7 @@ def summary(res: LoopResult, settle=SETTLE):
     Examples
     --------
     >>> from pmdyn.control import OperationalSpace, circle, run_loop
-    >>> from pmdyn.formulations.srspm import ExtendedTask
+    >>> from pmdyn.mechanisms.srspm.specification import ExtendedTask
     >>> row = summary(run_loop(OperationalSpace(ExtendedTask(), circle()), t_end=0.05), settle=0.0)
     >>> sorted(row)[:4], row["saturated_s"]
     (['cpu_median', 'cpu_p99', 'max_error', 'peak_demand'], 0.0)"""

@@ -22,7 +22,7 @@ constant, the constraint matrix (``kron(I_N, G)``), the linear term and the boun
 Example
 -------
 >>> from pmdyn.control import ModelPredictive, rectangle
->>> from pmdyn.formulations.srspm import ExtendedTask
+>>> from pmdyn.mechanisms.srspm.specification import ExtendedTask
 >>> ctl = ModelPredictive(ExtendedTask(), rectangle(0.5), force_limit=5000.0)
 >>> x, xd, _ = ctl.trajectory(0.0)
 >>> bool(abs(ctl.forces(0.0, x, xd)).max() <= 5000.0)
@@ -82,7 +82,7 @@ class ModelPredictive(ComputedTorque):
     --------
     >>> import numpy as np
     >>> from pmdyn.control import ModelPredictive, rectangle
-    >>> from pmdyn.formulations.srspm import ExtendedTask
+    >>> from pmdyn.mechanisms.srspm.specification import ExtendedTask
     >>> ref = rectangle(2.0)
     >>> mpc = ModelPredictive(ExtendedTask(), ref, force_limit=3000.0)
     >>> x, xd, _ = ref(0.0)

@@ -15,7 +15,7 @@ returns ``A^-T (M_x xdd* + h_x)`` in one generated call (:meth:`TaskSpace.invers
 Example
 -------
 >>> from pmdyn.control import OperationalSpace, circle
->>> from pmdyn.formulations.srspm import ExtendedTask
+>>> from pmdyn.mechanisms.srspm.specification import ExtendedTask
 >>> ctl = OperationalSpace(ExtendedTask(), circle())
 >>> x, xd, _ = ctl.trajectory(0.0)
 >>> ctl.forces(0.0, x, xd).shape
@@ -54,7 +54,7 @@ class OperationalSpace(ComputedTorque):
     Examples
     --------
     >>> from pmdyn.control import OperationalSpace, circle
-    >>> from pmdyn.formulations.srspm import ExtendedTask
+    >>> from pmdyn.mechanisms.srspm.specification import ExtendedTask
     >>> ref = circle()
     >>> x, xd, _ = ref(0.0)
     >>> OperationalSpace(ExtendedTask(), ref).forces(0.0, x, xd).shape
@@ -74,7 +74,7 @@ def input_map(task, x, xdot, t=None):
     Examples
     --------
     >>> import numpy as np
-    >>> from pmdyn.formulations.srspm import ExtendedTask
+    >>> from pmdyn.mechanisms.srspm.specification import ExtendedTask
     >>> task = ExtendedTask()
     >>> x, xd, xdd = np.array([0, 0, 1.0, 0, 0, 0]), np.zeros(6), np.full(6, 0.1)
     >>> G, g = input_map(task, x, xd)
@@ -99,7 +99,7 @@ def task_model(task, x, xdot, t=None):
     Examples
     --------
     >>> import numpy as np
-    >>> from pmdyn.formulations.srspm import ExtendedTask
+    >>> from pmdyn.mechanisms.srspm.specification import ExtendedTask
     >>> M, h, A = task_model(ExtendedTask(), np.array([0, 0, 1.0, 0, 0, 0]), np.zeros(6))
     >>> M.shape, bool(np.all(np.linalg.eigvalsh(M) > 0)), A.shape
     ((6, 6), True, (6, 6))"""

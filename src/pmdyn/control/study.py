@@ -71,8 +71,8 @@ _LOCAL = threading.local()        # one set of models per thread: a model's comp
 
 
 def _model(params_key=None):
-    from ..formulations.srspm import ExtendedTask
-    from ..mechanisms.srspm_parameters import SRSPMParameters
+    from ..mechanisms.srspm.specification import ExtendedTask
+    from ..mechanisms.srspm.parameters import SRSPMParameters
     from .loop import perturb
     key = repr(params_key)
     _MODELS = _LOCAL.__dict__.setdefault("models", {})

@@ -1,7 +1,7 @@
 """Computed-torque trajectory tracking of a parallel manipulator (thesis Chapter 7, conventions §7).
 
 The plant is the ECS model mapped to task space (:class:`pmdyn.formulations.extended.TaskSpace`: the SRSPM's
-:class:`~pmdyn.formulations.srspm.ExtendedTask`, the 6-RSS's :class:`~pmdyn.formulations.six_rss.SixRSSTask`, or
+:class:`~pmdyn.mechanisms.srspm.specification.ExtendedTask`, the 6-RSS's :class:`~pmdyn.mechanisms.six_rss.specification.SixRSSTask`, or
 any other specification's). The control law is the companion code's, in **actuator space**: with the actuated
 coordinates ``theta = theta(x)`` (the SRSPM's leg lengths, the 6-RSS's crank angles),
 
@@ -18,7 +18,7 @@ Example
 -------
 >>> import numpy as np
 >>> from pmdyn.control import ComputedTorque, circle, simulate_tracking
->>> from pmdyn.formulations.srspm import ExtendedTask
+>>> from pmdyn.mechanisms.srspm.specification import ExtendedTask
 >>> ref = circle()
 >>> res = simulate_tracking(ComputedTorque(ExtendedTask(), ref), *ref(0.0)[:2], t_end=0.1, samples=10)
 >>> bool(res.error.max() < 1e-7)
@@ -238,7 +238,7 @@ class ComputedTorque:
     Examples
     --------
     >>> from pmdyn.control import ComputedTorque, circle
-    >>> from pmdyn.formulations.six_rss import SixRSSTask
+    >>> from pmdyn.mechanisms.six_rss.specification import SixRSSTask
     >>> ctl = ComputedTorque(SixRSSTask(), circle(radius=0.05, height=0.35))
     >>> x, xd, _ = ctl.trajectory(0.0)
     >>> ctl.forces(0.0, x, xd).shape
@@ -299,7 +299,7 @@ class TrackingResult:
 
     Examples
     --------
-    >>> from pmdyn.formulations.srspm import ExtendedTask
+    >>> from pmdyn.mechanisms.srspm.specification import ExtendedTask
     >>> ref = circle()
     >>> res = simulate_tracking(ComputedTorque(ExtendedTask(), ref), *ref(0.0)[:2], t_end=0.01, samples=1)
     >>> type(res).__name__, res.pose.shape, res.forces.shape
@@ -343,7 +343,7 @@ def simulate_tracking(controller, x0, xdot0=None, t_end=None, samples=314, metho
     Examples
     --------
     >>> from pmdyn.control.tracking import ComputedTorque, simulate_tracking, circle
-    >>> from pmdyn.formulations.srspm import ExtendedTask
+    >>> from pmdyn.mechanisms.srspm.specification import ExtendedTask
     >>> ref = circle()
     >>> res = simulate_tracking(ComputedTorque(ExtendedTask(), ref), *ref(0.0)[:2], t_end=0.02, samples=2)
     >>> res.t.tolist(), res.pose.shape                          # samples intervals: samples + 1 outputs

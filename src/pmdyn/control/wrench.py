@@ -19,7 +19,7 @@ Example
 -------
 >>> import numpy as np
 >>> from pmdyn.control.wrench import wrench_matrices
->>> from pmdyn.formulations.srspm import ExtendedTask
+>>> from pmdyn.mechanisms.srspm.specification import ExtendedTask
 >>> H, Hl = wrench_matrices(ExtendedTask(), np.array([0.1, 0.0, 1.1, 0.0, 0.05, 0.0]))
 >>> bool(np.abs(H - Hl).max() < 1e-10 * np.abs(Hl).max())
 True

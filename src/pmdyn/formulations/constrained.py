@@ -15,6 +15,8 @@ blocks from the sparsity pattern once and solves them as a batch.
 
 from __future__ import annotations
 
+import abc
+
 import numpy as np
 
 from .. import validation as check
@@ -247,13 +249,21 @@ def consistency(model, p, q, qd, qdd, terms):
     return e1, e2, e3, kin + pot
 
 
-class Formulation:
-    """The public entries a formulation shares, with their argument checks (:mod:`pmdyn.validation`).
+class Formulation(abc.ABC):
+    """The interface of every formulation: the public entries with their argument checks
+    (:mod:`pmdyn.validation`), the hooks of the compiled driver and an explicit reset.
 
-    A subclass defines ``n_indep`` (the state is ``(x, xdot)``, ``2 n_indep`` numbers), ``_accelerations(t, y,
-    forces)`` and, if it has a faster one, ``rhs_unchecked``. :meth:`rhs` and :meth:`accelerations` check
-    their arguments and results once per call; :meth:`rhs_unchecked` is the integrator's right-hand side,
-    which skips them (the integrators check their state and every derivative themselves).
+    A subclass sets ``n_indep`` (the state is ``(x, xdot)``, ``2 n_indep`` numbers) and ``n_inputs`` (the
+    number of actuator inputs), both from its mechanism's description, and defines :meth:`initial_state`,
+    :meth:`_accelerations` and, if it has a faster one, :meth:`rhs_unchecked`. :meth:`rhs` and
+    :meth:`accelerations` check their arguments and results once per call; :meth:`rhs_unchecked` is the
+    integrator's right-hand side, which skips them (the integrators check their state and every derivative
+    themselves).
+
+    The driver hooks (:meth:`driver_rhs`, :meth:`driver_sampler`, :meth:`driver_sync`) offer a right-hand side
+    in C to :mod:`pmdyn.simulation.compiled`; by default there is none. A formulation that warm-starts from its
+    last solution (root tracking) says so in :meth:`reset`, which :func:`pmdyn.simulate` calls before it
+    evaluates the outputs of a run from its start again.
 
     Examples
     --------
@@ -266,7 +276,10 @@ class Formulation:
     True
     """
 
-    n_indep = 6
+    #: the number of independent coordinates (the state has twice as many numbers)
+    n_indep: int
+    #: the number of actuator inputs
+    n_inputs: int
 
     def _arguments(self, t, y, forces=None, time_required=False):
         y = check.vector(y, "y", 2 * self.n_indep)
@@ -276,11 +289,29 @@ class Formulation:
             forces = check.vector(forces, "forces", self.n_inputs)
         return t, y, forces
 
-    n_inputs = 6
+    @abc.abstractmethod
+    def initial_state(self, x0, xdot0=None):
+        """The state (independent coordinates and rates) at the task pose x0 and its rate xdot0 (default 0),
+        checked; a formulation that tracks a branch starts on that of x0."""
 
-    @staticmethod
-    def _initial_arguments(x0, xdot0):
-        return check.pose(x0, "x0"), None if xdot0 is None else check.pose(xdot0, "xdot0", 1)
+    @abc.abstractmethod
+    def _accelerations(self, t, y, forces=None):
+        """(independent accelerations, q, qd, qdd, terms) at the state y, unchecked."""
+
+    def reset(self, x0=None):
+        """Forget any warm start kept from earlier calls; with a task pose ``x0``, restart it on the branch
+        of ``x0`` (as :meth:`initial_state` does). Nothing to forget by default."""
+
+    def driver_rhs(self):
+        """(address, context) of a right-hand side in C for :mod:`pmdyn.codegen.driver`, or None (none)."""
+        return None
+
+    def driver_sampler(self):
+        """(sampler, p, lim) of the per-output samples in C, or None (none)."""
+        return None
+
+    def driver_sync(self):
+        """Take the C side's warm start back after a run in C (nothing by default)."""
 
     def accelerations(self, t, y, forces=None):
         """(independent accelerations, q, qd, qdd, terms) at the state y (time t in s, may be None)."""

@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
-import importlib
 import json
 import weakref
 from dataclasses import dataclass, field
@@ -50,8 +49,9 @@ from ..codegen.reduced import BLOCK_SINGULAR, FORCE_MAP_SINGULAR, GUARD, NOT_SPD
 from ..description.mechanism import Mechanism
 from ..errors import KinematicsError, ParameterError, SingularityError
 from ..kinematics.tracking import newton
-from ..symbolic.inverse import INVERSE_VERSION, inverse_dynamics_system, jets
+from ..symbolic.inverse import INVERSE_VERSION, closed_form_rates, inverse_dynamics_system, jets
 from .constrained import COND_LIMIT, Formulation, Projection, consistency, solve_spd
+from .registry import Specification, models, register, specification
 
 __all__ = ["Specification", "register", "specification", "models", "extended_model", "task_inverse_system",
            "task_kernel", "TaskSpace", "ActuatorSpace", "ActuatorKinematics", "FORMULATIONS"]
@@ -60,136 +60,7 @@ __all__ = ["Specification", "register", "specification", "models", "extended_mod
 KINEMATICS_VERSION = "pmdyn-actuator-kinematics-2"
 
 
-def _no_limits():
-    return ()
-
-
-def _no_limit_values(params):
-    return np.zeros(0)
-
-
-_DEFAULTS: dict = {}       # id(specification) -> (specification, its default parameter set)
 _VECTORS = weakref.WeakKeyDictionary()    # parameter set -> {model key: its run-time parameter vector}
-
-
-@dataclass(frozen=True, eq=False)
-class Specification:
-    """What the generic extended-space formulations need of one mechanism.
-
-    Parameters
-    ----------
-    name : str
-        The model's name (``pmdyn simulate --model NAME``), e.g. ``"srspm"``.
-    title : str
-        One line for listings, e.g. ``"semi-regular Stewart platform (6-UPS)"``.
-    mechanism : callable
-        ``mechanism(**options) -> Mechanism``: the extended description (all coordinates, the constraints,
-        the inputs and the generalised forces they apply).
-    task, actuated : tuple of str
-        Names of the task coordinates (the independent coordinates of :class:`TaskSpace`) and of the actuated
-        coordinates (those of :class:`ActuatorSpace`), as in the description.
-    inverse_kinematics : callable
-        ``inverse_kinematics() -> (values, guards)``: every coordinate that is not a task coordinate as a
-        sympy expression in the task coordinates and the parameters, and a list of ``(leg, reason,
-        expression)`` positive exactly where the map is valid.
-    parameters : type
-        The parameter class (``params`` arguments are checked against it).
-    parameter_values : callable
-        ``parameter_values(params) -> {symbol name: value}`` for every parameter symbol of the description.
-    limits, limit_values : callable
-        The run-time limit symbols of the guards (``limits() -> tuple of Symbols``) and their values
-        (``limit_values(params) -> array``); default none.
-    configuration : callable, optional
-        ``configuration(params, x) -> q``: a numeric closed-form IK of all coordinates (to word its errors
-        in the mechanism's terms); default: the generated closed form of ``inverse_kinematics``.
-    columns : tuple of str, optional
-        Output column names of (task coordinates..., actuated coordinates...); default their names.
-    inputs, input_unit : str
-        What the inputs are called and their unit, e.g. ``"forces"``, ``"N"`` or ``"torques"``, ``"N m"``.
-    defaults : callable, optional
-        ``defaults() -> params``, the default parameter set; default ``parameters.thesis()``.
-    formulations : dict
-        Extra formulations by name (e.g. the SRSPM's classical ones); default the generic ``ecs-task`` and
-        ``ecs-actuator`` (:data:`FORMULATIONS`).
-
-    Task coordinates named ``x, y, z, c1, c2, c3`` are checked as a platform pose; any others by their names.
-    To add a mechanism, build its ``Specification`` and :func:`register` it: ``simulate(model=name)``, the
-    ``pmdyn`` command, :class:`~pmdyn.control.tracking.ComputedTorque` and
-    :func:`~pmdyn.viz.mechanism.mechanism_scene` then accept it.
-
-    Examples
-    --------
-    >>> from pmdyn.formulations.extended import specification
-    >>> spec = specification("3rpr")
-    >>> spec.task_columns, spec.actuator_columns, spec.inputs
-    (('x', 'y', 'alpha'), ('rho_1', 'rho_2', 'rho_3'), 'forces')
-    """
-
-    name: str
-    title: str
-    mechanism: Callable[..., Mechanism]
-    task: tuple
-    actuated: tuple
-    inverse_kinematics: Callable[[], tuple]
-    parameters: type
-    parameter_values: Callable[[object], dict]
-    limits: Callable[[], tuple] = _no_limits
-    limit_values: Callable[[object], np.ndarray] = _no_limit_values
-    configuration: Callable | None = None
-    columns: tuple | None = None
-    inputs: str = "forces"
-    input_unit: str = "N"
-    defaults: Callable | None = None
-    formulations: dict = field(default_factory=dict)
-
-    def __post_init__(self):
-        object.__setattr__(self, "task", tuple(self.task))
-        object.__setattr__(self, "actuated", tuple(self.actuated))
-        if self.columns is not None and len(self.columns) != len(self.task) + len(self.actuated):
-            raise ParameterError(f"model {self.name!r}: {len(self.columns)} column names for "
-                                 f"{len(self.task)} task and {len(self.actuated)} actuated coordinates")
-
-    @property
-    def task_columns(self):
-        """Output names of the task coordinates."""
-        return tuple(self.columns[:len(self.task)]) if self.columns else self.task
-
-    @property
-    def actuator_columns(self):
-        """Output names of the actuated coordinates."""
-        return tuple(self.columns[len(self.task):]) if self.columns else self.actuated
-
-    def default_parameters(self):
-        """The mechanism's default parameter set (``defaults()``, else ``parameters.thesis()``), built once per
-        specification (the parameter sets are immutable)."""
-        memo = _DEFAULTS.get(id(self))
-        if memo is None or memo[0] is not self:
-            memo = (self, self.defaults() if self.defaults is not None else self.parameters.thesis())
-            _DEFAULTS[id(self)] = memo
-        return memo[1]
-
-    def check_parameters(self, params):
-        """``params`` or the default set; raises :class:`~pmdyn.errors.ParameterError` for a wrong type."""
-        if params is None:
-            return self.default_parameters()
-        if not isinstance(params, self.parameters):
-            raise ParameterError(f"params must be {self.parameters.__name__} (the parameters of model {self.name!r}, "
-                                 f"or None for its default), got {type(params).__name__}")
-        return params
-
-    def indices(self, mechanism: Mechanism):
-        """(task indices, actuated indices) of the coordinates in ``mechanism``."""
-        names = [c.name for c in mechanism.coordinates]
-        missing = [c for c in self.task + self.actuated if c not in names]
-        if missing:
-            raise ParameterError(f"model {self.name!r}: no coordinate(s) {missing} in {mechanism.name!r}")
-        return [names.index(c) for c in self.task], [names.index(c) for c in self.actuated]
-
-
-# ---- registry -------------------------------------------------------------------------------------------
-_BUILTIN = {"srspm": "pmdyn.formulations.srspm", "six-rss": "pmdyn.formulations.six_rss",
-            "3rpr": "pmdyn.formulations.three_rpr"}
-_REGISTRY: dict = {}
 
 
 def parameter_vector(model: Model, spec: Specification, params):
@@ -201,56 +72,6 @@ def parameter_vector(model: Model, spec: Specification, params):
     if model.key not in by_model:
         by_model[model.key] = model.parameters(spec.parameter_values(params))
     return by_model[model.key].copy()
-
-
-def register(spec: Specification, replace=False):
-    """Add a mechanism's specification to the registry (:func:`models`); returns it.
-
-    Examples
-    --------
-    >>> from pmdyn.formulations.extended import register, specification
-    >>> register(specification("srspm")) is specification("srspm")
-    True
-    """
-    if not isinstance(spec, Specification):
-        raise ParameterError(f"register needs a Specification, got {type(spec).__name__}")
-    known = _REGISTRY.get(spec.name)
-    if known is not None and known is not spec and not replace:
-        raise ParameterError(f"a model named {spec.name!r} is registered already (replace=True overrides it)")
-    _REGISTRY[spec.name] = spec
-    return spec
-
-
-def specification(model) -> Specification:
-    """The :class:`Specification` of a model name (see :func:`models`), or ``model`` itself if it is one.
-
-    Examples
-    --------
-    >>> from pmdyn.formulations.extended import specification
-    >>> specification("srspm").actuated
-    ('l_1', 'l_2', 'l_3', 'l_4', 'l_5', 'l_6')
-    """
-    if isinstance(model, Specification):
-        return model
-    if model in _BUILTIN and model not in _REGISTRY:
-        importlib.import_module(_BUILTIN[model])           # registers itself
-    if model not in _REGISTRY:
-        check.choice(model, "model", sorted(set(_BUILTIN) | set(_REGISTRY)))
-    return _REGISTRY[model]
-
-
-def models() -> dict:
-    """Every registered model: {name: :class:`Specification`} (the shipped ones loaded on first call).
-
-    Examples
-    --------
-    >>> from pmdyn.formulations.extended import models
-    >>> models()["srspm"].title
-    'semi-regular Stewart platform manipulator (6-UPS)'
-    """
-    for name in _BUILTIN:
-        specification(name)
-    return dict(sorted(_REGISTRY.items()))
 
 
 _MODELS = {}
@@ -337,26 +158,6 @@ def task_kernel(model: Model, projection: Projection, inverse_kinematics, limits
 #: part of the cache key of the generated per-output samples of the C driver: bump when their outputs change
 SAMPLE_VERSION = "pmdyn-task-sample-2"
 _SAMPLERS = {}
-
-
-def closed_form_rates(values, x, xd, prefix="_cfr"):
-    """Every coordinate's closed form and its rate along the closed form's expression graph (forward mode, first
-    order): ``(definitions, {coordinate: value}, {coordinate: rate})`` for ``values`` {coordinate: expression in
-    x}, x moving with the rates xd; each node w of the CSE graph gets w_1 = sum dw/da a_1."""
-    coords = list(values)
-    subs, reduced = sp.cse([values[c] for c in coords], symbols=sp.numbered_symbols(prefix), order="canonical")
-    rate = dict(zip(x, xd))
-
-    def first(f):
-        args = sorted((a for a in f.free_symbols if a in rate), key=sp.default_sort_key)
-        return sp.Add(*[sp.diff(f, a) * rate[a] for a in args])
-
-    defs = []
-    for w, f in subs:
-        w1 = sp.Symbol(f"{w.name}_1", real=True)
-        defs += [(w, f), (w1, first(f))]
-        rate[w] = w1
-    return defs, dict(zip(coords, reduced)), {c: first(e) for c, e in zip(coords, reduced)}
 
 
 def task_sampler(model: Model, projection: Projection, inverse_kinematics, task_index, actuated_index, limits=()):
@@ -837,6 +638,13 @@ class ActuatorSpace(Extended):
         self.tol, self.max_iter = tol, max_iter
         self._guess = None
         self.dep = self.projection.dep
+
+    def reset(self, x0=None):
+        """Forget the tracker's warm start (and the pose a run in C ended at); with a task pose x0, restart it
+        on x0's branch of the closed-form IK."""
+        self._guess, self._pose = None, None
+        if x0 is not None:
+            self.initial_state(x0)
 
     def initial_state(self, x0, xdot0=None):
         """Actuated coordinates and rates at the task pose x0 (closed-form IK), and the tracker started at

@@ -1,5 +1,2 @@
-"""pmdyn.kinematics"""
-
-from .srspm_fk import forward_kinematics
-
-__all__ = ["forward_kinematics"]
+"""pmdyn.kinematics: closed-form and iterative kinematics that any mechanism uses (rotations, root tracking,
+homotopy continuation); a mechanism's own kinematics live in its package (e.g. :mod:`pmdyn.mechanisms.srspm.fk`)."""

@@ -1,8 +1,8 @@
 """What the peers share: the optional import of their engine and its guard; for the Pinocchio peers the
 constraint solver set-up, the free flyer's quaternion, the fixed-step RK4 run and its result.
 
-:mod:`pmdyn.peers.pinocchio_srspm`, :mod:`pmdyn.peers.pinocchio_six_rss` and
-:mod:`pmdyn.peers.pinocchio_three_rpr` each build a closed-loop model and a right-hand side ``f(t, y)`` of the
+:mod:`pmdyn.mechanisms.srspm.pinocchio`, :mod:`pmdyn.mechanisms.six_rss.pinocchio` and
+:mod:`pmdyn.mechanisms.three_rpr.pinocchio` each build a closed-loop model and a right-hand side ``f(t, y)`` of the
 plain vector ODE in Pinocchio's ``(q, v)``; :func:`run_rk4` steps it with :func:`pmdyn.ode.rk4_step` (so
 there is one RK4 in the package), applies the peer's per-step correction (a renormalised quaternion, a
 projection onto the loop-closure manifold) and records ``samples + 1`` outputs (``samples`` intervals, as in
@@ -60,7 +60,7 @@ def require(module: str = __name__, engine="pinocchio"):
 
     Examples
     --------
-    >>> require("pmdyn.peers.pinocchio_srspm") if available() else None
+    >>> require("pmdyn.mechanisms.srspm.pinocchio") if available() else None
     """
     error = optional(engine)[1]
     if error is not None:

@@ -23,9 +23,7 @@ import numpy as np
 from .. import validation as check
 from ..errors import Interrupted, ParameterError, SimulationError
 from ..files import write_atomic
-from ..formulations import srspm as _extended
-from ..formulations.extended import specification
-from ..formulations.srspm_classical import CLASSICAL
+from ..formulations.registry import specification
 from ..ode import integrate
 from .compiled import available as in_gsl
 from .compiled import integrate as integrate_in_gsl
@@ -41,7 +39,10 @@ METHODS = ("rkf45", "dop853", "rk4")
 # every SRSPM formulation by name: the extended space mapped to task / actuator space (Ch. 5) and the
 # classical configuration-, actuator- and task-space models (Ch. 2, 4); another model's are its
 # specification's (:func:`formulations`)
-FORMULATIONS = {**_extended.FORMULATIONS, **CLASSICAL}
+def __getattr__(name):
+    if name == "FORMULATIONS":          # the SRSPM's formulations, found through the registry
+        return formulations("srspm")
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def formulations(model="srspm") -> dict:
@@ -193,8 +194,7 @@ def _sample(form, t, Y, x0, checks):
     n_x, n_a = _sizes(form)
     pose, legs, energy = np.zeros((K, n_x)), np.zeros((K, n_a)), np.zeros(K)
     chk = np.zeros((K, 3)) if checks else None
-    if hasattr(form, "_guess"):
-        form.initial_state(x0)                        # restart the tracker on the initial branch
+    form.reset(x0)                                    # restart a tracker on the initial branch
     k = 0
     try:
         for k in range(K):

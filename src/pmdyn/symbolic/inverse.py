@@ -25,7 +25,7 @@ from .lagrange import Dynamics
 INVERSE_VERSION = "pmdyn-inverse-3"   # 2: the closed form substituted, no trigonometric calls; 3: reproducible
 
 
-def jets(exprs, variables, rates, accelerations, prefix="_jet"):
+def jets(exprs, variables, rates, accelerations=None, prefix="_jet"):
     """Value, first and second time derivative of each expression f(variables).
 
     The variables move with the given rates and accelerations (symbols or expressions). Every node
@@ -33,11 +33,21 @@ def jets(exprs, variables, rates, accelerations, prefix="_jet"):
     ``w'' = sum g_a a'' + sum g_ab a' b'``, so shared factors are differentiated once.
 
     Returns ``(definitions, values, firsts, seconds)``: ordered (symbol, expression) definitions to evaluate
-    first, and per expression its value, first and second derivative in terms of those symbols.
+    first, and per expression its value, first and second derivative in terms of those symbols. Without
+    ``accelerations`` the jets stop at first order (``seconds`` is None).
+
+    Examples
+    --------
+    >>> import sympy as sp
+    >>> x, xd = sp.symbols("x xd")
+    >>> defs, values, firsts, seconds = jets([sp.sin(x) ** 2], [x], [xd])
+    >>> firsts[0], seconds
+    (2*xd*sin(x)*cos(x), None)
     """
     subs, reduced = sp.cse(list(exprs), symbols=sp.numbered_symbols(prefix), order="canonical")
+    order = 1 if accelerations is None else 2
     d1 = dict(zip(variables, rates))
-    d2 = dict(zip(variables, accelerations))
+    d2 = dict(zip(variables, accelerations)) if order == 2 else {}
     defs = []
 
     def jet(f):
@@ -45,6 +55,8 @@ def jets(exprs, variables, rates, accelerations, prefix="_jet"):
         args = sorted((a for a in f.free_symbols if a in d1), key=sp.default_sort_key)
         grads = {a: sp.diff(f, a) for a in args}
         first = sp.Add(*[grads[a] * d1[a] for a in args])
+        if order == 1:
+            return first, None
         second = sp.Add(*[grads[a] * d2[a] for a in args])
         for i, a in enumerate(args):
             for b in args[i:]:
@@ -55,16 +67,38 @@ def jets(exprs, variables, rates, accelerations, prefix="_jet"):
 
     for w, f in subs:
         first, second = jet(f)
-        w1, w2 = sp.Symbol(f"{w.name}_1"), sp.Symbol(f"{w.name}_2")
-        defs += [(w, f), (w1, first), (w2, second)]
-        d1[w], d2[w] = w1, w2
+        w1 = sp.Symbol(f"{w.name}_1")
+        defs += [(w, f), (w1, first)]
+        d1[w] = w1
+        if order == 2:
+            w2 = sp.Symbol(f"{w.name}_2")
+            defs.append((w2, second))
+            d2[w] = w2
     values, firsts, seconds = [], [], []
     for r in reduced:
         first, second = jet(r)
         values.append(r)
         firsts.append(first)
         seconds.append(second)
-    return defs, values, firsts, seconds
+    return defs, values, firsts, (seconds if order == 2 else None)
+
+
+def closed_form_rates(values, x, xd, prefix="_cfr"):
+    """Every coordinate's closed form and its rate along the closed form's expression graph (first-order
+    :func:`jets`): ``(definitions, {coordinate: value}, {coordinate: rate})`` for ``values`` {coordinate:
+    expression in x}, x moving with the rates xd.
+
+    Examples
+    --------
+    >>> import sympy as sp
+    >>> x, xd, y = sp.symbols("x xd y")
+    >>> defs, value, rate = closed_form_rates({y: sp.exp(x)}, [x], [xd])
+    >>> value[y], rate[y]
+    (exp(x), xd*exp(x))
+    """
+    coords = list(values)
+    defs, vals, firsts, _ = jets([values[c] for c in coords], x, xd, prefix=prefix)
+    return defs, dict(zip(coords, vals)), dict(zip(coords, firsts))
 
 
 def inverse_dynamics_system(dyn: Dynamics, closed_form: dict, indep, blocks, input_matrix, accel_symbols):
@@ -118,4 +152,4 @@ def inverse_dynamics_system(dyn: Dynamics, closed_form: dict, indep, blocks, inp
     return prologue, H, r, sp.Matrix(dets), tau
 
 
-__all__ = ["jets", "inverse_dynamics_system", "INVERSE_VERSION"]
+__all__ = ["jets", "closed_form_rates", "inverse_dynamics_system", "INVERSE_VERSION"]

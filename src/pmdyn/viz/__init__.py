@@ -2,7 +2,6 @@
 
 * :mod:`pmdyn.viz.scene`          -- a renderer-independent scene: named objects, geometry, parent-relative poses,
   :func:`link_transform` for a link between two points
-* :mod:`pmdyn.viz.srspm`          -- the SRSPM's scene builder and its frames at a pose (:func:`srspm_frames`)
 * :mod:`pmdyn.viz.mechanism`      -- the scene of any registered mechanism, its bodies placed by its description
   (:func:`mechanism_scene`, :func:`mechanism_frames`)
 * :mod:`pmdyn.viz.meshcat_scene`  -- meshcat commands, :func:`animate` (meshcat ``Animation``), :func:`show` (live viewer)
@@ -10,14 +9,16 @@
   :func:`embed` / :func:`html_src` (iframes in the book)
 * :mod:`pmdyn.viz.still`          -- :func:`still_image` (matplotlib, no WebGL)
 
-Typical use in a chapter notebook (it runs in ``book/``; ``book/_extra`` is the book's ``html_extra_path``)::
+A mechanism's own scene builder lives in its package (e.g. :mod:`pmdyn.mechanisms.srspm.viz`). Typical use in
+a chapter notebook (it runs in ``book/``; ``book/_extra`` is the book's ``html_extra_path``)::
 
     from pmdyn import viz
-    scene = viz.srspm_scene(params)
-    anim = viz.animate(scene, traj.t, viz.srspm_frames(params, traj.pose, traj.legs))
+    from pmdyn.mechanisms.srspm.viz import srspm_frames, srspm_scene
+    scene = srspm_scene(params)
+    anim = viz.animate(scene, traj.t, srspm_frames(params, traj.pose, traj.legs))
     viz.write_bundle("_extra/scenes")
     page = viz.export_html(scene, anim, "_extra/scenes/fig6-1.html", title="Fig. 6.1")
-    viz.still_image(scene, viz.srspm_frames(params, traj.pose[0]), "../figures/fig6-1.png")
+    viz.still_image(scene, srspm_frames(params, traj.pose[0]), "../figures/fig6-1.png")
     viz.embed(viz.html_src(page), height=480)        # iframe src "../scenes/fig6-1.html"
 """
 
@@ -25,15 +26,14 @@ from .export import BUNDLE_NAME, embed, export_html, html_src, read_commands, wr
 from .meshcat_scene import LiveViewer, animate, show
 from .scene import (Box, Cylinder, Prism, Scene, SceneObject, Sphere, Triad, homogeneous, link_rotation,
                     link_transform)
-from .srspm import HOME_POSE, srspm_frames, srspm_scene
 from .still import still_image
 
 __all__ = ["Scene", "SceneObject", "Box", "Sphere", "Cylinder", "Prism", "Triad", "homogeneous", "link_transform",
-           "link_rotation", "srspm_scene", "srspm_frames", "HOME_POSE", "animate", "show", "LiveViewer",
+           "link_rotation", "animate", "show", "LiveViewer",
            "export_html", "write_bundle", "read_commands", "embed", "html_src", "BUNDLE_NAME", "still_image",
-           "mechanism_scene", "mechanism_frames", "BodyFrames", "register_visuals"]
+           "mechanism_scene", "mechanism_frames", "BodyFrames", "register_visuals", "visuals_of"]
 
-_LAZY = {"mechanism_scene", "mechanism_frames", "BodyFrames", "register_visuals"}
+_LAZY = {"mechanism_scene", "mechanism_frames", "BodyFrames", "register_visuals", "visuals_of"}
 
 
 def __getattr__(name):

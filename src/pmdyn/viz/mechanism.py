@@ -3,9 +3,9 @@
 The moving objects are the description's bodies (:class:`~pmdyn.description.Body`): their world transforms are
 the body rotation and centre-of-mass position expressions, generated as one kernel
 (:class:`BodyFrames`) and evaluated at the coordinates of the mechanism's closed-form IK at a task pose. What a
-body *looks like* is not part of the dynamics; :data:`VISUALS` gives it per model (a function of the parameters
-returning, per body, geometry placed in the body frame, plus the fixed objects such as the base), and a model
-without an entry gets a sphere at every body's centre of mass.
+body *looks like* is not part of the dynamics; a specification's ``visuals`` gives it (a function of the
+parameters returning, per body, geometry placed in the body frame, plus the fixed objects such as the base;
+:func:`register_visuals` sets another), and a model without one gets a sphere at every body's centre of mass.
 
 * :func:`mechanism_scene` -- the :class:`~pmdyn.viz.scene.Scene` of a model
 * :func:`mechanism_frames` -- its moving objects' world transforms at a pose or along a trajectory, for
@@ -34,9 +34,9 @@ import sympy as sp
 from ..codegen.kernel import generate
 from ..errors import ParameterError
 from ..formulations.extended import TaskSpace, specification
-from .scene import Cylinder, Prism, Scene, SceneObject, Sphere, homogeneous
+from .scene import Scene, SceneObject, Sphere, homogeneous
 
-__all__ = ["BodyFrames", "mechanism_scene", "mechanism_frames", "register_visuals", "VISUALS"]
+__all__ = ["BodyFrames", "mechanism_scene", "mechanism_frames", "register_visuals", "visuals_of"]
 
 FRAMES_VERSION = "pmdyn-body-frames-1"
 _FRAMES = {}
@@ -100,83 +100,26 @@ def _frames(model, params=None):
     return _FRAMES[key][1]
 
 
-def _ccw(points2):
-    c = points2.mean(axis=0)
-    return points2[np.argsort(np.arctan2(points2[:, 1] - c[1], points2[:, 0] - c[0]))]
-
-
-def _plate(points, thickness, centred=False):
-    z = float(points[:, 2].mean())
-    z0, z1 = (z - thickness / 2, z + thickness / 2) if centred else (z - thickness, z)
-    return Prism(tuple(map(tuple, _ccw(points[:, :2]))), z0, z1)
-
-
-def _offset(z):
-    return homogeneous(None, [0.0, 0.0, z])
-
-
-def _six_rss(params):
-    """The 6-RSS: base and platform plates, cranks and couplers as rods, joint spheres."""
-    rod = 0.012
-    bodies = {"platform": [(_plate(params.platform_points, 0.02, centred=True), np.eye(4), 0x3f7cc4, 0.85)]}
-    bodies["platform"] += [(Sphere(0.025), homogeneous(None, a), 0xb8342c, 1.0) for a in params.platform_points]
-    for i in range(1, 7):
-        bodies[f"crank{i}"] = [(Cylinder(params.crank_length, rod), _offset(-params.crank_com), 0xd9892b, 1.0)]
-        bodies[f"coupler{i}"] = [(Cylinder(params.coupler_length, rod * 0.8), _offset(-params.coupler_com),
-                                  0xc9ced6, 1.0),
-                                 (Sphere(0.022), _offset(-params.coupler_com), 0x2b2f36, 1.0)]
-    fixed = [SceneObject("base", _plate(params.base_points, 0.02), 0x5b6370)]
-    fixed += [SceneObject(f"base/rjoint{i + 1}", Sphere(0.03), 0x2b2f36, transform=homogeneous(None, b))
-              for i, b in enumerate(params.base_points)]
-    return bodies, fixed
-
-
-def _srspm(params):
-    """The SRSPM: plates, the cylinders from the base joints and the rods to the platform joints."""
-    bodies = {"platform": [(_plate(params.platform_points, 0.02, centred=True), np.eye(4), 0x3f7cc4, 0.85)]}
-    bodies["platform"] += [(Sphere(0.025), homogeneous(None, a), 0xb8342c, 1.0) for a in params.platform_points]
-    for i in range(1, 7):
-        bodies[f"cylinder{i}"] = [(Cylinder(params.cylinder_length, 0.03), _offset(-params.cylinder_com),
-                                   0xd9892b, 1.0)]
-        bodies[f"rod{i}"] = [(Cylinder(params.rod_length, 0.02), _offset(params.rod_com - params.rod_length),
-                              0xc9ced6, 1.0)]
-    fixed = [SceneObject("base", _plate(params.base_points, 0.02), 0x5b6370)]
-    return bodies, fixed
-
-
-def _three_rpr(params):
-    """The planar 3-RPR: the platform triangle, each leg's cylinder and rod as rods along the leg (the body
-    frame's x axis), the base and platform pivots as spheres; the plane of motion is the scene's x-y plane."""
-    along_x = homogeneous(np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]]), None)   # z -> x
-
-    def rod(length, start, radius, color):
-        return (Cylinder(length, radius), homogeneous(None, [start, 0.0, 0.0]) @ along_x, color, 1.0)
-
-    flat = np.column_stack([params.platform_points, np.zeros(3)])
-    bodies = {"platform": [(_plate(flat, 0.02, centred=True), np.eye(4), 0x3f7cc4, 0.85)]}
-    bodies["platform"] += [(Sphere(0.02), homogeneous(None, b), 0xb8342c, 1.0) for b in flat]
-    for i in range(1, 4):
-        bodies[f"cylinder{i}"] = [rod(2 * params.cylinder_com, -params.cylinder_com, 0.02, 0xd9892b)]
-        bodies[f"rod{i}"] = [rod(2 * params.rod_com, -params.rod_com, 0.012, 0xc9ced6)]
-    fixed = [SceneObject(f"base/rjoint{i + 1}", Sphere(0.025), 0x2b2f36, transform=homogeneous(None, [*a, 0.0]))
-             for i, a in enumerate(params.base_points)]
-    return bodies, fixed
-
-
-#: model name -> visuals(params) -> ({body name: [(geometry, transform in the body frame, colour, opacity)]},
-#: [fixed SceneObject]); see :func:`register_visuals`
-VISUALS = {"six-rss": _six_rss, "srspm": _srspm, "3rpr": _three_rpr}
+#: visuals registered for a model after its specification was built (:func:`register_visuals`), by name
+_VISUALS: dict = {}
 
 
 def register_visuals(model, visuals):
     """Set how the bodies of ``model`` look: ``visuals(params)`` returns ``({body: [(geometry, transform in the
-    body frame, colour, opacity), ...]}, [fixed SceneObject, ...])``."""
-    VISUALS[specification(model).name] = visuals
+    body frame, colour, opacity), ...]}, [fixed SceneObject, ...])`` (as a specification's ``visuals``, which
+    this overrides)."""
+    _VISUALS[specification(model).name] = visuals
+
+
+def visuals_of(model):
+    """The visuals function of a model (:func:`register_visuals`, else its specification's), or None."""
+    spec = specification(model)
+    return _VISUALS.get(spec.name, spec.visuals)
 
 
 def mechanism_scene(model, params=None, pose=None, *, name=None):
     """The scene of a registered model (``"srspm"``, ``"six-rss"``, ...) with its bodies at ``pose`` (task
-    coordinates; default: the centre of the first of :data:`HOME` or zeros).
+    coordinates; default: its specification's ``home``).
 
     Body ``b`` is the object ``b`` (placed by :func:`mechanism_frames`); its visuals are ``b/0``, ``b/1``, ...
 
@@ -189,12 +132,14 @@ def mechanism_scene(model, params=None, pose=None, *, name=None):
     spec = specification(model)
     frames_of = _frames(spec, params)
     params = frames_of.params
-    pose = HOME.get(spec.name) if pose is None else pose
+    pose = spec.home if pose is None else pose
     if pose is None:
-        raise ParameterError(f"mechanism_scene of {spec.name!r} needs a pose (task coordinates)")
+        raise ParameterError(f"mechanism_scene of {spec.name!r} needs a pose (task coordinates): its "
+                             "specification has no home pose")
     frames = frames_of(np.asarray(pose, dtype=float))
-    if spec.name in VISUALS:
-        bodies, fixed = VISUALS[spec.name](params)
+    visuals = visuals_of(spec)
+    if visuals is not None:
+        bodies, fixed = visuals(params)
     else:
         bodies, fixed = {b: [(Sphere(0.03), np.eye(4), 0x3f7cc4, 1.0)] for b in frames_of.names}, []
     objects = list(fixed)
@@ -222,8 +167,3 @@ def mechanism_frames(model, pose, params=None):
     """
     spec = specification(model)
     return _frames(spec, params)(pose)
-
-
-#: a pose at which each shipped model's scene is drawn by default
-HOME = {"srspm": np.array([0.0, 0.0, 1.1, 0.0, 0.0, 0.0]), "six-rss": np.array([0.0, 0.0, 0.3, 0.0, 0.0, 0.0]),
-        "3rpr": np.array([0.05, -0.05, 0.1])}

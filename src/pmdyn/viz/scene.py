@@ -23,7 +23,7 @@ import numpy as np
 from pmdyn.errors import ParameterError
 
 __all__ = ["Box", "Sphere", "Cylinder", "Prism", "Triad", "SceneObject", "Scene", "homogeneous",
-           "link_transform", "link_rotation", "ry_rx", "quaternion_from_matrix", "matrix_from_quaternion"]
+           "link_transform", "link_rotation", "ry_rx", "quaternion_from_matrix", "matrix_from_quaternion", "ccw", "plate", "slab"]
 
 
 # ---------------------------------------------------------------------------------------- geometry
@@ -86,6 +86,32 @@ class Prism:
 
     def polygon(self):
         return np.asarray(self.vertices, dtype=float).reshape(-1, 2)
+
+
+def ccw(points2):
+    """The points (n, 2) ordered counter-clockwise about their centroid.
+
+    Examples
+    --------
+    >>> ccw(np.array([[0.0, 1.0], [1.0, 0.0], [-1.0, 0.0]])).tolist()
+    [[-1.0, 0.0], [1.0, 0.0], [0.0, 1.0]]
+    """
+    points2 = np.asarray(points2, dtype=float)
+    c = points2.mean(axis=0)
+    return points2[np.argsort(np.arctan2(points2[:, 1] - c[1], points2[:, 0] - c[0]))]
+
+
+def plate(points, z0, z1):
+    """A :class:`Prism` through the ``x, y`` of ``points`` (n, 2 or 3; a convex polygon in any order) from
+    ``z0`` to ``z1``."""
+    return Prism(tuple(map(tuple, ccw(np.asarray(points, dtype=float)[:, :2]))), z0, z1)
+
+
+def slab(points, thickness, centred=False):
+    """:func:`plate` of ``thickness`` at the mean height of ``points`` (n, 3): its top face there, or its
+    middle (``centred``)."""
+    z = float(np.asarray(points, dtype=float)[:, 2].mean())
+    return plate(points, *((z - thickness / 2, z + thickness / 2) if centred else (z - thickness, z)))
 
 
 @dataclass(frozen=True)

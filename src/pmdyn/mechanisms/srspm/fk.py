@@ -65,9 +65,9 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..errors import KinematicsError
-from .homotopy import CONVERGED, DIVERGED, HomotopyError, PathResult, newton_polish, straight_line, track
-from .rotations import cayley, cayley_inverse
+from ...errors import KinematicsError
+from ...kinematics.homotopy import CONVERGED, DIVERGED, HomotopyError, PathResult, newton_polish, straight_line, track
+from ...kinematics.rotations import cayley, cayley_inverse
 
 __all__ = ["forward_kinematics", "FKResult", "GenericStart", "generic_start", "leg_quadric", "study_quadric",
            "leg_quadric_matrix", "loop_closure_numerator", "symbols", "quadric_matrices", "study_to_pose",
@@ -540,7 +540,7 @@ def _merge_dist(cond, merge_tol):
 
 def _ik_residual(params, poses, legs):
     """max |l(x) - l| per pose by the closed-form IK (falls back to the direct formula if the IK refuses)."""
-    from .srspm import ik
+    from .kinematics import ik
 
     out = np.empty(len(poses))
     for k, x in enumerate(poses):
@@ -587,8 +587,8 @@ def forward_kinematics(params, legs, *, seed=GENERIC_SEED, real_tol=REAL_TOL, ac
     Examples
     --------
     >>> import numpy as np
-    >>> from pmdyn.mechanisms.srspm_parameters import SRSPMParameters
-    >>> from pmdyn.kinematics.srspm import ik
+    >>> from pmdyn.mechanisms.srspm.parameters import SRSPMParameters
+    >>> from pmdyn.mechanisms.srspm.kinematics import ik
     >>> P = SRSPMParameters.thesis()
     >>> x = np.array([0.02, -0.01, 1.1, 0.01, 0.0, 0.02])
     >>> # a few seconds, so not run here (tests/test_srspm_fk.py runs it)
@@ -596,7 +596,7 @@ def forward_kinematics(params, legs, *, seed=GENERIC_SEED, real_tol=REAL_TOL, ac
     >>> bool(np.min(np.abs(found.poses - x).max(axis=1)) < 1e-9)     # doctest: +SKIP
     True
     """
-    from ..mechanisms.srspm_parameters import SRSPMParameters
+    from .parameters import SRSPMParameters
 
     if not isinstance(params, SRSPMParameters):
         raise KinematicsError(f"params must be SRSPMParameters, got {type(params).__name__}")

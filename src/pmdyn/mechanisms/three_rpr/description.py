@@ -27,8 +27,8 @@ from dataclasses import dataclass, field, fields, replace
 import numpy as np
 import sympy as sp
 
-from ..description import Body, Mechanism, rot_z
-from ..errors import KinematicsError, ParameterError
+from ...description import Body, Mechanism, rot_z
+from ...errors import KinematicsError, ParameterError
 
 LEGS = range(1, 4)
 POSE = ("x", "y", "alpha")

@@ -6,7 +6,7 @@ For leg lengths ``l`` the dependent extended coordinates ``y = (x, y, z, c1, c2,
     eta(y, l) = b_i + l_i R_y(phi_i) R_x(psi_i) e_z - (p + R(c) a_{l,i}) = 0,    i = 1..6,
 
 evaluated, with their Jacobian, by the generated constraint kernel of
-:func:`pmdyn.formulations.srspm.extended_model`. Three trackers follow one solution branch through the
+:func:`pmdyn.mechanisms.srspm.specification.extended_model`. Three trackers follow one solution branch through the
 samples ``t_k`` of a given trajectory ``l(t)``:
 
 * :func:`track_newton` -- Method 3: Newton-Raphson at every sample, warm-started from the previous one;
@@ -29,13 +29,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import KinematicsError, SimulationError, SingularityError
-from .. import ode as integrators
-from ..codegen.model import Model
-from ..mechanisms.srspm import extended_mechanism, parameter_values
-from ..numerics import condition_number
-from .srspm import ik
-from .tracking import COND_LIMIT, newton
+from ...errors import KinematicsError, SimulationError, SingularityError
+from ... import ode as integrators
+from ...codegen.model import Model
+from .description import extended_mechanism, parameter_values
+from ...numerics import condition_number
+from .kinematics import ik
+from ...kinematics.tracking import COND_LIMIT, newton
 
 __all__ = ["Tracked", "track_newton", "track_nearest", "track_integrate", "random_starts", "canonical",
            "wrapped_distance", "ConstraintKernel", "condition_number", "MERGE_TOL", "ACCEPT_TOL", "INTEGRATORS"]

@@ -8,15 +8,15 @@ leg tip reached from the base, b_i + l_i R_y(phi_i) R_x(psi_i) e_z, is the platf
 
 Every mechanical parameter is a symbol: the joint points, the masses, full symmetric inertias and the
 centre-of-mass offsets of the 13 bodies, and g. :func:`parameter_values` maps an
-:class:`~pmdyn.mechanisms.srspm_parameters.SRSPMParameters` onto them.
+:class:`~pmdyn.mechanisms.srspm.parameters.SRSPMParameters` onto them.
 """
 
 from __future__ import annotations
 
 import sympy as sp
 
-from ..description import Body, Mechanism, cayley, inertia_symbols, inertia_values, rot_x, rot_y
-from .srspm_parameters import SRSPMParameters
+from ...description import Body, Mechanism, cayley, inertia_symbols, inertia_values, rot_x, rot_y
+from .parameters import SRSPMParameters
 
 LEGS = range(1, 7)
 POSE = ("x", "y", "z", "c1", "c2", "c3")

@@ -1,6 +1,6 @@
 """The planar 3-RPR's specification of the generic extended-space formulations (issue 14 point 4).
 
-Everything mechanism-specific lives in :mod:`pmdyn.mechanisms.three_rpr` (the description, the parameters, the
+Everything mechanism-specific lives in :mod:`pmdyn.mechanisms.three_rpr.description` (the description, the parameters, the
 symbolic and numeric closed-form IK, the complete forward kinematics); this module only says which coordinates
 are the task coordinates (the platform pose ``x, y, alpha``) and which are actuated (the leg lengths
 ``rho_1..3``), and registers the result as ``"3rpr"``. :class:`~pmdyn.formulations.extended.TaskSpace`,
@@ -20,16 +20,17 @@ True
 
 from __future__ import annotations
 
-from ..mechanisms import three_rpr
-from ..mechanisms.three_rpr import ThreeRPRParameters
-from .extended import Specification, register
+from . import description as three_rpr
+from .description import ThreeRPRParameters
+from ...formulations.registry import Specification
+from .viz import visuals
 
 __all__ = ["SPEC"]
 
 #: The 3-RPR as a specification of the generic ECS formulations (:mod:`pmdyn.formulations.extended`).
-SPEC = register(Specification(
+SPEC = Specification(
     name="3rpr", title="planar 3-RPR parallel manipulator (revolute-prismatic-revolute legs)",
     mechanism=three_rpr.mechanism, task=three_rpr.POSE, actuated=tuple(f"rho_{i}" for i in three_rpr.LEGS),
     inverse_kinematics=three_rpr.inverse_kinematics, parameters=ThreeRPRParameters,
     parameter_values=three_rpr.parameter_values, configuration=three_rpr.configuration,
-    defaults=ThreeRPRParameters.example, inputs="forces", input_unit="N"))
+    defaults=ThreeRPRParameters.example, inputs="forces", input_unit="N", home=(0.05, -0.05, 0.1), visuals=visuals)

@@ -1,6 +1,6 @@
 """The planar 3-RPR as a closed-loop Pinocchio model (peer engine for cross-validation, issue 14 point 4).
 
-Model (built from a :class:`~pmdyn.mechanisms.three_rpr.ThreeRPRParameters`, no typed-in numbers), in the
+Model (built from a :class:`~pmdyn.mechanisms.three_rpr.description.ThreeRPRParameters`, no typed-in numbers), in the
 x-y plane with gravity ``-g e_y``:
 
 * the platform on a ``PX -> PY -> RZ`` chain from the world (q = (x, y, alpha), velocities in world axes),
@@ -22,8 +22,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..mechanisms.three_rpr import ThreeRPRParameters, ik, ik_velocity
-from .common import ClosedLoop, RK4Result, available, constraint_solver, optional, require, run_rk4
+from .description import ThreeRPRParameters, ik, ik_velocity
+from ...peers.common import ClosedLoop, RK4Result, available, constraint_solver, optional, require, run_rk4
 
 pin, IMPORT_ERROR = optional("pinocchio")
 

@@ -12,7 +12,7 @@ tips a_i(q) = b_i + l_i R_y(phi_i) R_x(psi_i) e_z (thesis Eq. 4.1), in the compa
   eta_12 = (a_1 - a_5).[(a_1 - a_4) x (a_1 - a_6)] (coplanarity).
 
 The parameter symbols are those of the extended-configuration-space (ECS) model
-(:func:`pmdyn.mechanisms.srspm.extended_mechanism`), so :func:`pmdyn.mechanisms.srspm.parameter_values`
+(:func:`pmdyn.mechanisms.srspm.description.extended_mechanism`), so :func:`pmdyn.mechanisms.srspm.description.parameter_values`
 serves both: joint points b_i, a_{l,i}, masses, full symmetric inertias, centre-of-mass offsets and g.
 The leg bodies are exactly those of the ECS model (rod and cylinder per leg, turning with the U-joint).
 
@@ -39,7 +39,7 @@ constraint manifold R is then a rotation and (p, R) equals the ECS pose (p, cayl
 configuration-space simulation has no constraint stabilisation) R is merely the matrix of the formula.
 
 This module only describes the mechanism. Its dynamics are derived in
-:mod:`pmdyn.formulations.srspm_classical` (:func:`~pmdyn.formulations.srspm_classical.derive_composed`): the
+:mod:`pmdyn.mechanisms.srspm.classical` (:func:`~pmdyn.mechanisms.srspm.classical.derive_composed`): the
 plain engine route (:func:`pmdyn.symbolic.derive` on this mechanism) is correct but too expensive, because the
 platform rotation is a cubic polynomial in the tips whose angular-velocity Jacobian the engine expands term
 by term (the thesis's Table 4.1: 13 MB for M and 748 MB for C in Mathematica).
@@ -50,9 +50,9 @@ from __future__ import annotations
 import numpy as np
 import sympy as sp
 
-from ..description import Body, Mechanism
-from ..description import inertia_symbols
-from .srspm import LEGS, coordinates, leg_rotation, parameter_values  # noqa: F401 (re-exported)
+from ...description import Body, Mechanism
+from ...description import inertia_symbols
+from .description import LEGS, coordinates, leg_rotation, parameter_values  # noqa: F401 (re-exported)
 
 #: Pairs of the edge constraints eta_1..eta_6 and the diagonals eta_7..eta_9 (1-based vertex numbers).
 EDGES = ((1, 2), (2, 3), (3, 4), (4, 5), (5, 6), (6, 1))
@@ -121,7 +121,7 @@ def check_platform_frame(params, tol=1e-9):
     """Raise ParameterError unless the tip construction of the platform frame reproduces the ECS platform
     frame for these nominal points: centroid at the origin, a_l1 - a_l6 along +y, all points in z = 0 and
     a right-handed (e_x, e_y, e_z) at R = I. ``tol`` is in m."""
-    from ..errors import ParameterError
+    from ...errors import ParameterError
 
     al = params.platform_points
     scale = max(1.0, float(np.max(np.abs(al))))
@@ -159,7 +159,7 @@ def platform_in_tips():
     b_i + l_i R_y(phi_i) R_x(psi_i) e_z in the coordinates, ``p`` and ``R`` (columns = body axes) polynomial
     in the tips with parameter-expression coefficients. :func:`configuration_mechanism`'s platform body is
     exactly ``p.xreplace(dict(zip(tips, tips_q)))`` and the same for ``R``; the composed derivation of
-    :mod:`pmdyn.formulations.srspm_classical` differentiates through this intermediate level.
+    :mod:`pmdyn.mechanisms.srspm.classical` differentiates through this intermediate level.
     """
     _, phi, psi, l = coordinates()
     ez = sp.Matrix([0, 0, 1])

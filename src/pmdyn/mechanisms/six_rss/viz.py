@@ -10,8 +10,8 @@ Objects of :func:`six_rss_scene`:
 ``platform``             the platform plate through the ``a_i`` in the platform frame
 ``platform/sjoint<i>``   a sphere at ``a_i`` (spherical joint)
 
-Every moving object's frame is the model's body frame (:func:`pmdyn.mechanisms.six_rss.extended_mechanism`,
-consistent coupler), placed by the closed-form IK (:func:`pmdyn.mechanisms.six_rss.ik`). Radii and plate
+Every moving object's frame is the model's body frame (:func:`pmdyn.mechanisms.six_rss.description.extended_mechanism`,
+consistent coupler), placed by the closed-form IK (:func:`pmdyn.mechanisms.six_rss.description.ik`). Radii and plate
 thicknesses are visual choices, not model parameters.
 """
 
@@ -20,19 +20,15 @@ from __future__ import annotations
 import numpy as np
 
 from pmdyn.kinematics.rotations import cayley, rot_x, rot_y, rot_z
-from pmdyn.mechanisms.six_rss import ik
+from pmdyn.mechanisms.six_rss.description import ik
 
-from .scene import Cylinder, Prism, Scene, SceneObject, Sphere, homogeneous
+from ...viz.scene import Cylinder, Scene, SceneObject, Sphere, homogeneous, plate, slab
 
 __all__ = ["six_rss_scene", "six_rss_frames", "COLORS"]
 
 COLORS = dict(base=0x5b6370, rjoint=0x2b2f36, crank=0xd9892b, coupler=0xc9ced6, platform=0x3f7cc4,
               sjoint=0xb8342c)
 
-
-def _ccw(points2):
-    c = points2.mean(axis=0)
-    return points2[np.argsort(np.arctan2(points2[:, 1] - c[1], points2[:, 0] - c[0]))]
 
 
 def six_rss_scene(params, pose=None, *, name="six-rss", crank_radius=0.02, coupler_radius=0.012,
@@ -51,7 +47,7 @@ def six_rss_scene(params, pose=None, *, name="six-rss", crank_radius=0.02, coupl
 
     Examples
     --------
-    >>> from pmdyn.mechanisms.six_rss import SixRSSParameters
+    >>> from pmdyn.mechanisms.six_rss.description import SixRSSParameters
     >>> scene = six_rss_scene(SixRSSParameters.thesis())
     >>> len(scene), "coupler6" in scene
     (32, True)
@@ -60,7 +56,7 @@ def six_rss_scene(params, pose=None, *, name="six-rss", crank_radius=0.02, coupl
     b, a = params.base_points, params.platform_points
     rho = params.crank_axis_angles
     top = float(b[:, 2].mean())
-    objects = [SceneObject("base", Prism(tuple(map(tuple, _ccw(b[:, :2]))), top - plate_thickness, top),
+    objects = [SceneObject("base", plate(b, top - plate_thickness, top),
                            COLORS["base"])]
     for i in range(6):
         # the joint axis is the crank frame's x: a cylinder along z turned onto it, centred on b_i
@@ -77,7 +73,7 @@ def six_rss_scene(params, pose=None, *, name="six-rss", crank_radius=0.02, coupl
         objects.append(SceneObject(f"coupler{n}", Cylinder(params.coupler_length, coupler_radius), COLORS["coupler"],
                                    transform=frames[f"coupler{n}"]))
     zl = float(a[:, 2].mean())
-    objects.append(SceneObject("platform", Prism(tuple(map(tuple, _ccw(a[:, :2]))), zl - plate_thickness / 2,
+    objects.append(SceneObject("platform", plate(a, zl - plate_thickness / 2,
                                                  zl + plate_thickness / 2), COLORS["platform"], opacity=0.85,
                                transform=frames["platform"]))
     for i in range(6):
@@ -102,7 +98,7 @@ def six_rss_frames(params, pose):
 
     Examples
     --------
-    >>> from pmdyn.mechanisms.six_rss import SixRSSParameters
+    >>> from pmdyn.mechanisms.six_rss.description import SixRSSParameters
     >>> f = six_rss_frames(SixRSSParameters.thesis(), [[0, 0, 0.3, 0, 0, 0], [0, 0, 0.4, 0, 0, 0]])
     >>> f["crank1"].shape
     (2, 4, 4)
@@ -121,3 +117,21 @@ def six_rss_frames(params, pose):
             out[f"crank{i + 1}"].append(homogeneous(Rc, params.base_points[i]))
             out[f"coupler{i + 1}"].append(homogeneous(rot_y(phi[i]) @ rot_x(psi[i]), s))
     return {k: (np.asarray(v)[0] if single else np.asarray(v)) for k, v in out.items()}
+
+
+def visuals(params):
+    """What the bodies of the 6-RSS's description look like in :func:`pmdyn.viz.mechanism.mechanism_scene`:
+    base and platform plates, cranks and couplers as rods, joint spheres."""
+    rod = 0.012
+    bodies = {"platform": [(slab(params.platform_points, 0.02, centred=True), np.eye(4), 0x3f7cc4, 0.85)]}
+    bodies["platform"] += [(Sphere(0.025), homogeneous(None, a), 0xb8342c, 1.0) for a in params.platform_points]
+    for i in range(1, 7):
+        bodies[f"crank{i}"] = [(Cylinder(params.crank_length, rod), homogeneous(None, [0.0, 0.0, -params.crank_com]),
+                                0xd9892b, 1.0)]
+        at_com = homogeneous(None, [0.0, 0.0, -params.coupler_com])
+        bodies[f"coupler{i}"] = [(Cylinder(params.coupler_length, rod * 0.8), at_com, 0xc9ced6, 1.0),
+                                 (Sphere(0.022), at_com, 0x2b2f36, 1.0)]
+    fixed = [SceneObject("base", slab(params.base_points, 0.02), 0x5b6370)]
+    fixed += [SceneObject(f"base/rjoint{i + 1}", Sphere(0.03), 0x2b2f36, transform=homogeneous(None, b))
+              for i, b in enumerate(params.base_points)]
+    return bodies, fixed

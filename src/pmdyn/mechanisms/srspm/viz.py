@@ -25,9 +25,9 @@ import numpy as np
 
 from pmdyn.errors import ParameterError
 from pmdyn.kinematics.rotations import cayley
-from pmdyn.kinematics.srspm import ik
+from pmdyn.mechanisms.srspm.kinematics import ik
 
-from .scene import (Box, Cylinder, Prism, Scene, SceneObject, Sphere, Triad, homogeneous, ry_rx)
+from ...viz.scene import (Box, Cylinder, Scene, SceneObject, Sphere, Triad, homogeneous, plate, ry_rx, slab)
 
 __all__ = ["srspm_scene", "srspm_frames", "HOME_POSE", "COLORS"]
 
@@ -37,12 +37,6 @@ HOME_POSE = np.array([0.0, 0.0, 1.1, 0.0, 0.0, 0.0])
 COLORS = dict(base=0x5b6370, ujoint=0x2b2f36, cylinder=0xd9892b, rod=0xc9ced6, platform=0x3f7cc4,
               sjoint=0xb8342c)
 
-
-def _ccw(points2):
-    """The points (n, 2) ordered counter-clockwise about their centroid."""
-    c = points2.mean(axis=0)
-    order = np.argsort(np.arctan2(points2[:, 1] - c[1], points2[:, 0] - c[0]))
-    return points2[order]
 
 
 def srspm_scene(params, pose=None, *, name="srspm", triad=False, cylinder_radius=0.03, rod_radius=0.02,
@@ -63,7 +57,7 @@ def srspm_scene(params, pose=None, *, name="srspm", triad=False, cylinder_radius
 
     Examples
     --------
-    >>> from pmdyn.mechanisms.srspm_parameters import SRSPMParameters
+    >>> from pmdyn.mechanisms.srspm.parameters import SRSPMParameters
     >>> scene = srspm_scene(SRSPMParameters.thesis(), [0, 0, 1.1, 0, 0, 0])
     >>> "platform" in scene, scene.name
     (True, 'srspm')
@@ -73,7 +67,7 @@ def srspm_scene(params, pose=None, *, name="srspm", triad=False, cylinder_radius
     al = params.platform_points
     objects = []
     top = float(b[:, 2].mean())
-    objects.append(SceneObject("base", Prism(tuple(map(tuple, _ccw(b[:, :2]))), top - plate_thickness, top),
+    objects.append(SceneObject("base", plate(b, top - plate_thickness, top),
                                COLORS["base"]))
     for i in range(6):
         objects.append(SceneObject(f"base/ujoint{i + 1}", Box((joint_size,) * 3), COLORS["ujoint"],
@@ -87,7 +81,7 @@ def srspm_scene(params, pose=None, *, name="srspm", triad=False, cylinder_radius
         objects.append(SceneObject(rod, Cylinder(params.rod_length, rod_radius), COLORS["rod"],
                                    transform=np.linalg.solve(frames[leg], frames[rod])))
     zl = float(al[:, 2].mean())
-    objects.append(SceneObject("platform", Prism(tuple(map(tuple, _ccw(al[:, :2]))), zl - plate_thickness / 2,
+    objects.append(SceneObject("platform", plate(al, zl - plate_thickness / 2,
                                                  zl + plate_thickness / 2), COLORS["platform"], opacity=0.85,
                                transform=frames["platform"]))
     for i in range(6):
@@ -117,7 +111,7 @@ def srspm_frames(params, pose, legs=None):
     dict
         ``name -> (4, 4)`` (or ``(K, 4, 4)``) for ``platform``, ``platform/sjoint<i>``, ``leg<i>/cylinder`` and
         ``leg<i>/cylinder/rod``. The leg bodies' rotation is ``R_y(phi_i) R_x(psi_i)`` with the U-joint angles
-        of :func:`pmdyn.kinematics.srspm.ik`.
+        of :func:`pmdyn.mechanisms.srspm.kinematics.ik`.
 
     Raises
     ------
@@ -126,7 +120,7 @@ def srspm_frames(params, pose, legs=None):
 
     Examples
     --------
-    >>> from pmdyn.mechanisms.srspm_parameters import SRSPMParameters
+    >>> from pmdyn.mechanisms.srspm.parameters import SRSPMParameters
     >>> frames = srspm_frames(SRSPMParameters.thesis(), [[0, 0, 1.1, 0, 0, 0], [0, 0, 1.2, 0, 0, 0]])
     >>> frames["platform"].shape, float(frames["platform"][1, 2, 3])
     ((2, 4, 4), 1.2)
@@ -152,3 +146,17 @@ def srspm_frames(params, pose, legs=None):
         frames[f"leg{i + 1}/cylinder"] = T_cyl[..., i, :, :]
         frames[f"leg{i + 1}/cylinder/rod"] = T_rod[..., i, :, :]
     return frames
+
+
+def visuals(params):
+    """What the bodies of the SRSPM's description look like in :func:`pmdyn.viz.mechanism.mechanism_scene`:
+    plates, the cylinders from the base joints and the rods to the platform joints."""
+    bodies = {"platform": [(slab(params.platform_points, 0.02, centred=True), np.eye(4), 0x3f7cc4, 0.85)]}
+    bodies["platform"] += [(Sphere(0.025), homogeneous(None, a), 0xb8342c, 1.0) for a in params.platform_points]
+    for i in range(1, 7):
+        bodies[f"cylinder{i}"] = [(Cylinder(params.cylinder_length, 0.03),
+                                   homogeneous(None, [0.0, 0.0, -params.cylinder_com]), 0xd9892b, 1.0)]
+        bodies[f"rod{i}"] = [(Cylinder(params.rod_length, 0.02),
+                              homogeneous(None, [0.0, 0.0, params.rod_com - params.rod_length]), 0xc9ced6, 1.0)]
+    fixed = [SceneObject("base", slab(params.base_points, 0.02), 0x5b6370)]
+    return bodies, fixed

@@ -9,7 +9,7 @@ singularity values among the outputs, plus the multiplications and additions of 
 
 A Chapter 1 cell (Table 1.1's row; ``THESIS_TOTALS`` and ``glue`` as in that chapter)::
 
-    from pmdyn.formulations.inverse_ne import inverse_ops
+    from pmdyn.mechanisms.srspm.inverse_ne import inverse_ops
     ne = inverse_ops()     # generated once into the kernel cache (about a minute), then read from it
     row = ne["table_row"]  # kin_mul, kin_add, dyn_mul, dyn_add (+ fn, 0): the columns of Table 1.1
     assert row["kin_mul"] + row["kin_add"] + row["dyn_mul"] + row["dyn_add"] + row["fn"] == ne["total"]
@@ -29,12 +29,12 @@ from pathlib import Path
 import numpy as np
 import sympy as sp
 
-from ..codegen import cache
-from ..codegen.kernel import GENERATOR_VERSION, Block, lower
-from ..codegen.reduced import ops_by_type, solve_flops
-from ..mechanisms.srspm import inverse_kinematics, stroke_symbols
-from ..symbolic.newton_euler import NE_VERSION, twist_inverse_system
-from .srspm import ExtendedTask
+from ...codegen import cache
+from ...codegen.kernel import GENERATOR_VERSION, Block, lower
+from ...codegen.reduced import ops_by_type, solve_flops
+from .description import inverse_kinematics, stroke_symbols
+from ...symbolic.newton_euler import NE_VERSION, twist_inverse_system
+from .specification import ExtendedTask
 
 MUL_KINDS = ("MUL", "DIV", "POW")
 #: the parameters a hand-derived count would take as zero: every product of inertia, the z offsets of the joints
@@ -45,7 +45,7 @@ ADD_KINDS = ("ADD", "SUB", "NEG")
 
 def twist_system(task: ExtendedTask | None = None, legs="kane"):
     """The SRSPM's symbolic inverse dynamics ``A f = W`` in twist coordinates, from the description of
-    :func:`pmdyn.mechanisms.srspm.extended_mechanism` and its derivation (the model of ``task``).
+    :func:`pmdyn.mechanisms.srspm.description.extended_mechanism` and its derivation (the model of ``task``).
 
     Returns a dict: ``prologue``, ``A``, ``W``, ``dets``, ``QT`` (:func:`~pmdyn.symbolic.newton_euler.
     twist_inverse_system`), ``guards`` (the IK's guards, in the leg vectors), ``inputs`` (the argument groups

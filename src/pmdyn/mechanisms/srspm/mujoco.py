@@ -1,6 +1,6 @@
 """The SRSPM as a MuJoCo model with equality-constrained loops (peer engine, issue 8).
 
-Model (an MJCF string written from an :class:`~pmdyn.mechanisms.srspm_parameters.SRSPMParameters`; every
+Model (an MJCF string written from an :class:`~pmdyn.mechanisms.srspm.parameters.SRSPMParameters`; every
 mass, inertia, COM offset, joint point and the gravity come from the parameter object, none is typed in):
 
 * body ``platform`` on a ``freejoint``; its frame is pmdyn's platform frame (origin at the hexagon centre),
@@ -60,11 +60,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..kinematics.rotations import cayley_rate_body
-from ..kinematics.srspm import ik, ik_velocity
-from ..mechanisms.srspm_parameters import SRSPMParameters
+from ...kinematics.rotations import cayley_rate_body
+from .kinematics import ik, ik_velocity
+from .parameters import SRSPMParameters
 
-from .common import optional, output_steps, require
+from ...peers.common import optional, output_steps, require
 
 mujoco, IMPORT_ERROR = optional("mujoco")
 

@@ -1,7 +1,7 @@
 """The 6-RSS manipulator's extended-configuration-space (ECS) dynamics mapped to task space (thesis §6.3).
 
-:class:`SixRSSTask` is the SRSPM's :class:`~pmdyn.formulations.srspm.ExtendedTask` on the 6-RSS model
-(:mod:`pmdyn.mechanisms.six_rss`): state (x, xdot), x the platform pose; the crank and coupler angles come
+:class:`SixRSSTask` is the SRSPM's :class:`~pmdyn.mechanisms.srspm.specification.ExtendedTask` on the 6-RSS model
+(:mod:`pmdyn.mechanisms.six_rss.description`): state (x, xdot), x the platform pose; the crank and coupler angles come
 from the closed-form IK at every call, the velocities from qdot = S xdot (thesis Eq. 5.6), J_eta,q block
 diagonal with one 3x3 block (phi_i, psi_i, theta_i) per leg. The inputs are the six motor torques, so
 :meth:`inverse_dynamics` returns the actuator torques (N m) that give a pose acceleration.
@@ -15,12 +15,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..codegen.model import Model
-from ..mechanisms import six_rss
-from ..mechanisms.six_rss import SixRSSParameters, extended_mechanism, parameter_values
-from . import extended as _ext
-from .constrained import COND_LIMIT, Projection
-from .extended import ActuatorSpace, Specification, TaskSpace, register
+from ...codegen.model import Model
+from . import description as six_rss
+from .description import SixRSSParameters, extended_mechanism, parameter_values
+from ...formulations import extended as _ext
+from ...formulations.constrained import COND_LIMIT, Projection
+from ...formulations.extended import ActuatorSpace, TaskSpace
+from ...formulations.registry import Specification
+from .viz import visuals
 
 POSE = slice(0, 6)
 PHI = slice(6, 12)
@@ -34,13 +36,14 @@ def _configuration(params, x):
 
 
 #: The 6-RSS as a specification of the generic ECS formulations (:mod:`pmdyn.formulations.extended`); the
-#: description option ``coupler`` ("consistent" or "companion", :func:`pmdyn.mechanisms.six_rss.extended_mechanism`).
-SPEC = register(Specification(
+#: description option ``coupler`` ("consistent" or "companion", :func:`pmdyn.mechanisms.six_rss.description.extended_mechanism`).
+SPEC = Specification(
     name="six-rss", title="6-RSS parallel manipulator (rotary cranks, spherical couplers)",
     mechanism=lambda coupler="consistent": extended_mechanism(coupler=coupler),
     task=("x", "y", "z", "c1", "c2", "c3"), actuated=tuple(f"theta_{i}" for i in range(1, 7)),
     inverse_kinematics=six_rss.inverse_kinematics, parameters=SixRSSParameters, parameter_values=parameter_values,
-    configuration=_configuration, inputs="torques", input_unit="N m"))
+    configuration=_configuration, inputs="torques", input_unit="N m", home=(0.0, 0.0, 0.3, 0.0, 0.0, 0.0),
+    visuals=visuals)
 
 
 def extended_model(backend=None, coupler="consistent") -> Model:
@@ -67,12 +70,12 @@ class SixRSSTask(TaskSpace):
     The inputs (:attr:`torques`, alias :attr:`forces`) are the six motor torques (N m) about the crank axes.
     :meth:`inverse_dynamics` returns (tau, Q_x); :meth:`legs` gives the crank angles theta.
     ``coupler="companion"`` selects the companion's inconsistent coupler angular velocity (for comparison only,
-    :func:`pmdyn.mechanisms.six_rss.extended_mechanism`). ``compiled=False``
+    :func:`pmdyn.mechanisms.six_rss.description.extended_mechanism`). ``compiled=False``
     selects the numpy path.
 
     Examples
     --------
-    >>> from pmdyn.formulations.six_rss import SixRSSTask
+    >>> from pmdyn.mechanisms.six_rss.specification import SixRSSTask
     >>> tau, _ = SixRSSTask().inverse_dynamics(0.0, [0, 0, 0.3, 0, 0, 0], [0] * 6, [0] * 6)
     >>> tau.shape
     (6,)

@@ -1,7 +1,7 @@
 """The classical formulations of the SRSPM: configuration, actuator and task space (thesis Sec. 2.3-2.5, 4.2-4.4).
 
 All three use one model, the 18-coordinate configuration-space description
-(:func:`pmdyn.mechanisms.srspm_configuration.configuration_mechanism`: q = (phi_1..6, psi_1..6, l_1..6), 12
+(:func:`pmdyn.mechanisms.srspm.configuration.configuration_mechanism`: q = (phi_1..6, psi_1..6, l_1..6), 12
 rigid-body constraints on the leg tips), derived once and generated as one jointly CSE'd kernel
 (:class:`ConfigurationModel`):
 
@@ -15,13 +15,13 @@ rigid-body constraints on the leg tips), derived once and generated as one joint
   :class:`~pmdyn.errors.SingularityError` that gives the time, the condition number and det(J_eta,phi).
 * :class:`Task` (Sec. 2.5/4.4, conventions §4.4): state (x, xdot), x = (p, c); the closed-form IK gives q at
   every call and qdot = J_q,theta J_theta,x xdot, with J_theta,x = dl/dx the analytic leg Jacobian
-  (:func:`pmdyn.kinematics.srspm.leg_jacobian`), so that the 18-dimensional M, h, G are mapped to the pose.
+  (:func:`pmdyn.mechanisms.srspm.kinematics.leg_jacobian`), so that the 18-dimensional M, h, G are mapped to the pose.
 
 The derivative terms never differentiate a mapping matrix numerically: with S the velocity map,
 qdd = S (independent accelerations) + c, where c comes from the constraint bias gamma = (dJ_eta/dt) qdot
 (as in :class:`~pmdyn.formulations.constrained.Projection`) and, for the task space, from the leg-length bias
 (dJ_theta,x/dt) xdot, i.e. the closed-form leg accelerations at xddot = 0
-(:func:`~pmdyn.kinematics.srspm.ik_acceleration`).
+(:func:`~pmdyn.mechanisms.srspm.kinematics.ik_acceleration`).
 
 How the model is derived (:func:`derive_configuration`)
 --------------------------------------------------------
@@ -37,7 +37,7 @@ same (algebraically equal) M, h, G, J, gamma out of the engine in about 15 s:
 2. the engine derives the platform as a *free* body whose coordinates are its pose entries z = (p, the nine
    entries of R) -- a tiny derivation, because then R^T dR/dz_k is linear in z;
 3. the pose entries are polynomials z(a) of the leg tips a (18 tip coordinates,
-   :func:`~pmdyn.mechanisms.srspm_configuration.platform_in_tips`) and the tips are a(q); the Jacobian
+   :func:`~pmdyn.mechanisms.srspm.configuration.platform_in_tips`) and the tips are a(q); the Jacobian
    B = dz/dq = (dz/da)(da/dq) and the bias (dB/dt) qdot = (dz/da)((dA/dt) qdot) + (d(dz/da adot)/da) adot are
    formed by sympy differentiation at each level;
 4. the free body's Jacobians are carried over by the chain rule, Jv = Jv_z B and Jw = Jw_z B (exactly the
@@ -65,22 +65,23 @@ from functools import cached_property
 import numpy as np
 import sympy as sp
 
-from ..codegen.driver import mapped, tracked
-from ..codegen.kernel import generate
-from ..codegen.model import Model, Terms
-from ..description import Body, Mechanism
-from ..errors import SingularityError
-from ..kinematics.rotations import cayley_inverse
-from ..kinematics.srspm import ik, ik_acceleration, ik_velocity, leg_jacobian
-from ..kinematics.tracking import newton
-from ..mechanisms.srspm_configuration import (LENGTHS, check_platform_frame, configuration_mechanism,
+from ...codegen.driver import mapped, tracked
+from ...codegen.kernel import generate
+from ...codegen.model import Model, Terms
+from ...description import Body, Mechanism
+from ...errors import SingularityError
+from ...kinematics.rotations import cayley_inverse
+from .kinematics import ik, ik_acceleration, ik_velocity, leg_jacobian
+from ...kinematics.tracking import newton
+from .configuration import (LENGTHS, check_platform_frame, configuration_mechanism,
                                               platform_in_tips, platform_pose_numeric)
-from ..mechanisms.srspm import inverse_kinematics, parameter_values, stroke_symbols
-from ..mechanisms.srspm_parameters import SRSPMParameters
-from ..symbolic.inverse import jets
-from ..symbolic.lagrange import Dynamics, derive, time_derivative_times
-from ..numerics import condition_number
-from .constrained import COND_LIMIT, Formulation, Projection, consistency, multipliers, solve_spd
+from .description import inverse_kinematics, parameter_values, stroke_symbols
+from .parameters import SRSPMParameters
+from ... import validation as check
+from ...symbolic.inverse import jets
+from ...symbolic.lagrange import Dynamics, derive, time_derivative_times
+from ...numerics import condition_number
+from ...formulations.constrained import COND_LIMIT, Formulation, Projection, consistency, multipliers, solve_spd
 
 __all__ = ["CLASSICAL", "Actuator", "Configuration", "ConfigurationModel", "Task", "configuration_model",
            "derive_composed", "derive_configuration"]
@@ -315,6 +316,11 @@ class _Classical(Formulation):
     """What the three formulations share: the model, the parameters, the constraint split, the outputs."""
 
     n_indep = 6
+    n_inputs = 6
+
+    @staticmethod
+    def _initial_arguments(x0, xdot0):
+        return check.pose(x0, "x0"), None if xdot0 is None else check.pose(xdot0, "xdot0", 1)
 
     def __init__(self, params: SRSPMParameters | None = None, backend=None, cond_limit=COND_LIMIT):
         self.params = params if params is not None else SRSPMParameters.thesis()
@@ -483,6 +489,12 @@ class Actuator(_Driven, _Classical):
         self._guess = None
         self._last_q = self._last_J = None
 
+    def reset(self, x0=None):
+        """Forget the tracker's warm start; with a pose x0, restart it on x0's branch of the closed-form IK."""
+        self._guess = None
+        if x0 is not None:
+            self.initial_state(x0)
+
     def initial_state(self, x0, xdot0=None):
         """Leg lengths and rates of the pose x0 (closed-form IK) and the tracker started on that branch."""
         x0, xdot0 = self._initial_arguments(x0, xdot0)
@@ -628,7 +640,7 @@ _TASK_MAPS = {}
 
 def task_map_kernel(model: ConfigurationModel):
     """The generated closed-form map of the task space (x, xd, p, stroke) -> q, S = dq/dx, c = (dS/dt) xd and the
-    IK's guards, from the symbolic IK of the legs (:func:`pmdyn.mechanisms.srspm.inverse_kinematics`; c by
+    IK's guards, from the symbolic IK of the legs (:func:`pmdyn.mechanisms.srspm.description.inverse_kinematics`; c by
     forward-mode jets along its expression graph, :func:`pmdyn.symbolic.inverse.jets`). None without C."""
     key = (model.key, model.kernel.kind)
     if key not in _TASK_MAPS:
@@ -654,5 +666,5 @@ def task_map_kernel(model: ConfigurationModel):
     return _TASK_MAPS[key]
 
 
-#: The classical formulations by method name, to be merged into pmdyn.formulations.srspm.FORMULATIONS.
+#: The classical formulations by method name, to be merged into pmdyn.mechanisms.srspm.specification.FORMULATIONS.
 CLASSICAL = {"configuration": Configuration, "actuator": Actuator, "task": Task}

@@ -14,7 +14,7 @@ side and inverse dynamics run as one generated C function each (:func:`reduced_t
 
 Examples
 --------
->>> from pmdyn.formulations.srspm import ExtendedTask
+>>> from pmdyn.mechanisms.srspm.specification import ExtendedTask
 >>> form = ExtendedTask()
 >>> y0 = form.initial_state([0, 0, 1.1, 0, 0, 0])
 >>> acc = form.rhs(0.0, y0)[6:]
@@ -25,14 +25,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..codegen.model import Model
-from ..kinematics.srspm import ik
-from ..mechanisms.srspm import extended_mechanism, inverse_kinematics, parameter_values, stroke_symbols
-from ..mechanisms.srspm_parameters import SRSPMParameters
-from .constrained import COND_LIMIT, Projection
-from .srspm_classical import CLASSICAL
-from . import extended as _ext
-from .extended import ActuatorSpace, Specification, TaskSpace, register
+from ...codegen.model import Model
+from .kinematics import ik
+from .description import extended_mechanism, inverse_kinematics, parameter_values, stroke_symbols
+from .parameters import SRSPMParameters
+from ...formulations.constrained import COND_LIMIT, Projection
+from .classical import CLASSICAL
+from ...formulations import extended as _ext
+from ...formulations.extended import ActuatorSpace, TaskSpace
+from ...formulations.registry import Specification
+from .viz import HOME_POSE, visuals
 
 POSE = slice(0, 6)
 PHI = slice(6, 12)
@@ -50,13 +52,13 @@ def _configuration(params, x):
 
 
 #: The SRSPM as a specification of the generic ECS formulations (:mod:`pmdyn.formulations.extended`).
-SPEC = register(Specification(
+SPEC = Specification(
     name="srspm", title="semi-regular Stewart platform manipulator (6-UPS)", mechanism=extended_mechanism,
     task=("x", "y", "z", "c1", "c2", "c3"), actuated=tuple(f"l_{i}" for i in range(1, 7)),
     inverse_kinematics=inverse_kinematics, parameters=SRSPMParameters, parameter_values=parameter_values,
     limits=stroke_symbols, limit_values=_stroke, configuration=_configuration,
     columns=("x", "y", "z", "c1", "c2", "c3", "l1", "l2", "l3", "l4", "l5", "l6"), inputs="forces",
-    input_unit="N"))
+    input_unit="N", home=HOME_POSE, visuals=visuals)
 
 
 def extended_model(backend=None) -> Model:

@@ -30,7 +30,7 @@ __all__ = ["ik", "ik_velocity", "ik_acceleration", "ik_jacobian", "leg_jacobian"
            "MIN_LEG_LENGTH", "MIN_COS_PSI"]
 
 # the same guards as the symbolic IK that the fast path is generated from
-from pmdyn.mechanisms.srspm import MIN_COS_PSI, MIN_LEG_LENGTH  # noqa: E402
+from pmdyn.mechanisms.srspm.description import MIN_COS_PSI, MIN_LEG_LENGTH  # noqa: E402
 
 
 def _as_poses(x, name="x", like=None):

@@ -1,6 +1,6 @@
 """The SRSPM as a closed-loop Pinocchio model (peer engine for cross-validation and benchmarks, issue 8).
 
-Model (built from an :class:`~pmdyn.mechanisms.srspm_parameters.SRSPMParameters`, no typed-in numbers):
+Model (built from an :class:`~pmdyn.mechanisms.srspm.parameters.SRSPMParameters`, no typed-in numbers):
 
 * joint 1: a ``FreeFlyer`` carrying the platform (mass, inertia about its centre, body frame);
 * for each leg i a chain ``RY -> RX -> PZ`` from the universe, placed at the base point ``b_i``. The RY/RX pair
@@ -33,10 +33,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..kinematics.rotations import cayley, cayley_rate_body, skew
-from ..kinematics.srspm import ik, ik_velocity
-from ..mechanisms.srspm_parameters import SRSPMParameters
-from .common import (ClosedLoop, RK4Result, available, constraint_solver, normalize_quaternion, optional,
+from ...kinematics.rotations import cayley, cayley_rate_body, skew
+from .kinematics import ik, ik_velocity
+from .parameters import SRSPMParameters
+from ...peers.common import (ClosedLoop, RK4Result, available, constraint_solver, normalize_quaternion, optional,
                      quaternion_rate, require, run_rk4)
 
 pin, IMPORT_ERROR = optional("pinocchio")

@@ -32,9 +32,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import sympy as sp
 
-from ..description import Body, Mechanism, cayley, inertia_symbols, inertia_values, rot_x, rot_y, rot_z
-from ..errors import ParameterError
-from .srspm_parameters import CAD_PLATFORM_INERTIA, CAD_PLATFORM_MASS, semi_regular_vertices, solid_cylinder
+from ...description import Body, Mechanism, cayley, inertia_symbols, inertia_values, rot_x, rot_y, rot_z
+from ...errors import ParameterError
+from ..srspm.parameters import CAD_PLATFORM_INERTIA, CAD_PLATFORM_MASS, semi_regular_vertices, solid_cylinder
 
 LEGS = range(1, 7)
 POSE = ("x", "y", "z", "c1", "c2", "c3")
@@ -263,8 +263,8 @@ def ik(params: SixRSSParameters, x):
 
     The same branch and formulas as :func:`inverse_kinematics`, in numpy (the reference the symbolic map is
     tested against). Raises :class:`~pmdyn.errors.KinematicsError` outside the workspace or at the gimbal."""
-    from ..errors import KinematicsError
-    from ..kinematics.rotations import cayley as cayley_np
+    from ...errors import KinematicsError
+    from ...kinematics.rotations import cayley as cayley_np
 
     x = np.asarray(x, dtype=float)
     if x.shape != (6,) or not np.isfinite(x).all():

@@ -1,7 +1,7 @@
 """Mechanical parameters of the SRSPM (6-UPS Stewart-Gough platform, thesis Ch. 3-6).
 
 The model description is one immutable object, :class:`SRSPMParameters`; everything that changes per
-evaluation (pose, velocities) lives elsewhere (``pmdyn.kinematics.srspm``). All quantities are SI
+evaluation (pose, velocities) lives elsewhere (``pmdyn.mechanisms.srspm.kinematics``). All quantities are SI
 (m, kg, kg m^2, m/s^2).
 
 Geometry (conventions §1): the base U-joint centres ``b_i`` are given in world coordinates (the base plane
@@ -179,7 +179,7 @@ class SRSPMParameters:
 
     Examples
     --------
-    >>> from pmdyn.mechanisms.srspm_parameters import SRSPMParameters
+    >>> from pmdyn.mechanisms.srspm.parameters import SRSPMParameters
     >>> P = SRSPMParameters.thesis()
     >>> P.base_points.shape, P.gravity
     ((6, 3), 9.8)
@@ -444,7 +444,7 @@ class SRSPMParameters:
             doc[n] = v.tolist() if n in _ARRAY_FIELDS else (None if v is None else list(v) if n == "stroke" else v)
         text = json.dumps(doc, indent=1, allow_nan=False)
         if path is not None:
-            from ..files import write_atomic
+            from ...files import write_atomic
             write_atomic(path, lambda fh: fh.write(text + "\n"))
         return text
 

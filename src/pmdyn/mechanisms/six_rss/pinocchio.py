@@ -1,6 +1,6 @@
 """The 6-RSS as a closed-loop Pinocchio model (peer engine for cross-validation, issue 14 point 3).
 
-Model (built from a :class:`~pmdyn.mechanisms.six_rss.SixRSSParameters`, no typed-in numbers):
+Model (built from a :class:`~pmdyn.mechanisms.six_rss.description.SixRSSParameters`, no typed-in numbers):
 
 * joint ``platform``: a ``FreeFlyer`` carrying the platform (mass, inertia about its centre, body frame);
 * per leg i the crank: a revolute ``RX`` joint ``crank{i}`` placed at ``SE3(R_z(rho_i), b_i)``, so the crank
@@ -9,7 +9,7 @@ Model (built from a :class:`~pmdyn.mechanisms.six_rss.SixRSSParameters`, no type
 * per leg i the coupler, a chain of its own from the world: a ``Translation`` joint (the position of the
   coupler's lower end, in world axes), then ``RY`` (``phi_i``) and ``RX`` (``psi_i``), so the coupler frame is
   the world-axes ``R_y(phi_i) R_x(psi_i)``: the physically consistent coupler of
-  :func:`pmdyn.mechanisms.six_rss.extended_mechanism` (conventions §8 item 13). Its body has the COM ``d_r``
+  :func:`pmdyn.mechanisms.six_rss.description.extended_mechanism` (conventions §8 item 13). Its body has the COM ``d_r``
   up its z axis and the inertia ``I_r``;
 * 12 ``RigidConstraintModel(CONTACT_3D)``: the crank tip ``(0, 0, L)`` (crank frame) meets the coupler's
   lower end (its frame origin), and the coupler's upper end ``(0, 0, r)`` meets the platform vertex ``a_i``.
@@ -22,7 +22,7 @@ The companion's coupler (``coupler="companion"``: placed by the world-axes angle
 ``R_z(rho) R_x(theta) R_y(phi) R_x(psi)``) is no rigid-body system, so no engine can build it; comparing it
 with this model measures what its slip changes.
 
-State conventions (as for :mod:`pmdyn.peers.pinocchio_srspm`): free-flyer ``q = (p, quaternion xyzw)`` with
+State conventions (as for :mod:`pmdyn.mechanisms.srspm.pinocchio`): free-flyer ``q = (p, quaternion xyzw)`` with
 ``quat = (c, 1) / sqrt(1 + c.c)`` for the Cayley parameters c; ``v = (R^T pdot, omega_body)``; the motor
 torques are the crank joints' generalised forces.
 
@@ -37,9 +37,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..kinematics.rotations import cayley, cayley_rate_body, rot_z, skew
-from ..mechanisms.six_rss import SixRSSParameters, ik
-from .common import (ClosedLoop, RK4Result, available, constraint_solver, normalize_quaternion, optional,
+from ...kinematics.rotations import cayley, cayley_rate_body, rot_z, skew
+from .description import SixRSSParameters, ik
+from ...peers.common import (ClosedLoop, RK4Result, available, constraint_solver, normalize_quaternion, optional,
                      quaternion_rate, require, run_rk4)
 
 pin, IMPORT_ERROR = optional("pinocchio")
@@ -166,7 +166,7 @@ def _coupler_rate(phi, psi, v, vdot):
 
 def to_pinocchio(sys: PinocchioSixRSS, x, xdot=None):
     """Pinocchio (q, v) of the pmdyn pose x = (p, c) and rate xdot; the joints by the 6-RSS closed-form IK
-    (:func:`pmdyn.mechanisms.six_rss.ik`) and the velocities from the loop closure, solved here in numpy."""
+    (:func:`pmdyn.mechanisms.six_rss.description.ik`) and the velocities from the loop closure, solved here in numpy."""
     P = sys.params
     x = np.asarray(x, float)
     xdot = np.zeros(6) if xdot is None else np.asarray(xdot, float)

@@ -1,0 +1,305 @@
+"""The mechanisms pmdyn knows, found from their packages: :class:`Specification`, :func:`register`,
+:func:`specification`, :func:`models`.
+
+A mechanism is a package that declares, in its ``__init__.py``, the models it provides::
+
+    #: model name -> the module (relative to this package) whose ``SPEC`` is the model's Specification
+    MODELS = {"3rpr": ".specification"}
+
+(``"module:NAME"`` names another attribute than ``SPEC``). Declaring costs nothing: the module is imported,
+and the model derived, only when the model is first used. Two places are searched for such packages:
+
+* the subpackages of :mod:`pmdyn.mechanisms` (the shipped mechanisms, and any package placed on that
+  package's path);
+* the entry-point group ``pmdyn.mechanisms`` of installed distributions, for a mechanism in a package of its
+  own: in its ``pyproject.toml``, ``[project.entry-points."pmdyn.mechanisms"] my-robot = "my_robot"``, the
+  value naming a module that declares ``MODELS`` as above, or a :class:`Specification` object
+  (``"my_robot.spec:SPEC"``).
+
+:func:`register` adds a specification built at run time (a mechanism of one's own in a notebook). No generic
+module names a mechanism: what the rest of pmdyn knows of one is its :class:`Specification`.
+
+Examples
+--------
+>>> from pmdyn.formulations.registry import model_names, specification
+>>> {"3rpr", "six-rss", "srspm"} <= set(model_names())
+True
+>>> specification("3rpr").task
+('x', 'y', 'alpha')
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import pkgutil
+from dataclasses import dataclass, field
+from importlib.metadata import entry_points
+from typing import Callable
+
+import numpy as np
+
+from .. import validation as check
+from ..errors import ParameterError
+
+__all__ = ["Specification", "register", "unregister", "specification", "models", "model_names", "discover",
+           "ENTRY_POINTS"]
+
+#: the entry-point group of installed mechanism packages
+ENTRY_POINTS = "pmdyn.mechanisms"
+#: the package whose subpackages are the shipped mechanisms
+PACKAGE = "pmdyn.mechanisms"
+
+
+def _no_limits():
+    return ()
+
+
+def _no_limit_values(params):
+    return np.zeros(0)
+
+
+_DEFAULTS: dict = {}       # id(specification) -> (specification, its default parameter set)
+
+
+@dataclass(frozen=True, eq=False)
+class Specification:
+    """What the generic extended-space formulations need of one mechanism.
+
+    Parameters
+    ----------
+    name : str
+        The model's name (``pmdyn simulate --model NAME``), e.g. ``"srspm"``.
+    title : str
+        One line for listings, e.g. ``"semi-regular Stewart platform (6-UPS)"``.
+    mechanism : callable
+        ``mechanism(**options) -> Mechanism``: the extended description (all coordinates, the constraints,
+        the inputs and the generalised forces they apply).
+    task, actuated : tuple of str
+        Names of the task coordinates (the independent coordinates of
+        :class:`~pmdyn.formulations.extended.TaskSpace`) and of the actuated coordinates (those of
+        :class:`~pmdyn.formulations.extended.ActuatorSpace`), as in the description.
+    inverse_kinematics : callable
+        ``inverse_kinematics() -> (values, guards)``: every coordinate that is not a task coordinate as a
+        sympy expression in the task coordinates and the parameters, and a list of ``(leg, reason,
+        expression)`` positive exactly where the map is valid.
+    parameters : type
+        The parameter class (``params`` arguments are checked against it). It must be hashable (a frozen
+        dataclass is) and provide its default set as ``defaults`` (below) or a ``thesis()`` class method; a
+        ``to_json()`` method and a ``from_json(text)`` class method give it a JSON form.
+    parameter_values : callable
+        ``parameter_values(params) -> {symbol name: value}`` for every parameter symbol of the description.
+    limits, limit_values : callable
+        The run-time limit symbols of the guards (``limits() -> tuple of Symbols``) and their values
+        (``limit_values(params) -> array``); default none.
+    configuration : callable, optional
+        ``configuration(params, x) -> q``: a numeric closed-form IK of all coordinates (to word its errors
+        in the mechanism's terms); default: the generated closed form of ``inverse_kinematics``.
+    columns : tuple of str, optional
+        Output column names of (task coordinates..., actuated coordinates...); default their names.
+    inputs, input_unit : str
+        What the inputs are called and their unit, e.g. ``"forces"``, ``"N"`` or ``"torques"``, ``"N m"``.
+    defaults : callable, optional
+        ``defaults() -> params``, the default parameter set; default ``parameters.thesis()``.
+    formulations : dict
+        Extra formulations by name (e.g. the SRSPM's classical ones); default the generic ``ecs-task`` and
+        ``ecs-actuator`` (:data:`pmdyn.formulations.extended.FORMULATIONS`).
+    home : sequence of float, optional
+        A pose (task coordinates) inside the workspace, where the mechanism's scene is drawn by default.
+    visuals : callable, optional
+        ``visuals(params) -> ({body: [(geometry, transform in the body frame, colour, opacity), ...]},
+        [fixed SceneObject, ...])``: what the bodies look like in :func:`pmdyn.viz.mechanism.mechanism_scene`
+        (default: a sphere at every body's centre of mass).
+
+    Task coordinates named ``x, y, z, c1, c2, c3`` are checked as a platform pose; any others by their names.
+    To add a mechanism, build its ``Specification`` and :func:`register` it, or declare it in a package
+    (this module's docstring): ``simulate(model=name)``, the ``pmdyn`` command,
+    :class:`~pmdyn.control.tracking.ComputedTorque` and :func:`~pmdyn.viz.mechanism.mechanism_scene` then
+    accept it.
+
+    Examples
+    --------
+    >>> from pmdyn.formulations.registry import specification
+    >>> spec = specification("3rpr")
+    >>> spec.task_columns, spec.actuator_columns, spec.inputs
+    (('x', 'y', 'alpha'), ('rho_1', 'rho_2', 'rho_3'), 'forces')
+    """
+
+    name: str
+    title: str
+    mechanism: Callable
+    task: tuple
+    actuated: tuple
+    inverse_kinematics: Callable[[], tuple]
+    parameters: type
+    parameter_values: Callable[[object], dict]
+    limits: Callable[[], tuple] = _no_limits
+    limit_values: Callable[[object], np.ndarray] = _no_limit_values
+    configuration: Callable | None = None
+    columns: tuple | None = None
+    inputs: str = "forces"
+    input_unit: str = "N"
+    defaults: Callable | None = None
+    formulations: dict = field(default_factory=dict)
+    home: tuple | None = None
+    visuals: Callable | None = None
+
+    def __post_init__(self):
+        object.__setattr__(self, "task", tuple(self.task))
+        object.__setattr__(self, "actuated", tuple(self.actuated))
+        if self.columns is not None and len(self.columns) != len(self.task) + len(self.actuated):
+            raise ParameterError(f"model {self.name!r}: {len(self.columns)} column names for "
+                                 f"{len(self.task)} task and {len(self.actuated)} actuated coordinates")
+        if self.home is not None:
+            home = tuple(float(v) for v in self.home)
+            if len(home) != len(self.task):
+                raise ParameterError(f"model {self.name!r}: a home pose of {len(home)} numbers for "
+                                     f"{len(self.task)} task coordinates")
+            object.__setattr__(self, "home", home)
+
+    @property
+    def task_columns(self):
+        """Output names of the task coordinates."""
+        return tuple(self.columns[:len(self.task)]) if self.columns else self.task
+
+    @property
+    def actuator_columns(self):
+        """Output names of the actuated coordinates."""
+        return tuple(self.columns[len(self.task):]) if self.columns else self.actuated
+
+    def default_parameters(self):
+        """The mechanism's default parameter set (``defaults()``, else ``parameters.thesis()``), built once per
+        specification (the parameter sets are immutable)."""
+        memo = _DEFAULTS.get(id(self))
+        if memo is None or memo[0] is not self:
+            memo = (self, self.defaults() if self.defaults is not None else self.parameters.thesis())
+            _DEFAULTS[id(self)] = memo
+        return memo[1]
+
+    def check_parameters(self, params):
+        """``params`` or the default set; raises :class:`~pmdyn.errors.ParameterError` for a wrong type."""
+        if params is None:
+            return self.default_parameters()
+        if not isinstance(params, self.parameters):
+            raise ParameterError(f"params must be {self.parameters.__name__} (the parameters of model {self.name!r}, "
+                                 f"or None for its default), got {type(params).__name__}")
+        return params
+
+    def indices(self, mechanism):
+        """(task indices, actuated indices) of the coordinates in ``mechanism``."""
+        names = [c.name for c in mechanism.coordinates]
+        missing = [c for c in self.task + self.actuated if c not in names]
+        if missing:
+            raise ParameterError(f"model {self.name!r}: no coordinate(s) {missing} in {mechanism.name!r}")
+        return [names.index(c) for c in self.task], [names.index(c) for c in self.actuated]
+
+
+_REGISTRY: dict = {}       # name -> Specification (loaded or registered)
+_DECLARED: dict | None = None    # name -> (module, attribute) of the declared, not yet loaded, models
+
+
+def _declarations(module, origin):
+    """{name: (module path, attribute)} of a package's ``MODELS``."""
+    found = {}
+    for name, where in dict(getattr(module, "MODELS", {})).items():
+        path, _, attr = str(where).partition(":")
+        path = importlib.util.resolve_name(path, module.__name__) if path.startswith(".") else path
+        found[name] = (path, attr or "SPEC", origin)
+    return found
+
+
+def discover(refresh=False) -> dict:
+    """The declared models: {name: (module, attribute, where it was declared)}, from the subpackages of
+    :mod:`pmdyn.mechanisms` and the entry-point group ``pmdyn.mechanisms`` (searched once per process;
+    ``refresh=True`` searches again, e.g. after installing a package)."""
+    global _DECLARED
+    if _DECLARED is not None and not refresh:
+        return _DECLARED
+    found = {}
+    package = importlib.import_module(PACKAGE)
+    for info in sorted(pkgutil.iter_modules(package.__path__, PACKAGE + "."), key=lambda i: i.name):
+        if info.ispkg:
+            found.update(_declarations(importlib.import_module(info.name), info.name))
+    for ep in sorted(entry_points(group=ENTRY_POINTS), key=lambda e: e.name):
+        try:
+            obj = ep.load()
+        except Exception as exc:        # a broken third-party package must not hide the others
+            raise ParameterError(f"the mechanism package of entry point {ep.name!r} ({ep.value}) does not "
+                                 f"load: {exc}") from exc
+        if isinstance(obj, Specification):
+            _REGISTRY.setdefault(obj.name, obj)
+        else:
+            found.update(_declarations(obj, f"entry point {ep.name}"))
+    _DECLARED = found
+    return found
+
+
+def register(spec: Specification, replace=False):
+    """Add a mechanism's specification to the registry (:func:`models`); returns it.
+
+    Examples
+    --------
+    >>> from pmdyn.formulations.registry import register, specification
+    >>> register(specification("srspm")) is specification("srspm")
+    True
+    """
+    if not isinstance(spec, Specification):
+        raise ParameterError(f"register needs a Specification, got {type(spec).__name__}")
+    known = _REGISTRY.get(spec.name)
+    if known is not None and known is not spec and not replace:
+        raise ParameterError(f"a model named {spec.name!r} is registered already (replace=True overrides it)")
+    _REGISTRY[spec.name] = spec
+    return spec
+
+
+def unregister(name):
+    """Remove a registered model (one :func:`register` added; a declared one is found again on next use)."""
+    _REGISTRY.pop(name, None)
+
+
+def _load(name):
+    path, attr, origin = discover()[name]
+    spec = getattr(importlib.import_module(path), attr)
+    if not isinstance(spec, Specification) or spec.name != name:
+        raise ParameterError(f"{path}:{attr} (declared by {origin} as model {name!r}) is not the "
+                             f"Specification of a model named {name!r}")
+    _REGISTRY.setdefault(name, spec)
+    return _REGISTRY[name]
+
+
+def model_names() -> list:
+    """The names of every model, declared or registered, without loading any (sorted)."""
+    return sorted(set(discover()) | set(_REGISTRY))
+
+
+def specification(model) -> Specification:
+    """The :class:`Specification` of a model name (see :func:`models`), or ``model`` itself if it is one.
+
+    Examples
+    --------
+    >>> from pmdyn.formulations.registry import specification
+    >>> specification("srspm").actuated
+    ('l_1', 'l_2', 'l_3', 'l_4', 'l_5', 'l_6')
+    """
+    if isinstance(model, Specification):
+        return model
+    if model in _REGISTRY:
+        return _REGISTRY[model]
+    if isinstance(model, str) and model in discover():
+        return _load(model)
+    check.choice(model, "model", model_names())
+    raise AssertionError("unreachable")  # pragma: no cover - check.choice raises
+
+
+def models() -> dict:
+    """Every model: {name: :class:`Specification`} (the declared ones loaded on first call).
+
+    Examples
+    --------
+    >>> from pmdyn.formulations.registry import models
+    >>> models()["srspm"].title
+    'semi-regular Stewart platform manipulator (6-UPS)'
+    """
+    for name in discover():
+        specification(name)
+    return dict(sorted(_REGISTRY.items()))
