@@ -161,10 +161,10 @@ def _models(args):
 
 
 def _params(args):
-    from .mechanisms.srspm.parameters import SRSPMParameters
+    from .formulations.registry import specification
 
     check_output(args.output, "--output")
-    text = SRSPMParameters.thesis(args.reading, gravity=args.gravity).to_json()
+    text = specification("srspm").parameters.thesis(args.reading, gravity=args.gravity).to_json()
     if args.output == STDOUT:
         print(text)
     else:

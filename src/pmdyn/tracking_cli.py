@@ -58,11 +58,12 @@ def run(args, say):
     from .control.loop import parse_plant
     from .errors import ParameterError
     from .files import STDOUT, check_output, write_atomic
-    from .mechanisms.srspm.specification import ExtendedTask
-    from .mechanisms.srspm.parameters import SRSPMParameters
+    from .formulations.extended import TaskSpace
+    from .formulations.registry import specification
 
     check_output(args.output, "--output")
     ref = reference(args.reference)
+    SRSPMParameters = specification("srspm").parameters
     params = SRSPMParameters.from_json(args.params) if args.params else SRSPMParameters.thesis()
     for name, value, low in (("--rate", args.rate, 0.0), ("--force-limit", args.force_limit, 0.0)):
         if not (value > low and value < float("inf")):
@@ -73,14 +74,14 @@ def run(args, say):
         raise ParameterError(f"--noise must be a non-negative standard deviation in m, got {args.noise!r}")
     if args.t_end is not None and not (args.t_end > 0 and args.t_end < float("inf")):
         raise ParameterError(f"--t-end must be a positive number of seconds, got {args.t_end!r}")
-    model = ExtendedTask(params)
+    model = TaskSpace("srspm", params)
     plant = None
     if args.plant_params:
         text = args.plant_params
         if not text.lstrip().startswith("{") and os.path.exists(text):
             with open(text, encoding="utf-8") as fh:
                 text = fh.read()
-        plant = ExtendedTask(parse_plant(text, params))
+        plant = TaskSpace("srspm", parse_plant(text, params))
     ctl = controller(args.controller, model, ref, args.force_limit)
     res = run_loop(ctl, plant=plant, rate=args.rate, delay=args.delay_samples, noise=args.noise, seed=args.seed,
                    force_limit=args.force_limit, t_end=args.t_end)

@@ -60,9 +60,8 @@ FORCE_LIMIT = 1.2 * NOMINAL_PEAK
 
 def nominal_peak(task=None):
     """The peak |leg force| (N) of nominal computed torque on the 4 s square (see :data:`NOMINAL_PEAK`)."""
-    from ..mechanisms.srspm.specification import ExtendedTask
     from .tracking import rectangle
-    task = ExtendedTask() if task is None else task
+    task = TaskSpace("srspm") if task is None else task
     res = run_loop(ComputedTorque(task, rectangle(1.0)))
     return float(np.abs(res.forces).max())
 

@@ -71,14 +71,13 @@ _LOCAL = threading.local()        # one set of models per thread: a model's comp
 
 
 def _model(params_key=None):
-    from ..mechanisms.srspm.specification import ExtendedTask
-    from ..mechanisms.srspm.parameters import SRSPMParameters
+    from ..formulations.extended import TaskSpace
     from .loop import perturb
     key = repr(params_key)
     _MODELS = _LOCAL.__dict__.setdefault("models", {})
     if key not in _MODELS:
-        base = SRSPMParameters.thesis()
-        _MODELS[key] = ExtendedTask(base if params_key is None else perturb(base, **params_key))
+        base = TaskSpace("srspm").spec.parameters.thesis()
+        _MODELS[key] = TaskSpace("srspm", base if params_key is None else perturb(base, **params_key))
     return _MODELS[key]
 
 

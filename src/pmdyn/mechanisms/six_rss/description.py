@@ -34,7 +34,9 @@ import sympy as sp
 
 from ...description import Body, Mechanism, cayley, inertia_symbols, inertia_values, rot_x, rot_y, rot_z
 from ...errors import ParameterError
-from ..srspm.parameters import CAD_PLATFORM_INERTIA, CAD_PLATFORM_MASS, semi_regular_vertices, solid_cylinder
+from ...description.geometry import semi_regular_vertices, solid_cylinder
+# the thesis's 6-RSS carries the SRSPM's platform (the companion's CAD values)
+from ..srspm.parameters import CAD_PLATFORM_INERTIA, CAD_PLATFORM_MASS
 
 LEGS = range(1, 7)
 POSE = ("x", "y", "z", "c1", "c2", "c3")
