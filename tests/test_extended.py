@@ -247,9 +247,9 @@ TWO_RPR = Specification(name="two-rpr", title="planar 2-RPR (test mechanism)", m
 
 @pytest.fixture(scope="module")
 def two_rpr():
-    from pmdyn.formulations import extended
+    from pmdyn.formulations import registry
     yield register(TWO_RPR, replace=True)
-    extended._REGISTRY.pop(TWO_RPR.name, None)            # the registry is the process's: leave it as found
+    registry.unregister(TWO_RPR.name)                      # the registry is the process's: leave it as found
 
 
 def test_a_third_mechanism_runs_through_every_layer(two_rpr, tmp_path):
@@ -292,43 +292,24 @@ def test_a_third_mechanism_runs_through_every_layer(two_rpr, tmp_path):
     assert viz.mechanism_frames("two-rpr", traj.pose)["platform"].shape == (7, 4, 4)
 
 
-def test_a_formulation_written_against_the_older_extended_task_still_works():
-    # the pre-generic pattern (the old SixRSSTask): subclass ExtendedTask and set params, model, p, projection,
-    # cond_limit, _forces and fast in its own constructor
-    from pmdyn.mechanisms.six_rss import specification as fs
-    from pmdyn.formulations.constrained import COND_LIMIT, Projection
-    from pmdyn.mechanisms.six_rss.description import SixRSSParameters, parameter_values
-
-    class Old(ExtendedTask):
-        indep = list(range(6))
-
-        def __init__(self, params=None, backend=None, cond_limit=COND_LIMIT, fast=True):
-            self.params = params if params is not None else SixRSSParameters.thesis()
-            self.model = fs.extended_model(backend)
-            self.p = self.model.parameters(parameter_values(self.params))
-            bJ = self.model.constraint_kernel.block("J")
-            self.projection = Projection(24, self.indep, bJ.rows, bJ.cols, 18)
-            self.cond_limit = cond_limit
-            self._forces = np.zeros(6)
-            self.reduced = fs.reduced_task_kernel(self.model, self.projection, cond_limit) if fast else None
-            if self.reduced is not None:
-                self.reduced.set_parameters(self.p, np.zeros(0))
-                self.reduced.u[:] = self._forces
-                self._forces = self.reduced.u
-
-        def configuration(self, x, t=None):
-            theta, phi, psi = six_rss.ik(self.params, x)
-            return np.concatenate([x, phi, psi, theta])
-
-    new = SixRSSTask()
-    for fast in (True, False):
-        old = Old(fast=fast)
-        y = old.initial_state(SIX_RSS_HOME, [0, 0, 0.1, 0, 0, 0])
-        old.forces = new.forces = np.ones(6)
-        np.testing.assert_allclose(old.rhs(0.0, y), new.rhs(0.0, y), rtol=1e-12, atol=1e-12)
-        np.testing.assert_allclose(old.inverse_dynamics(None, SIX_RSS_HOME, np.zeros(6), np.zeros(6))[0],
-                                   new.inverse_dynamics(None, SIX_RSS_HOME, np.zeros(6), np.zeros(6))[0], rtol=1e-12)
-        assert old.checks(0.0, y)[0] < 1e-12
+def test_the_formulation_interface_is_explicit():
+    # an abstract base with the driver hooks and an explicit reset: no hidden warm-start state is poked
+    from pmdyn.formulations.constrained import Formulation
+    with pytest.raises(TypeError, match="abstract"):
+        Formulation()
+    for cls in (TaskSpace, ActuatorSpace, SixRSSTask):
+        assert issubclass(cls, Formulation)
+        assert all(callable(getattr(cls, hook)) for hook in ("driver_rhs", "driver_sampler", "driver_sync", "reset"))
+    act = ActuatorSpace("six-rss")
+    y0 = act.initial_state(SIX_RSS_HOME)
+    elsewhere = SIX_RSS_HOME + np.array([0.01, 0, 0.02, 0, 0, 0])
+    act.configuration(act.initial_state(elsewhere)[:6])          # the tracker now sits at another pose
+    act.reset()
+    with pytest.raises(RuntimeError, match="initial_state"):     # reset forgets the warm start
+        act.configuration(y0[:6])
+    act.reset(SIX_RSS_HOME)                                       # and restarts it on a pose's branch
+    np.testing.assert_allclose(act.pose(act.configuration(y0[:6])), SIX_RSS_HOME, atol=1e-12)
+    assert TaskSpace("six-rss").reset(SIX_RSS_HOME) is None       # nothing to forget
 
 
 def _planar_circle(centre, r=0.05, w=2 * math.pi, tilt=0.1):

@@ -33,6 +33,6 @@ def test_twist_inverse_inverts_the_forward_dynamics(twist):
     task = twist.task
     for x, xd, xdd in _states(4, 6):
         f, _ = twist(x, xd, xdd)
-        task.forces = f
+        task.inputs = f
         assert np.allclose(task.accelerations(0.0, np.r_[x, xd])[0], xdd, rtol=1e-9, atol=1e-9)
-    task.forces = np.zeros(6)
+    task.inputs = np.zeros(6)

@@ -168,7 +168,7 @@ def _reference(forces, t_end=1.0, samples=100):
                             t_end=t_end, samples=samples)
         return tr.pose, tr.legs
     form = make_formulation("ecs-task")
-    form.forces = np.asarray(forces, float)
+    form.inputs = np.asarray(forces, float)
     sol = integrate(form.rhs, (0.0, t_end), form.initial_state(X0), method="dop853", rtol=1e-12, atol=1e-12,
                     t_eval=np.linspace(0.0, t_end, samples + 1))
     return sol.y[:, :6], ik(form.params, sol.y[:, :6])[0]

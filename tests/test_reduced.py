@@ -45,12 +45,12 @@ def test_compiled_rhs_equals_numpy_path(task):
     # both evaluate the same kernels; they differ only in the order of floating-point operations
     worst = 0.0
     for y, f in _states(20, 0):
-        task.forces = f
+        task.inputs = f
         fast = task.rhs(0.0, y)
         ref = task.accelerations(0.0, y)[0]
         assert np.array_equal(fast[:6], y[6:])
         worst = max(worst, np.max(np.abs(fast[6:] - ref)) / np.max(np.abs(ref)))
-    task.forces = np.zeros(6)
+    task.inputs = np.zeros(6)
     assert worst < 1e-12
 
 
@@ -63,9 +63,9 @@ def test_compiled_inverse_dynamics_equals_reference_and_inverts_rhs(task):
         f_ref, Qx_ref = task.inverse_dynamics_reference(None, y[:6], y[6:], xdd)
         assert np.allclose(f, f_ref, rtol=1e-11, atol=1e-9)
         assert np.allclose(Qx, Qx_ref, rtol=1e-11, atol=1e-9)
-        task.forces = f
+        task.inputs = f
         assert np.allclose(task.rhs(0.0, y)[6:], xdd, rtol=1e-10, atol=1e-10)
-    task.forces = np.zeros(6)
+    task.inputs = np.zeros(6)
 
 
 def test_symbolic_ik_equals_numpy_ik_and_closes_the_loops(params):
@@ -111,7 +111,7 @@ def test_compiled_path_raises_the_errors_of_the_numpy_path(params):
         t.inverse_dynamics(None, y[:6], y[6:], np.zeros(6))
     ok = ExtendedTask(params)
     with pytest.raises(ParameterError, match="forces"):
-        ok.forces = [1.0, np.nan, 0, 0, 0, 0]
+        ok.inputs = [1.0, np.nan, 0, 0, 0, 0]
 
 
 @needs_cc

@@ -128,9 +128,9 @@ def test_inverse_dynamics_inverts_the_forward_dynamics(task):
         assert np.allclose(tau, tau_ref, rtol=1e-10, atol=1e-9)
         y = np.r_[x, xd]
         assert np.allclose(task.accelerations(0.0, y, forces=tau)[0], xdd, rtol=1e-9, atol=1e-9)
-        task.torques = tau
+        task.inputs = tau
         assert np.allclose(task.rhs(0.0, y)[6:], xdd, rtol=1e-9, atol=1e-9)
-    task.torques = np.zeros(6)
+    task.inputs = np.zeros(6)
 
 
 def test_heave_profile_and_torques(task):

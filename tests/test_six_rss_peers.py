@@ -69,13 +69,13 @@ def _heave_torques(task):
 def _reference(form, x0, t_end, samples, torques=None):
     """pmdyn's DOP853 1e-12 run of ``form`` under torques (None, a constant, or a function of t)."""
     def rhs(t, y):
-        form.torques = np.zeros(6) if torques is None else (torques(t) if callable(torques) else torques)
+        form.inputs = np.zeros(6) if torques is None else (torques(t) if callable(torques) else torques)
         return form.rhs(t, y)
     try:
         sol = integrate(rhs, (0.0, t_end), form.initial_state(x0), method="dop853", rtol=1e-12, atol=1e-12,
                         t_eval=np.linspace(0.0, t_end, samples + 1))
     finally:
-        form.torques = np.zeros(6)
+        form.inputs = np.zeros(6)
     return sol.y[:, :6], np.array([ik(form.params, x)[0] for x in sol.y[:, :6]])
 
 

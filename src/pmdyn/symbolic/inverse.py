@@ -83,6 +83,35 @@ def jets(exprs, variables, rates, accelerations=None, prefix="_jet"):
     return defs, values, firsts, (seconds if order == 2 else None)
 
 
+def jets_and_jacobian(exprs, variables, rates, accelerations):
+    """:func:`jets` of the expressions and their Jacobian J = d f / d variables by the same graph's first-order
+    rules seeded with each unit rate (no expression is expanded).
+
+    Returns ``(definitions, values, firsts, seconds, J)``: the definitions of :func:`jets` followed by those of
+    the Jacobian's columns, and J (len(exprs) x len(variables)) in terms of them.
+
+    Examples
+    --------
+    >>> import sympy as sp
+    >>> x, y, xd, yd, xdd, ydd = sp.symbols("x y xd yd xdd ydd")
+    >>> defs, values, firsts, seconds, J = jets_and_jacobian([x * y], [x, y], [xd, yd], [xdd, ydd])
+    >>> J
+    Matrix([[y, x]])
+    """
+    defs, values, firsts, seconds = jets(exprs, variables, rates, accelerations)
+    first_defs = {w for w, _ in defs if w.name.endswith("_1")}
+    prologue, columns = list(defs), []
+    for j in range(len(variables)):
+        seed = {r: sp.Integer(1 if k == j else 0) for k, r in enumerate(rates)}
+        for w, f in defs:
+            if w in first_defs:
+                wj = sp.Symbol(f"{w.name}_J{j}")
+                prologue.append((wj, f.xreplace(seed)))
+                seed[w] = wj
+        columns.append([e.xreplace(seed) for e in firsts])
+    return prologue, values, firsts, seconds, sp.Matrix(columns).T
+
+
 def closed_form_rates(values, x, xd, prefix="_cfr"):
     """Every coordinate's closed form and its rate along the closed form's expression graph (first-order
     :func:`jets`): ``(definitions, {coordinate: value}, {coordinate: rate})`` for ``values`` {coordinate:
@@ -152,4 +181,4 @@ def inverse_dynamics_system(dyn: Dynamics, closed_form: dict, indep, blocks, inp
     return prologue, H, r, sp.Matrix(dets), tau
 
 
-__all__ = ["jets", "closed_form_rates", "inverse_dynamics_system", "INVERSE_VERSION"]
+__all__ = ["jets", "jets_and_jacobian", "closed_form_rates", "inverse_dynamics_system", "INVERSE_VERSION"]

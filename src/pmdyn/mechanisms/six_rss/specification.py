@@ -67,7 +67,7 @@ class SixRSSTask(TaskSpace):
     """6-RSS ECS mapped to task space: the state is (x, xdot), x = (x, y, z, c1, c2, c3)
     (:class:`~pmdyn.formulations.extended.TaskSpace` on :data:`SPEC`).
 
-    The inputs (:attr:`torques`, alias :attr:`forces`) are the six motor torques (N m) about the crank axes.
+    The inputs (:attr:`inputs`) are the six motor torques (N m) about the crank axes.
     :meth:`inverse_dynamics` returns (tau, Q_x); :meth:`legs` gives the crank angles theta.
     ``coupler="companion"`` selects the companion's inconsistent coupler angular velocity (for comparison only,
     :func:`pmdyn.mechanisms.six_rss.description.extended_mechanism`). ``compiled=False``
@@ -86,8 +86,6 @@ class SixRSSTask(TaskSpace):
     def __init__(self, params: SixRSSParameters | None = None, backend=None, cond_limit=COND_LIMIT,
                  coupler="consistent", compiled=True):
         super().__init__(SPEC, params, backend, cond_limit, compiled=compiled, coupler=coupler)
-
-    torques = TaskSpace.inputs
 
     def crank_rates(self, x, xdot):
         """(theta, thetadot) at the task state (x, xdot)."""

@@ -1,0 +1,225 @@
+"""Kernel generation of the extended-space formulations: every generated kernel of a
+:class:`~pmdyn.formulations.registry.Specification`, built from its description and closed-form IK.
+
+* :func:`extended_model` -- the generated model of the description (dynamics, constraints, energy)
+* :func:`task_inverse_system`, :func:`task_kernel` -- the symbolic task-space inverse dynamics and the
+  compiled ECS -> task-space right-hand side (:mod:`pmdyn.codegen.reduced`)
+* :func:`task_sampler` -- the per-output samples of the C driver (:mod:`pmdyn.codegen.driver`)
+* :class:`ActuatorKinematicsKernels` -- the actuated coordinates and their rates and Jacobian at a task state
+  (forward-mode jets of the closed form, :func:`pmdyn.symbolic.inverse.jets_and_jacobian`), and the closed form
+  of every coordinate
+* :func:`task_projection` -- the projection onto the task coordinates that these kernels are generated for
+
+Each is generated on first use and memoised per process; the runtime classes
+(:mod:`pmdyn.formulations.extended`) call them.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+
+import sympy as sp
+
+from ..codegen.driver import sample_kernel
+from ..codegen.kernel import generate
+from ..codegen.model import Model
+from ..codegen.reduced import ReducedKernel, generate_reduced
+from ..symbolic.inverse import INVERSE_VERSION, closed_form_rates, inverse_dynamics_system, jets_and_jacobian
+from .constrained import COND_LIMIT, Projection
+from .registry import specification
+
+__all__ = ["extended_model", "task_inverse_system", "task_kernel", "task_sampler", "task_projection",
+           "ActuatorKinematicsKernels", "KINEMATICS_VERSION", "SAMPLE_VERSION"]
+
+#: part of the cache key of the generated actuator kinematics: bump when its output changes
+KINEMATICS_VERSION = "pmdyn-actuator-kinematics-2"
+
+
+_MODELS = {}
+
+
+def extended_model(spec, backend=None, **options) -> Model:
+    """The generated model of a specification's description (kernels loaded once per process, backend and
+    description ``options``, e.g. the 6-RSS's ``coupler``).
+
+    Examples
+    --------
+    >>> model = extended_model("3rpr")
+    >>> model.n, model.k
+    (9, 6)
+    """
+    spec = specification(spec)
+    key = (spec.name, backend or "default", tuple(sorted(options.items())))
+    if key not in _MODELS:
+        _MODELS[key] = Model(spec.mechanism(**options), backend=backend)
+    return _MODELS[key]
+
+
+# ---- the symbolic inverse dynamics and the compiled right-hand side -------------------------------------
+def _blocks(projection: Projection):
+    solver = projection.solver
+    if not solver.batched:
+        return [(list(map(int, r)), list(map(int, projection.dep[c]))) for r, c in solver.blocks]
+    block_cols = projection.dep[solver.block_cols]
+    return [(list(map(int, r)), list(map(int, c))) for r, c in zip(solver.block_rows, block_cols)]
+
+
+def task_inverse_system(model: Model, projection: Projection, inverse_kinematics):
+    """The symbolic inverse dynamics H u = r of the ECS mapped to task space (:mod:`pmdyn.symbolic.inverse`):
+    (prologue, H, r, dets, tau, xd symbols, xdd symbols), from the model's derivation and the closed-form IK
+    (``inverse_kinematics()`` returns (values, guards), :class:`Specification`)."""
+    mech = model.mechanism
+    B = sp.Matrix(mech.forces).jacobian(sp.Matrix(mech.inputs))
+    if B.free_symbols:
+        raise ValueError("the inverse dynamics needs forces linear in the inputs with constant coefficients")
+    values, _ = inverse_kinematics()
+    qdd = [sp.Symbol(f"{c.name}_dd", real=True) for c in mech.coordinates]
+    indep = list(map(int, projection.indep))
+    prologue, H, r, dets, tau = inverse_dynamics_system(model.dynamics, values, indep, _blocks(projection), B, qdd)
+    speeds = mech.speeds()
+    return prologue, H, r, dets, tau, [speeds[i] for i in indep], [qdd[i] for i in indep]
+
+
+_REDUCED = {}
+
+
+def task_kernel(model: Model, projection: Projection, inverse_kinematics, limits=(), cond_limit=COND_LIMIT):
+    """The compiled ECS -> task-space right-hand side and inverse dynamics of the model
+    (:mod:`pmdyn.codegen.reduced`): the symbolic closed-form IK, the model's constraint Jacobian and dynamics
+    and the per-leg block reduction in one C function, with the inverse dynamics of
+    :func:`task_inverse_system`. ``limits``: the run-time symbols of the IK's guards. None without a C backend.
+    Each call returns its own buffers (parameters, inputs) on the one loaded library."""
+    limits = tuple(limits)
+    key = (model.key, model.kernel.kind, cond_limit)
+    if key not in _REDUCED:
+        mech = model.mechanism
+        values, guards = inverse_kinematics()
+        index = {c: i for i, c in enumerate(mech.coordinates)}
+        mapping = [(index[c], e) for c, e in values.items()]
+        solver = projection.solver
+        indep = list(map(int, projection.indep))
+        if not solver.batched:
+            raise ValueError(f"{mech.name}: the compiled path needs equal square blocks of J_y (one per leg)")
+
+        def inverse():
+            prologue, H, r, dets, _, xd, xdd = task_inverse_system(model, projection, inverse_kinematics)
+            return prologue, H, r, dets, xd, xdd
+
+        _REDUCED[key] = generate_reduced(
+            f"{mech.name}-task-rhs", model.key, mapping, [(f"leg {i} {why}", e) for i, why, e in guards],
+            [mech.coordinates[i] for i in indep], mech.parameters, limits, q_symbols=mech.coordinates,
+            qd_symbols=mech.speeds(), u_symbols=mech.inputs, jacobian=lambda: model.dynamics.J,
+            dynamics=model.dynamics_outputs, n=mech.n, indep=indep, backend=model.kernel.kind,
+            block_rows=solver.block_rows, block_cols=projection.dep[solver.block_cols], inverse=inverse,
+            inverse_version=INVERSE_VERSION, cond_limit=cond_limit)
+    kern = _REDUCED[key]
+    return None if kern is None else ReducedKernel(kern.entry, kern.meta)
+
+
+#: part of the cache key of the generated per-output samples of the C driver: bump when their outputs change
+SAMPLE_VERSION = "pmdyn-task-sample-2"
+_SAMPLERS = {}
+
+
+def task_sampler(model: Model, projection: Projection, inverse_kinematics, task_index, actuated_index, limits=()):
+    """The outputs of the ECS -> task space at one output row in C (:class:`pmdyn.codegen.driver.Sampler`): every
+    coordinate and its rate at (x, xdot) from the closed-form IK (:func:`closed_form_rates`), then the model's
+    energy kernel; the task and actuated coordinates are picked from q. None without a C backend."""
+    limits = tuple(limits)
+    key = (model.key, model.kernel.kind, tuple(map(int, projection.indep)), tuple(map(int, task_index)),
+           tuple(map(int, actuated_index)), limits)
+    if key not in _SAMPLERS:
+        indep = list(key[2])
+        layout = json.dumps([SAMPLE_VERSION, indep, list(key[3]), list(key[4]), [str(s) for s in limits]])
+        mech = model.mechanism
+        q, qd = list(mech.coordinates), list(mech.speeds())
+        x, xd = [q[i] for i in indep], [qd[i] for i in indep]
+        memo = {}
+
+        def outputs():
+            values, guards = inverse_kinematics()
+            memo["defs"], value, rate = closed_form_rates(values, x, xd)
+            q_out = [value.get(c, c) for c in q]
+            qd_out = [rate.get(c, s) for c, s in zip(q, qd)]
+            return [("q", sp.Matrix(q_out), False), ("qd", sp.Matrix(qd_out), False),
+                    ("guard", sp.Matrix([e for _, _, e in guards]), False)]
+
+        _SAMPLERS[key] = sample_kernel(
+            hashlib.sha256(f"{model.key}|{layout}".encode()).hexdigest(), f"{mech.name}-task-sample", x, xd,
+            mech.parameters, limits, outputs, lambda: memo["defs"], model.energy_kernel, mech.n, key[3], key[4],
+            backend=model.kernel.kind)
+    return _SAMPLERS[key]
+
+
+class ActuatorKinematicsKernels:
+    """The generated kernels of a mechanism's actuator kinematics at a task state (one derivation, done when a
+    kernel is first generated): :meth:`kernel` (inputs x, xd, xdd, lim, p; outputs ``a``, ``ad``, ``add`` --
+    the actuated coordinates and their rates --, ``J`` = d a / dx and ``guards``), :meth:`part` (some of those
+    outputs only) and :meth:`closed_form` (every coordinate q at x, and the guards)."""
+
+    def __init__(self, model: Model, spec, task_index, actuated_index):
+        spec = specification(spec)
+        self.spec, self.model = spec, model
+        mech = model.mechanism
+        self.q = q = mech.coordinates
+        self.x = x = [q[i] for i in task_index]
+        self.xd = xd = [sp.Symbol(f"{s.name}_d", real=True) for s in x]
+        self.xdd = xdd = [sp.Symbol(f"{s.name}_dd", real=True) for s in x]
+        self.lim = lim = tuple(spec.limits())
+        self.actuated_index = list(actuated_index)
+        self.inputs = [("x", x), ("xd", xd), ("xdd", xdd), ("lim", lim), ("p", mech.parameters)]
+        self.key = hashlib.sha256(f"{KINEMATICS_VERSION}|{model.key}|{spec.task}|{spec.actuated}".encode()).hexdigest()
+        self._graph = None
+
+    def derivation(self):
+        """(prologue, outputs): the jets of the actuated coordinates' closed form along its CSE graph and its
+        Jacobian (:func:`~pmdyn.symbolic.inverse.jets_and_jacobian`), with the IK's guards."""
+        if self._graph is None:
+            values, guards = self.spec.inverse_kinematics()
+            exprs = [values.get(self.q[i], self.q[i]) for i in self.actuated_index]
+            prologue, vals, firsts, seconds, J = jets_and_jacobian(exprs, self.x, self.xd, self.xdd)
+            self._graph = (prologue, [("a", sp.Matrix(vals), False), ("ad", sp.Matrix(firsts), False),
+                                      ("add", sp.Matrix(seconds), False), ("J", J, False),
+                                      ("guards", sp.Matrix([e for _, _, e in guards]), False)])
+        return self._graph
+
+    def kernel(self):
+        """The kernel of every output."""
+        mech = self.model.mechanism
+        return generate(self.key, f"{mech.name}-actuator-kinematics", self.inputs, lambda: self.derivation()[1],
+                        self.model.kernel.kind, prologue=lambda: self.derivation()[0])
+
+    def part(self, names):
+        """The same derivation with some outputs only: the definitions they do not use are dropped."""
+        key, mech = self.key, self.model.mechanism
+        return generate(hashlib.sha256(f"{key}|{'|'.join(names)}".encode()).hexdigest(),
+                        f"{mech.name}-actuator-kinematics-{'-'.join(names)}", self.inputs,
+                        lambda: [o for o in self.derivation()[1] if o[0] in names], self.model.kernel.kind,
+                        prologue=lambda: self.derivation()[0])
+
+    def closed_form(self):
+        """The kernel of every coordinate q at the task coordinates x (inputs x, lim, p; outputs ``q``, ``guards``)."""
+        key, mech, q, spec = self.key, self.model.mechanism, self.q, self.spec
+
+        def outputs_coordinates():
+            values, guards = spec.inverse_kinematics()
+            full = sp.Matrix([values.get(c, c) for c in q])
+            return [("q", full, False), ("guards", sp.Matrix([e for _, _, e in guards]), False)]
+
+        return generate(key, f"{mech.name}-closed-form", [("x", self.x), ("lim", self.lim), ("p", mech.parameters)],
+                        outputs_coordinates, self.model.kernel.kind)
+
+
+_PROJECTIONS = {}
+
+
+def task_projection(model: Model, task_index):
+    """The projection of a model onto its task coordinates (its structure only: the block layout that
+    :func:`task_kernel` and :func:`task_sampler` generate for; built once per process and model)."""
+    key = (model.key, tuple(map(int, task_index)))
+    if key not in _PROJECTIONS:
+        mech = model.mechanism
+        b = model.constraint_kernel.block("J")
+        _PROJECTIONS[key] = Projection(mech.n, list(key[1]), b.rows, b.cols, mech.k)
+    return _PROJECTIONS[key]
