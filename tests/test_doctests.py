@@ -28,7 +28,7 @@ def _module_name(path):
 MODULES = sorted(_module_name(p) for p in SRC.rglob("*.py") if ">>> " in p.read_text(encoding="utf-8"))
 
 #: modules that must carry examples (the user-facing ones)
-REQUIRED = ["pmdyn", "pmdyn.data", "pmdyn.validation", "pmdyn.formulations.extended", "pmdyn.mechanisms.srspm.specification",
+REQUIRED = ["pmdyn", "pmdyn.data", "pmdyn.validation", "pmdyn.formulations.extended", "pmdyn.formulations.registry", "pmdyn.mechanisms.srspm.specification",
             "pmdyn.mechanisms.six_rss.specification", "pmdyn.simulation.simulate", "pmdyn.control.tracking", "pmdyn.numerics",
             "pmdyn.ode", "pmdyn.viz.mechanism", "pmdyn.control.operational", "pmdyn.control.loop",
             "pmdyn.control.mpc", "pmdyn.control.wrench", "pmdyn.control.study", "pmdyn.peers.common"]
@@ -36,7 +36,8 @@ REQUIRED = ["pmdyn", "pmdyn.data", "pmdyn.validation", "pmdyn.formulations.exten
 #: the packages whose ``__all__`` is the public API
 PACKAGES = ["pmdyn", "pmdyn.description", "pmdyn.mechanisms", "pmdyn.symbolic", "pmdyn.codegen", "pmdyn.ode",
             "pmdyn.numerics", "pmdyn.kinematics", "pmdyn.formulations", "pmdyn.simulation", "pmdyn.control",
-            "pmdyn.viz", "pmdyn.peers", "pmdyn.data"]
+            "pmdyn.viz", "pmdyn.peers", "pmdyn.data", "pmdyn.mechanisms.srspm", "pmdyn.mechanisms.six_rss",
+            "pmdyn.mechanisms.three_rpr"]
 
 #: public functions and classes (by defining module) still without an Examples section: may only shrink (the
 #: meshcat viewers need a running server; the still image needs a browser)

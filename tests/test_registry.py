@@ -152,3 +152,17 @@ def test_register_and_unregister_a_model_of_ones_own():
         registry.unregister("my-rpr")
     with pytest.raises(ParameterError, match="my-rpr"):
         registry.specification("my-rpr")
+
+
+@pytest.mark.parametrize("name", ["srspm", "six-rss", "3rpr"])
+def test_every_shipped_parameter_class_provides_what_a_specification_needs(name):
+    # a default set, hashing (the run-time parameter vectors are memoised per set) and a JSON form whose round
+    # trip is exact
+    spec = registry.specification(name)
+    params = spec.default_parameters()
+    assert isinstance(params, spec.parameters) and isinstance(hash(params), int)
+    text = params.to_json()
+    again = spec.parameters.from_json(text)
+    assert again.to_json() == text
+    with pytest.raises(ParameterError, match="format must be"):
+        spec.parameters.from_json(text.replace('"format": "', '"format": "x'))

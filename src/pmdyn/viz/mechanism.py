@@ -112,7 +112,15 @@ def register_visuals(model, visuals):
 
 
 def visuals_of(model):
-    """The visuals function of a model (:func:`register_visuals`, else its specification's), or None."""
+    """The visuals function of a model (:func:`register_visuals`, else its specification's), or None.
+
+    Examples
+    --------
+    >>> from pmdyn.formulations.registry import specification
+    >>> bodies, fixed = visuals_of("3rpr")(specification("3rpr").default_parameters())
+    >>> sorted(bodies)[:3], len(fixed)
+    (['cylinder1', 'cylinder2', 'cylinder3'], 3)
+    """
     spec = specification(model)
     return _VISUALS.get(spec.name, spec.visuals)
 

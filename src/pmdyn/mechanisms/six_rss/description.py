@@ -34,6 +34,7 @@ import sympy as sp
 
 from ...description import Body, Mechanism, cayley, inertia_symbols, inertia_values, rot_x, rot_y, rot_z
 from ...errors import ParameterError
+from ...description import serial
 from ...description.geometry import semi_regular_vertices, solid_cylinder
 # the thesis's 6-RSS carries the SRSPM's platform (the companion's CAD values)
 from ..srspm.parameters import CAD_PLATFORM_INERTIA, CAD_PLATFORM_MASS
@@ -42,6 +43,9 @@ LEGS = range(1, 7)
 POSE = ("x", "y", "z", "c1", "c2", "c3")
 
 # companion-code data of the 6-RSS (conventions §6), SI
+#: the ``format`` tag of the JSON form (:meth:`SixRSSParameters.to_json`)
+FORMAT_TAG = "pmdyn.six-rss-parameters/1"
+_UNITS = {"points": "m", "lengths": "m", "masses": "kg", "inertias": "kg m^2", "gravity": "m/s^2"}
 _STEEL_RHO = 7858.0          # kg/m^3
 _ROD_RADIUS = 0.005          # m, solid rods (r_o = 0.005, r_i = 0)
 _PAYLOAD = 200.0             # kg added to the CAD platform mass; the platform inertia is left unchanged
@@ -103,6 +107,25 @@ class SixRSSParameters:
         """``rho_i = alpha_i + pi/2`` (rad): the R-joint axis is tangent to the base circle at ``b_i``."""
         b = self.base_points
         return np.arctan2(b[:, 1], b[:, 0]) + np.pi / 2
+
+    def to_json(self, path=None):
+        """The JSON form (``"format": "pmdyn.six-rss-parameters/1"``, floats at repr precision: the round trip is
+        exact); also written to ``path`` if given.
+
+        Examples
+        --------
+        >>> P = SixRSSParameters.thesis()
+        >>> Q = SixRSSParameters.from_json(P.to_json())
+        >>> bool((Q.base_points == P.base_points).all()), Q.platform_mass == P.platform_mass
+        (True, True)
+        """
+        return serial.to_json(self, FORMAT_TAG, _UNITS, path)
+
+    @classmethod
+    def from_json(cls, source):
+        """Parameters written by :meth:`to_json` (JSON text or a file path); raises
+        :class:`~pmdyn.errors.ParameterError` for another format, unknown or missing keys and invalid values."""
+        return serial.from_json(cls, source, FORMAT_TAG)
 
     @classmethod
     def thesis(cls, payload=_PAYLOAD, gravity=9.8):

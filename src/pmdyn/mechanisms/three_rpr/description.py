@@ -27,12 +27,17 @@ from dataclasses import dataclass, field, fields, replace
 import numpy as np
 import sympy as sp
 
-from ...description import Body, Mechanism, rot_z
+from ...description import Body, Mechanism, rot_z, serial
 from ...errors import KinematicsError, ParameterError
 
 LEGS = range(1, 4)
 POSE = ("x", "y", "alpha")
 MIN_LENGTH = 1e-9     # m: below it the leg direction phi_i is undefined (the guard of the IK)
+
+
+#: the ``format`` tag of the JSON form (:meth:`ThreeRPRParameters.to_json`)
+FORMAT_TAG = "pmdyn.3rpr-parameters/1"
+_UNITS = {"points": "m", "masses": "kg", "inertias": "kg m^2", "com distances": "m", "gravity": "m/s^2"}
 
 
 @dataclass(frozen=True, eq=False)
@@ -43,6 +48,12 @@ class ThreeRPRParameters:
     platform-frame coordinates of the platform pivots ``B_i`` (m); masses (kg); moments of inertia about
     the COM and the z axis (kg m^2); ``cylinder_com`` the cylinder's COM distance from ``A_i``,
     ``rod_com`` the rod's COM distance from ``B_i`` (m); ``gravity`` (m/s^2, along ``-y``).
+
+    Examples
+    --------
+    >>> P = ThreeRPRParameters.example()
+    >>> P.base_points.shape, ThreeRPRParameters.from_json(P.to_json()).rod_com == P.rod_com
+    ((3, 2), True)
     """
 
     base_points: np.ndarray
@@ -84,6 +95,17 @@ class ThreeRPRParameters:
 
     def as_dict(self):
         return {f.name: getattr(self, f.name) for f in fields(self)}
+
+    def to_json(self, path=None):
+        """The JSON form (``"format": "pmdyn.3rpr-parameters/1"``, floats at repr precision: the round trip is
+        exact); also written to ``path`` if given."""
+        return serial.to_json(self, FORMAT_TAG, _UNITS, path)
+
+    @classmethod
+    def from_json(cls, source):
+        """Parameters written by :meth:`to_json` (JSON text or a file path); raises
+        :class:`~pmdyn.errors.ParameterError` for another format, unknown or missing keys and invalid values."""
+        return serial.from_json(cls, source, FORMAT_TAG)
 
     @classmethod
     def example(cls):
