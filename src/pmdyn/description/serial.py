@@ -43,14 +43,14 @@ def _plain(value):
     return value
 
 
-def to_json(params, tag, units=None, path=None) -> str:
-    """The JSON text of a parameter set (``"format": tag``, a ``"units"`` table if given, then every field);
-    also written (atomically) to ``path`` if given."""
+def to_json(params, tag, units=None, path=None, fields=None) -> str:
+    """The JSON text of a parameter set (``"format": tag``, a ``"units"`` table if given, then every field, or
+    the ``fields`` named, in that order); also written (atomically) to ``path`` if given."""
     doc = {"format": tag}
     if units:
         doc["units"] = dict(units)
-    for f in dataclasses.fields(params):
-        doc[f.name] = _plain(getattr(params, f.name))
+    for name in fields if fields is not None else [f.name for f in dataclasses.fields(params)]:
+        doc[name] = _plain(getattr(params, name))
     try:
         text = json.dumps(doc, indent=1, allow_nan=False)
     except ValueError as exc:
@@ -61,27 +61,27 @@ def to_json(params, tag, units=None, path=None) -> str:
     return text
 
 
-def from_json(cls, source, tag):
+def from_json(cls, source, tag, what=None, fields=None):
     """A ``cls`` read from JSON text (a string whose first non-blank character is ``{``) or a file path,
     written by :func:`to_json` with the same ``tag``. Raises :class:`~pmdyn.errors.ParameterError` for
-    malformed JSON, another format, unknown or missing fields and invalid values (the file named)."""
+    malformed JSON, another format, unknown or missing fields and invalid values (the file named; ``what``
+    names the text in the messages, default ``"<class> JSON"``). ``fields``: the keys, all required; default
+    the dataclass's fields, those without a default required."""
     if isinstance(source, str) and source.lstrip().startswith("{"):
-        return _from_text(cls, source, tag)
+        return _from_text(cls, source, tag, what, fields)
     try:
         with open(source, encoding="utf-8") as fh:
             text = fh.read()
     except UnicodeDecodeError as exc:
         raise ParameterError(f"{os.fspath(source)}: not a text (UTF-8) file: {exc}") from None
-    except OSError as exc:
-        raise ParameterError(f"{os.fspath(source)}: cannot be read: {exc.strerror or exc}") from None
     try:
-        return _from_text(cls, text, tag)
-    except ParameterError as exc:
+        return _from_text(cls, text, tag, what, fields)
+    except ParameterError as exc:      # name the file: the messages say what is wrong in it
         raise ParameterError(f"{os.fspath(source)}: {exc}") from exc
 
 
-def _from_text(cls, text, tag):
-    what = f"{cls.__name__} JSON"
+def _from_text(cls, text, tag, what, names):
+    what = what or f"{cls.__name__} JSON"
     try:
         doc = json.loads(text)
     except json.JSONDecodeError as exc:
@@ -91,11 +91,13 @@ def _from_text(cls, text, tag):
     if doc.get("format") != tag:
         raise ParameterError(f"format must be {tag!r}, got {doc.get('format')!r}")
     fields = {f.name: f for f in dataclasses.fields(cls)}
+    if names is not None:
+        fields = {n: None for n in names}
     unknown = sorted(set(doc) - set(fields) - {"format", "units"})
     if unknown:
         raise ParameterError(f"unknown key(s) in {what}: {unknown}")
-    missing = [n for n, f in fields.items() if n not in doc and f.default is dataclasses.MISSING
-               and f.default_factory is dataclasses.MISSING]
+    missing = [n for n, f in fields.items() if n not in doc and (f is None or (
+        f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING))]
     if missing:
         raise ParameterError(f"missing key(s) in {what}: {missing}")
     try:

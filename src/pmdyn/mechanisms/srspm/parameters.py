@@ -15,14 +15,13 @@ below the platform joint along the leg, and the lower *cylinder* (body "b"), who
 """
 
 import dataclasses
-import json
-import os
 from dataclasses import dataclass
 
 import numpy as np
 
 from pmdyn.errors import ParameterError
 
+from ...description import serial
 from ...description.geometry import semi_regular_vertices, solid_cylinder, tube
 
 __all__ = ["SRSPMParameters", "semi_regular_vertices", "FORMAT_TAG"]
@@ -387,16 +386,7 @@ class SRSPMParameters:
         str
             The JSON text, tagged ``"format": "pmdyn.srspm-parameters/1"`` with a ``"units"`` table.
         """
-        doc = {"format": FORMAT_TAG, "units": dict(_UNITS)}
-        for n in _FIELDS:
-            v = getattr(self, n)
-            # tolist()/float() give Python floats, which json writes with repr (shortest exact) precision.
-            doc[n] = v.tolist() if n in _ARRAY_FIELDS else (None if v is None else list(v) if n == "stroke" else v)
-        text = json.dumps(doc, indent=1, allow_nan=False)
-        if path is not None:
-            from ...files import write_atomic
-            write_atomic(path, lambda fh: fh.write(text + "\n"))
-        return text
+        return serial.to_json(self, FORMAT_TAG, _UNITS, path, fields=_FIELDS)
 
     @classmethod
     def from_json(cls, source):
@@ -416,33 +406,4 @@ class SRSPMParameters:
         ParameterError
             Malformed JSON, wrong ``format`` tag, unknown or missing keys, or invalid values.
         """
-        if isinstance(source, str) and source.lstrip().startswith("{"):
-            return cls._from_text(source)
-        try:
-            with open(source, encoding="utf-8") as fh:
-                text = fh.read()
-        except UnicodeDecodeError as exc:
-            raise ParameterError(f"{os.fspath(source)}: not a text (UTF-8) file: {exc}") from None
-        try:
-            return cls._from_text(text)
-        except ParameterError as exc:      # name the file: the messages say what is wrong in it
-            raise ParameterError(f"{os.fspath(source)}: {exc}") from exc
-
-    @classmethod
-    def _from_text(cls, text):
-        try:
-            doc = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise ParameterError(f"SRSPM parameter JSON is malformed: {exc}") from exc
-        if not isinstance(doc, dict):
-            raise ParameterError(f"SRSPM parameter JSON must be an object, got {type(doc).__name__}")
-        if doc.get("format") != FORMAT_TAG:
-            raise ParameterError(f"format must be {FORMAT_TAG!r}, got {doc.get('format')!r}")
-        allowed = set(_FIELDS) | {"format", "units"}
-        unknown = sorted(set(doc) - allowed)
-        if unknown:
-            raise ParameterError(f"unknown key(s) in SRSPM parameter JSON: {unknown}")
-        missing = [n for n in _FIELDS if n not in doc]
-        if missing:
-            raise ParameterError(f"missing key(s) in SRSPM parameter JSON: {missing}")
-        return cls(**{n: doc[n] for n in _FIELDS})
+        return serial.from_json(cls, source, FORMAT_TAG, what="SRSPM parameter JSON", fields=_FIELDS)
