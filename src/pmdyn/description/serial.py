@@ -28,7 +28,7 @@ import numpy as np
 
 from ..errors import ParameterError
 
-__all__ = ["to_json", "from_json"]
+__all__ = ["to_json", "from_json", "JSONForm"]
 
 
 def _plain(value):
@@ -106,3 +106,27 @@ def _from_text(cls, text, tag, what, names):
         raise
     except (TypeError, ValueError) as exc:
         raise ParameterError(f"invalid value in {what}: {exc}") from None
+
+
+class JSONForm:
+    """The JSON form as methods of a parameter dataclass: ``to_json(path=None)`` and the class method
+    ``from_json(source)`` by :func:`to_json` and :func:`from_json`. The class sets ``json_format`` (its tag) and
+    may set ``json_units`` (a units table written with it), ``json_fields`` (the keys and their order; default
+    the dataclass's fields) and ``json_what`` (its name in error messages)."""
+
+    json_format = None
+    json_units = None
+    json_fields = None
+    json_what = None
+
+    def to_json(self, path=None):
+        """The JSON text (``"format"``: the class's tag; floats at repr precision, so the round trip is exact);
+        also written to ``path`` if given."""
+        return to_json(self, self.json_format, self.json_units, path, fields=self.json_fields)
+
+    @classmethod
+    def from_json(cls, source):
+        """Parameters written by :meth:`to_json`: JSON text (first non-blank character ``{``) or a file path.
+        Raises :class:`~pmdyn.errors.ParameterError` for malformed JSON, another format, unknown or missing
+        keys and invalid values."""
+        return from_json(cls, source, cls.json_format, what=cls.json_what, fields=cls.json_fields)

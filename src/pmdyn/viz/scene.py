@@ -23,7 +23,7 @@ import numpy as np
 from pmdyn.errors import ParameterError
 
 __all__ = ["Box", "Sphere", "Cylinder", "Prism", "Triad", "SceneObject", "Scene", "homogeneous",
-           "link_transform", "link_rotation", "ry_rx", "quaternion_from_matrix", "matrix_from_quaternion", "ccw", "plate", "slab"]
+           "link_transform", "link_rotation", "ry_rx", "quaternion_from_matrix", "matrix_from_quaternion", "ccw", "plate", "slab", "platform_objects"]
 
 
 # ---------------------------------------------------------------------------------------- geometry
@@ -431,3 +431,21 @@ class Scene:
             else:
                 local[name] = T if parent is None else _inverse(world[parent]) @ T
         return local
+
+
+def platform_objects(points, thickness, joint_size, color, joint_color, transform, *, name="platform",
+                     joint="sjoint"):
+    """The moving platform of a parallel manipulator: a plate of ``thickness`` through its joint points
+    (n, 3, platform frame) placed by ``transform``, and a sphere of diameter ``joint_size`` at each point
+    (``<name>/<joint>1``, ...).
+
+    Examples
+    --------
+    >>> pts = np.array([[0.1, 0.0, 0.0], [-0.05, 0.08, 0.0], [-0.05, -0.08, 0.0]])
+    >>> [o.name for o in platform_objects(pts, 0.02, 0.05, 0x3f7cc4, 0xb8342c, np.eye(4))]
+    ['platform', 'platform/sjoint1', 'platform/sjoint2', 'platform/sjoint3']
+    """
+    objects = [SceneObject(name, slab(points, thickness, centred=True), color, opacity=0.85, transform=transform)]
+    objects += [SceneObject(f"{name}/{joint}{i + 1}", Sphere(joint_size / 2), joint_color,
+                            transform=homogeneous(None, a)) for i, a in enumerate(np.asarray(points, dtype=float))]
+    return objects

@@ -43,7 +43,7 @@ LEGS = range(1, 7)
 POSE = ("x", "y", "z", "c1", "c2", "c3")
 
 # companion-code data of the 6-RSS (conventions §6), SI
-#: the ``format`` tag of the JSON form (:meth:`SixRSSParameters.to_json`)
+#: the ``format`` tag of the JSON form (``SixRSSParameters.to_json``, :class:`pmdyn.description.serial.JSONForm`)
 FORMAT_TAG = "pmdyn.six-rss-parameters/1"
 _UNITS = {"points": "m", "lengths": "m", "masses": "kg", "inertias": "kg m^2", "gravity": "m/s^2"}
 _STEEL_RHO = 7858.0          # kg/m^3
@@ -53,7 +53,7 @@ _THESIS_GEOMETRY = dict(r_b=1.0, r_t=0.6, gamma_t=0.4040437218)
 
 
 @dataclass(frozen=True, eq=False)
-class SixRSSParameters:
+class SixRSSParameters(serial.JSONForm):
     """Mechanical parameters of the 6-RSS manipulator (SI units), immutable.
 
     ``base_points`` (6, 3) world coordinates of the R-joint centres ``b_i`` (m); ``platform_points`` (6, 3)
@@ -68,7 +68,12 @@ class SixRSSParameters:
     >>> P = SixRSSParameters.thesis()
     >>> P.base_points.shape, P.platform_points.shape, P.gravity
     ((6, 3), (6, 3), 9.8)
+    >>> Q = SixRSSParameters.from_json(P.to_json())           # the JSON form: an exact round trip
+    >>> bool((Q.base_points == P.base_points).all()), Q.platform_mass == P.platform_mass
+    (True, True)
     """
+
+    json_format, json_units = FORMAT_TAG, _UNITS
 
     base_points: np.ndarray
     platform_points: np.ndarray
@@ -107,25 +112,6 @@ class SixRSSParameters:
         """``rho_i = alpha_i + pi/2`` (rad): the R-joint axis is tangent to the base circle at ``b_i``."""
         b = self.base_points
         return np.arctan2(b[:, 1], b[:, 0]) + np.pi / 2
-
-    def to_json(self, path=None):
-        """The JSON form (``"format": "pmdyn.six-rss-parameters/1"``, floats at repr precision: the round trip is
-        exact); also written to ``path`` if given.
-
-        Examples
-        --------
-        >>> P = SixRSSParameters.thesis()
-        >>> Q = SixRSSParameters.from_json(P.to_json())
-        >>> bool((Q.base_points == P.base_points).all()), Q.platform_mass == P.platform_mass
-        (True, True)
-        """
-        return serial.to_json(self, FORMAT_TAG, _UNITS, path)
-
-    @classmethod
-    def from_json(cls, source):
-        """Parameters written by :meth:`to_json` (JSON text or a file path); raises
-        :class:`~pmdyn.errors.ParameterError` for another format, unknown or missing keys and invalid values."""
-        return serial.from_json(cls, source, FORMAT_TAG)
 
     @classmethod
     def thesis(cls, payload=_PAYLOAD, gravity=9.8):

@@ -22,7 +22,7 @@ import numpy as np
 from pmdyn.kinematics.rotations import cayley, rot_x, rot_y, rot_z
 from pmdyn.mechanisms.six_rss.description import ik
 
-from ...viz.scene import Cylinder, Scene, SceneObject, Sphere, homogeneous, plate, slab
+from ...viz.scene import Cylinder, Scene, SceneObject, Sphere, homogeneous, plate, platform_objects, slab
 
 __all__ = ["six_rss_scene", "six_rss_frames", "COLORS"]
 
@@ -72,13 +72,8 @@ def six_rss_scene(params, pose=None, *, name="six-rss", crank_radius=0.02, coupl
                                    transform=homogeneous(None, [0.0, 0.0, params.crank_length])))
         objects.append(SceneObject(f"coupler{n}", Cylinder(params.coupler_length, coupler_radius), COLORS["coupler"],
                                    transform=frames[f"coupler{n}"]))
-    zl = float(a[:, 2].mean())
-    objects.append(SceneObject("platform", plate(a, zl - plate_thickness / 2,
-                                                 zl + plate_thickness / 2), COLORS["platform"], opacity=0.85,
-                               transform=frames["platform"]))
-    for i in range(6):
-        objects.append(SceneObject(f"platform/sjoint{i + 1}", Sphere(joint_size / 2), COLORS["sjoint"],
-                                   transform=homogeneous(None, a[i])))
+    objects += platform_objects(a, plate_thickness, joint_size, COLORS["platform"], COLORS["sjoint"],
+                                frames["platform"])
     reach = float(np.max(np.linalg.norm(b[:, :2], axis=1)))
     return Scene(name, objects, camera=(2.1 * reach, -1.7 * reach, 1.6 * reach), target=(0.0, 0.0, 0.35 * reach))
 

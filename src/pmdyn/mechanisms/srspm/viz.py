@@ -27,7 +27,8 @@ from pmdyn.errors import ParameterError
 from pmdyn.kinematics.rotations import cayley
 from pmdyn.mechanisms.srspm.kinematics import ik
 
-from ...viz.scene import (Box, Cylinder, Scene, SceneObject, Sphere, Triad, homogeneous, plate, ry_rx, slab)
+from ...viz.scene import (Box, Cylinder, Scene, SceneObject, Sphere, Triad, homogeneous, plate, platform_objects,
+                          ry_rx, slab)
 
 __all__ = ["srspm_scene", "srspm_frames", "HOME_POSE", "COLORS"]
 
@@ -80,13 +81,8 @@ def srspm_scene(params, pose=None, *, name="srspm", triad=False, cylinder_radius
         rod = leg + "/rod"
         objects.append(SceneObject(rod, Cylinder(params.rod_length, rod_radius), COLORS["rod"],
                                    transform=np.linalg.solve(frames[leg], frames[rod])))
-    zl = float(al[:, 2].mean())
-    objects.append(SceneObject("platform", plate(al, zl - plate_thickness / 2,
-                                                 zl + plate_thickness / 2), COLORS["platform"], opacity=0.85,
-                               transform=frames["platform"]))
-    for i in range(6):
-        objects.append(SceneObject(f"platform/sjoint{i + 1}", Sphere(joint_size / 2), COLORS["sjoint"],
-                                   transform=homogeneous(None, al[i])))
+    objects += platform_objects(al, plate_thickness, joint_size, COLORS["platform"], COLORS["sjoint"],
+                                frames["platform"])
     if triad:
         objects.append(SceneObject("world", Triad(0.5)))
     reach = float(np.max(np.linalg.norm(b[:, :2], axis=1)))

@@ -35,13 +35,13 @@ POSE = ("x", "y", "alpha")
 MIN_LENGTH = 1e-9     # m: below it the leg direction phi_i is undefined (the guard of the IK)
 
 
-#: the ``format`` tag of the JSON form (:meth:`ThreeRPRParameters.to_json`)
+#: the ``format`` tag of the JSON form (``ThreeRPRParameters.to_json``, :class:`pmdyn.description.serial.JSONForm`)
 FORMAT_TAG = "pmdyn.3rpr-parameters/1"
 _UNITS = {"points": "m", "masses": "kg", "inertias": "kg m^2", "com distances": "m", "gravity": "m/s^2"}
 
 
 @dataclass(frozen=True, eq=False)
-class ThreeRPRParameters:
+class ThreeRPRParameters(serial.JSONForm):
     """Mechanical parameters of the planar 3-RPR (SI units), immutable.
 
     ``base_points`` (3, 2) world coordinates of the base pivots ``A_i`` (m); ``platform_points`` (3, 2)
@@ -55,6 +55,8 @@ class ThreeRPRParameters:
     >>> P.base_points.shape, ThreeRPRParameters.from_json(P.to_json()).rod_com == P.rod_com
     ((3, 2), True)
     """
+
+    json_format, json_units = FORMAT_TAG, _UNITS
 
     base_points: np.ndarray
     platform_points: np.ndarray
@@ -95,17 +97,6 @@ class ThreeRPRParameters:
 
     def as_dict(self):
         return {f.name: getattr(self, f.name) for f in fields(self)}
-
-    def to_json(self, path=None):
-        """The JSON form (``"format": "pmdyn.3rpr-parameters/1"``, floats at repr precision: the round trip is
-        exact); also written to ``path`` if given."""
-        return serial.to_json(self, FORMAT_TAG, _UNITS, path)
-
-    @classmethod
-    def from_json(cls, source):
-        """Parameters written by :meth:`to_json` (JSON text or a file path); raises
-        :class:`~pmdyn.errors.ParameterError` for another format, unknown or missing keys and invalid values."""
-        return serial.from_json(cls, source, FORMAT_TAG)
 
     @classmethod
     def example(cls):
