@@ -166,3 +166,23 @@ def test_every_shipped_parameter_class_provides_what_a_specification_needs(name)
     assert again.to_json() == text
     with pytest.raises(ParameterError, match="format must be"):
         spec.parameters.from_json(text.replace('"format": "', '"format": "x'))
+
+
+def test_the_home_pose_and_the_visuals_belong_to_the_specification():
+    import dataclasses
+    from pmdyn.viz.mechanism import mechanism_scene, register_visuals, visuals_of
+    spec = registry.specification("3rpr")
+    with pytest.raises(ParameterError, match="home pose of 2 numbers for 3 task coordinates"):
+        dataclasses.replace(spec, name="bad-rpr", home=(0.0, 0.1))
+    bare = registry.register(dataclasses.replace(spec, name="bare-rpr", home=None, visuals=None, formulations={}))
+    try:
+        with pytest.raises(ParameterError, match="needs a pose"):
+            mechanism_scene(bare)
+        plain = mechanism_scene(bare, pose=X0)                         # a sphere per body
+        assert visuals_of(bare) is None and "platform/0" in plain
+        register_visuals(bare, spec.visuals)                          # a look for a specification without one
+        assert visuals_of("bare-rpr") is spec.visuals
+        assert set(mechanism_scene(bare, pose=X0).names) == set(mechanism_scene("3rpr").names)
+    finally:
+        register_visuals(bare, None)
+        registry.unregister("bare-rpr")

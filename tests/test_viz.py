@@ -468,6 +468,7 @@ def test_live_viewer_close_stops_the_server(scene, params):
 def test_live_viewer_server_dies_with_a_killed_kernel():
     """nbval stops a kernel with SIGKILL (shutdown_kernel(now=True)): no atexit runs, the server must still go."""
     code = ("from pmdyn import viz\nfrom pmdyn.mechanisms.srspm.parameters import SRSPMParameters\n"
+            "from pmdyn.mechanisms.srspm.viz import srspm_scene\n"
             "v = viz.show(srspm_scene(SRSPMParameters.thesis()))\nprint(v.pid, flush=True)\n"
             "import time\ntime.sleep(60)\n")
     child = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE)

@@ -107,8 +107,12 @@ _VISUALS: dict = {}
 def register_visuals(model, visuals):
     """Set how the bodies of ``model`` look: ``visuals(params)`` returns ``({body: [(geometry, transform in the
     body frame, colour, opacity), ...]}, [fixed SceneObject, ...])`` (as a specification's ``visuals``, which
-    this overrides)."""
-    _VISUALS[specification(model).name] = visuals
+    this overrides; None removes the override)."""
+    name = specification(model).name
+    if visuals is None:
+        _VISUALS.pop(name, None)
+    else:
+        _VISUALS[name] = visuals
 
 
 def visuals_of(model):
