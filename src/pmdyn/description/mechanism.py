@@ -202,6 +202,32 @@ class Mechanism:
 _INERTIA_ENTRIES = {"xx": (0, 0), "yy": (1, 1), "zz": (2, 2), "xy": (0, 1), "xz": (0, 2), "yz": (1, 2)}
 
 
+def point_symbols(name):
+    """A point of three real symbols ``<name>_x``, ``<name>_y``, ``<name>_z`` (a column Matrix).
+
+    Examples
+    --------
+    >>> point_symbols("b1").T
+    Matrix([[b1_x, b1_y, b1_z]])
+    """
+    return sp.Matrix(sp.symbols(f"{name}_x {name}_y {name}_z", real=True))
+
+
+def platform_frame(pose):
+    """(p, R) of a platform pose ``(x, y, z, c1, c2, c3)``: its centre, a column Matrix, and the rotation of its
+    Cayley parameters (:func:`~pmdyn.description.rotations.cayley`).
+
+    Examples
+    --------
+    >>> p, R = platform_frame(sp.symbols("x y z c1 c2 c3"))
+    >>> p.T, R.subs({s: 0 for s in R.free_symbols}) == sp.eye(3)
+    (Matrix([[x, y, z]]), True)
+    """
+    from .rotations import cayley
+    x, y, z, c1, c2, c3 = pose
+    return sp.Matrix([x, y, z]), cayley([c1, c2, c3])
+
+
 def inertia_symbols(prefix):
     """A symmetric body-frame inertia tensor of six symbols ``<prefix>_xx`` ... ``<prefix>_yz``.
 

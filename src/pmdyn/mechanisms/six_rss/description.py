@@ -32,7 +32,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import sympy as sp
 
-from ...description import Body, Mechanism, cayley, inertia_symbols, inertia_values, rot_x, rot_y, rot_z
+from ...description import (Body, Mechanism, inertia_symbols, inertia_values, platform_frame, point_symbols,
+                             rot_x, rot_y, rot_z)
 from ...errors import ParameterError
 from ...description import serial
 from ...description.geometry import semi_regular_vertices, solid_cylinder
@@ -141,8 +142,8 @@ def coordinates():
 
 
 def _leg_symbols(i):
-    b = sp.Matrix(sp.symbols(f"b{i}_x b{i}_y b{i}_z", real=True))
-    a = sp.Matrix(sp.symbols(f"a{i}_x a{i}_y a{i}_z", real=True))
+    b = point_symbols(f"b{i}")
+    a = point_symbols(f"a{i}")
     return b, a, sp.Symbol(f"rho{i}", real=True)
 
 
@@ -173,11 +174,9 @@ def extended_mechanism(name="six-rss-ecs", coupler="consistent"):
     if coupler == "companion" and name == "six-rss-ecs":
         name = "six-rss-ecs-companion"
     pose, phi, psi, theta = coordinates()
-    x, y, z, c1, c2, c3 = pose
     m_p, m_l, m_r, d_l, d_r, L, r, g = sp.symbols("m_p m_l m_r d_l d_r L r g", real=True)
     I_p, I_l, I_r = inertia_symbols("I_p"), inertia_symbols("I_l"), inertia_symbols("I_r")
-    p = sp.Matrix([x, y, z])
-    R = cayley([c1, c2, c3])
+    p, R = platform_frame(pose)
     bodies = [Body("platform", m_p, I_p, p, R)]
     eta = []
     ez = sp.Matrix([0, 0, 1])
@@ -248,10 +247,8 @@ def inverse_kinematics():
     positive exactly where the map is valid: ``reach`` (|C| < sqrt(A^2 + B^2)) and ``gimbal`` (cos psi > 0).
     """
     pose, phi, psi, theta = coordinates()
-    x, y, z, c1, c2, c3 = pose
     L, r = sp.symbols("L r", real=True)
-    R = cayley([c1, c2, c3])
-    p = sp.Matrix([x, y, z])
+    p, R = platform_frame(pose)
     values, guards = {}, []
     for i in LEGS:
         b, a, rho = _leg_symbols(i)

@@ -15,7 +15,8 @@ from __future__ import annotations
 
 import sympy as sp
 
-from ...description import Body, Mechanism, cayley, inertia_symbols, inertia_values, rot_x, rot_y
+from ...description import (Body, Mechanism, inertia_symbols, inertia_values, platform_frame, point_symbols,
+                             rot_x, rot_y)
 from .parameters import SRSPMParameters
 
 LEGS = range(1, 7)
@@ -44,18 +45,16 @@ def extended_mechanism(name="srspm-ecs"):
     Inputs: the six actuator forces f_1..f_6 along the legs (N), the generalised forces of l_1..l_6.
     """
     pose, phi, psi, l = coordinates()
-    x, y, z, c1, c2, c3 = pose
     m_p, m_rod, m_cyl, d_rod, d_cyl, g = sp.symbols("m_p m_rod m_cyl d_rod d_cyl g", real=True)
     I_p, I_rod, I_cyl = inertia_symbols("I_p"), inertia_symbols("I_rod"), inertia_symbols("I_cyl")
-    p = sp.Matrix([x, y, z])
-    R = cayley([c1, c2, c3])
+    p, R = platform_frame(pose)
     bodies = [Body("platform", m_p, I_p, p, R)]
     eta = []
     ez = sp.Matrix([0, 0, 1])
     f = sp.symbols(" ".join(f"f_{i}" for i in LEGS), real=True)
     for i in LEGS:
-        b = sp.Matrix(sp.symbols(f"b{i}_x b{i}_y b{i}_z", real=True))
-        a = sp.Matrix(sp.symbols(f"a{i}_x a{i}_y a{i}_z", real=True))
+        b = point_symbols(f"b{i}")
+        a = point_symbols(f"a{i}")
         Ri = leg_rotation(phi[i - 1], psi[i - 1])
         u = Ri * ez
         bodies.append(Body(f"rod{i}", m_rod, I_rod, b + (l[i - 1] - d_rod) * u, Ri))
@@ -103,14 +102,12 @@ def inverse_kinematics():
     positive exactly where the map is valid (leg length, stroke ``[l_min, l_max]``, U-joint gimbal).
     """
     pose, phi, psi, l = coordinates()
-    x, y, z, c1, c2, c3 = pose
-    R = cayley([c1, c2, c3])
-    p = sp.Matrix([x, y, z])
+    p, R = platform_frame(pose)
     l_min, l_max = stroke_symbols()
     values, guards = {}, []
     for i in LEGS:
-        b = sp.Matrix(sp.symbols(f"b{i}_x b{i}_y b{i}_z", real=True))
-        a = sp.Matrix(sp.symbols(f"a{i}_x a{i}_y a{i}_z", real=True))
+        b = point_symbols(f"b{i}")
+        a = point_symbols(f"a{i}")
         dx, dy, dz = p + R * a - b
         h = sp.sqrt(dx ** 2 + dz ** 2)
         length = sp.sqrt(dx ** 2 + dy ** 2 + dz ** 2)
