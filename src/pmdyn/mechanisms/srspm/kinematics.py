@@ -26,7 +26,7 @@ import numpy as np
 from pmdyn.errors import KinematicsError
 from pmdyn.kinematics.rotations import cayley, cayley_rate_world, skew
 
-__all__ = ["ik", "ik_velocity", "ik_acceleration", "ik_jacobian", "leg_jacobian", "platform_vertices", "leg_axes",
+__all__ = ["ik", "ik_velocity", "ik_state", "ik_acceleration", "ik_jacobian", "leg_jacobian", "platform_vertices", "leg_axes",
            "MIN_LEG_LENGTH", "MIN_COS_PSI"]
 
 # the same guards as the symbolic IK that the fast path is generated from
@@ -326,3 +326,19 @@ def leg_axes(params, x):
     X, _ = _as_poses(x)
     _, _, d, l, _ = _legs(params, X, check="length")
     return np.swapaxes(d / l[..., None, :], -1, -2)
+
+
+def ik_state(params, x, xdot=None):
+    """A pose and its rate (default: at rest) as float arrays with the legs' coordinates and rates by the
+    closed-form IK: ``(x, xdot, (l, phi, psi), (ldot, phidot, psidot))`` (:func:`ik`, :func:`ik_velocity`).
+
+    Examples
+    --------
+    >>> from pmdyn.mechanisms.srspm.parameters import SRSPMParameters
+    >>> x, xdot, (l, phi, psi), (ld, _, _) = ik_state(SRSPMParameters.thesis(), [0, 0, 1.1, 0, 0, 0])
+    >>> l.shape, bool((ld == 0).all())
+    ((6,), True)
+    """
+    x = np.asarray(x, float)
+    xdot = np.zeros(6) if xdot is None else np.asarray(xdot, float)
+    return x, xdot, ik(params, x), ik_velocity(params, x, xdot)

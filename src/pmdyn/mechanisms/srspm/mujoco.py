@@ -61,7 +61,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ...kinematics.rotations import cayley_rate_body
-from .kinematics import ik, ik_velocity
+from .kinematics import ik_state
 from .parameters import SRSPMParameters
 
 from ...peers.common import optional, output_steps, require
@@ -224,10 +224,7 @@ def cayley_from_quat(quat):
 
 def to_mujoco(sys: MujocoSRSPM, x, xdot=None):
     """MuJoCo (qpos, qvel) of the pmdyn pose x = (p, c) and rate xdot = (pdot, cdot); legs by pmdyn's IK."""
-    x = np.asarray(x, float)
-    xdot = np.zeros(6) if xdot is None else np.asarray(xdot, float)
-    l, phi, psi = ik(sys.params, x)
-    ld, phid, psid = ik_velocity(sys.params, x, xdot)
+    x, xdot, (l, phi, psi), (ld, phid, psid) = ik_state(sys.params, x, xdot)
     q = np.zeros(sys.model.nq)
     v = np.zeros(sys.model.nv)
     q[sys.q_ff] = np.concatenate([x[:3], quat_from_cayley(x[3:])])

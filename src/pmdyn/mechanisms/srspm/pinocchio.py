@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ...kinematics.rotations import cayley, cayley_rate_body, skew
-from .kinematics import ik, ik_velocity
+from .kinematics import ik_state
 from .parameters import SRSPMParameters
 from ...peers.common import (ClosedLoop, RK4Result, available, constraint_solver, normalize_quaternion, optional,
                      quaternion_rate, require, run_rk4)
@@ -145,10 +145,7 @@ def _quat_matrix(quat):
 
 def to_pinocchio(sys: PinocchioSRSPM, x, xdot=None):
     """Pinocchio (q, v) of the pmdyn pose x = (p, c) and rate xdot = (pdot, cdot); legs by pmdyn's IK."""
-    x = np.asarray(x, float)
-    xdot = np.zeros(6) if xdot is None else np.asarray(xdot, float)
-    l, phi, psi = ik(sys.params, x)
-    ld, phid, psid = ik_velocity(sys.params, x, xdot)
+    x, xdot, (l, phi, psi), (ld, phid, psid) = ik_state(sys.params, x, xdot)
     q = np.zeros(sys.model.nq)
     v = np.zeros(sys.model.nv)
     R = cayley(x[3:])
