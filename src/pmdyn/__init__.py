@@ -1,9 +1,8 @@
 """pmdyn: Lagrangian dynamics of parallel manipulators (the executable edition of Sathuluri, 2019).
 
-Layers (imports flow one way, top to bottom):
+Layers (imports flow one way: each layer imports only those listed before it):
 
 * ``pmdyn.description``   -- how a mechanism is described (bodies, coordinates, constraints, parameters)
-* ``pmdyn.mechanisms``    -- concrete mechanisms written in that language (pendulum, four-bar, SRSPM, ...)
 * ``pmdyn.symbolic``      -- the Lagrangian engine: M(q), h(q, qdot), G(q), constraint Jacobian and bias
 * ``pmdyn.codegen``       -- one jointly CSE'd kernel per model, compiled C or a pure-numpy fallback, cached on disk
 * ``pmdyn.ode``           -- the integrators (GSL-compatible rkf45, dop853, rk4); ``pmdyn.numerics`` the
@@ -11,9 +10,14 @@ Layers (imports flow one way, top to bottom):
 * ``pmdyn.kinematics``    -- closed-form and iterative kinematics (IK, FK, root tracking)
 * ``pmdyn.formulations``  -- constrained forward dynamics and the mappings to independent coordinates; the
   extended-space formulations of any mechanism given by a ``Specification`` (``pmdyn.formulations.extended``)
+  and the registry of mechanisms
 * ``pmdyn.simulation``    -- the ``simulate`` API of any registered mechanism and its trajectories
 * ``pmdyn.control``       -- computed-torque tracking of any mechanism's task-space model
 * ``pmdyn.viz``           -- meshcat scenes (one per mechanism from its description) and static HTML export
+* ``pmdyn.cli``           -- the ``pmdyn`` command
+* ``pmdyn.mechanisms``    -- one package per mechanism (SRSPM, 6-RSS, 3-RPR; small chains), above every generic
+  layer: its description, parameters, kinematics, specification, visuals and peer models. The registry
+  (``pmdyn.formulations.registry``) finds them; no generic module imports one
 
 The user-facing names are exported here (``pmdyn.simulate``, ``pmdyn.ExtendedTask``, ``pmdyn.models()``, ...)
 and loaded on first use.
