@@ -71,12 +71,12 @@ _LOCAL = threading.local()        # one set of models per thread: a model's comp
 
 
 def _model(params_key=None):
-    from ..formulations.extended import TaskSpace
+    from ..formulations.extended import TaskSpace, specification
     from .loop import perturb
     key = repr(params_key)
     _MODELS = _LOCAL.__dict__.setdefault("models", {})
     if key not in _MODELS:
-        base = TaskSpace("srspm").spec.parameters.thesis()
+        base = specification("srspm").default_parameters()
         _MODELS[key] = TaskSpace("srspm", base if params_key is None else perturb(base, **params_key))
     return _MODELS[key]
 
