@@ -85,11 +85,17 @@ def _same_motion_as_the_3rpr(name):
     assert registry.specification(name).name == name and registry.specification(name).home == tuple(X0)
 
 
-def test_a_fourth_mechanism_installed_with_an_entry_point_is_reachable(installed):
+def test_a_fourth_mechanism_installed_with_an_entry_point_is_reachable(installed, tmp_path, capsys):
     assert installed in registry.model_names() and installed in pmdyn.models()
     assert registry.discover()[installed][2] == "entry point fourth-rpr"
     _same_motion_as_the_3rpr(installed)
     assert TaskSpace(installed).spec.visuals is not None
+    from pmdyn import cli                                       # and from the command line
+    assert cli.main(["models"]) == 0 and installed in capsys.readouterr().out
+    out = tmp_path / "fourth.csv"
+    assert cli.main(["simulate", "--model", installed, "--x0", *map(str, X0), "--t-end", "0.05", "--samples", "2",
+                     "-o", str(out)]) == 0
+    assert out.read_text().splitlines()[0].startswith("t,x,y,alpha,rho_1")
 
 
 def test_a_mechanism_package_placed_on_the_mechanisms_path_is_reachable(placed):
