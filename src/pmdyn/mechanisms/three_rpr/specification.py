@@ -1,9 +1,10 @@
-"""The planar 3-RPR's specification of the generic extended-space formulations (issue 14 point 4).
+"""The planar 3-RPR's specification of the generic extended-space formulations.
 
-Everything mechanism-specific lives in :mod:`pmdyn.mechanisms.three_rpr.description` (the description, the parameters, the
-symbolic and numeric closed-form IK, the complete forward kinematics); this module only says which coordinates
-are the task coordinates (the platform pose ``x, y, alpha``) and which are actuated (the leg lengths
-``rho_1..3``), and registers the result as ``"3rpr"``. :class:`~pmdyn.formulations.extended.TaskSpace`,
+Everything mechanism-specific lives in :mod:`pmdyn.mechanisms.three_rpr.description` (the description, the
+parameters, the symbolic and numeric closed-form IK, the complete forward kinematics) and
+:mod:`pmdyn.mechanisms.three_rpr.viz` (its looks); this module only says which coordinates are the task
+coordinates (the platform pose ``x, y, alpha``) and which are actuated (the leg lengths ``rho_1..3``), with the
+pose its scene is drawn at. The package declares it as ``"3rpr"`` (``MODELS`` in its ``__init__``), and :class:`~pmdyn.formulations.extended.TaskSpace`,
 :class:`~pmdyn.formulations.extended.ActuatorSpace`, :func:`pmdyn.simulate`, the ``pmdyn`` command,
 :class:`~pmdyn.control.tracking.ComputedTorque` and :func:`~pmdyn.viz.mechanism.mechanism_scene` then accept it.
 
