@@ -4,9 +4,10 @@ Everything mechanism-specific lives in :mod:`pmdyn.mechanisms.three_rpr.descript
 parameters, the symbolic and numeric closed-form IK, the complete forward kinematics) and
 :mod:`pmdyn.mechanisms.three_rpr.viz` (its looks); this module only says which coordinates are the task
 coordinates (the platform pose ``x, y, alpha``) and which are actuated (the leg lengths ``rho_1..3``), with the
-pose its scene is drawn at. The package declares it as ``"3rpr"`` (``MODELS`` in its ``__init__``), and :class:`~pmdyn.formulations.extended.TaskSpace`,
-:class:`~pmdyn.formulations.extended.ActuatorSpace`, :func:`pmdyn.simulate`, the ``pmdyn`` command,
-:class:`~pmdyn.control.tracking.ComputedTorque` and :func:`~pmdyn.viz.mechanism.mechanism_scene` then accept it.
+pose its scene is drawn at. The package declares it as ``"3rpr"`` (``MODELS`` in its ``__init__``), and
+:class:`~pmdyn.formulations.extended.TaskSpace`, :class:`~pmdyn.formulations.extended.ActuatorSpace`,
+:func:`pmdyn.simulate`, the ``pmdyn`` command, :class:`~pmdyn.control.tracking.ComputedTorque` and
+:func:`~pmdyn.viz.mechanism.mechanism_scene` then accept it.
 
 Examples
 --------
