@@ -133,7 +133,8 @@ def test_kinematics_imports_neither_simulation_nor_formulations():
         if parts[1] != "kinematics":
             continue
         for target, _ in _imports(path, parts):
-            assert target[1:2] not in (["simulation"], ["formulations"]), f"{'.'.join(parts)} imports {'.'.join(target)}"
+            assert target[1:2] not in (["simulation"], ["formulations"]), \
+                f"{'.'.join(parts)} imports {'.'.join(target)}"
 
 
 @pytest.mark.parametrize("module", ["pmdyn.mechanisms.srspm", "pmdyn.mechanisms.six_rss", "pmdyn.mechanisms.three_rpr",

@@ -3,4 +3,5 @@
 from .mechanism import Body, Mechanism, inertia_symbols, inertia_values, platform_frame, point_symbols
 from .rotations import cayley, rot_x, rot_y, rot_z, skew, vee
 
-__all__ = ["Body", "Mechanism", "inertia_symbols", "inertia_values", "platform_frame", "point_symbols", "cayley", "rot_x", "rot_y", "rot_z", "skew", "vee"]
+__all__ = ["Body", "Mechanism", "inertia_symbols", "inertia_values", "platform_frame", "point_symbols", "cayley", "rot_x",
+           "rot_y", "rot_z", "skew", "vee"]

@@ -23,7 +23,8 @@ import numpy as np
 from pmdyn.errors import ParameterError
 
 __all__ = ["Box", "Sphere", "Cylinder", "Prism", "Triad", "SceneObject", "Scene", "homogeneous",
-           "link_transform", "link_rotation", "ry_rx", "quaternion_from_matrix", "matrix_from_quaternion", "ccw", "plate", "slab", "platform_objects"]
+           "link_transform", "link_rotation", "ry_rx", "quaternion_from_matrix", "matrix_from_quaternion", "ccw", "plate",
+           "slab", "platform_objects"]
 
 
 # ---------------------------------------------------------------------------------------- geometry

@@ -9,7 +9,8 @@ Model (built from a :class:`~pmdyn.mechanisms.six_rss.description.SixRSSParamete
 * per leg i the coupler, a chain of its own from the world: a ``Translation`` joint (the position of the
   coupler's lower end, in world axes), then ``RY`` (``phi_i``) and ``RX`` (``psi_i``), so the coupler frame is
   the world-axes ``R_y(phi_i) R_x(psi_i)``: the physically consistent coupler of
-  :func:`pmdyn.mechanisms.six_rss.description.extended_mechanism` (conventions §8 item 13). Its body has the COM ``d_r``
+  :func:`pmdyn.mechanisms.six_rss.description.extended_mechanism` (conventions §8 item 13). Its body has the COM
+  ``d_r``
   up its z axis and the inertia ``I_r``;
 * 12 ``RigidConstraintModel(CONTACT_3D)``: the crank tip ``(0, 0, L)`` (crank frame) meets the coupler's
   lower end (its frame origin), and the coupler's upper end ``(0, 0, r)`` meets the platform vertex ``a_i``.

@@ -36,7 +36,8 @@ def _configuration(params, x):
 
 
 #: The 6-RSS as a specification of the generic ECS formulations (:mod:`pmdyn.formulations.extended`); the
-#: description option ``coupler`` ("consistent" or "companion", :func:`pmdyn.mechanisms.six_rss.description.extended_mechanism`).
+#: description option ``coupler`` ("consistent" or "companion",
+#: :func:`pmdyn.mechanisms.six_rss.description.extended_mechanism`).
 SPEC = Specification(
     name="six-rss", title="6-RSS parallel manipulator (rotary cranks, spherical couplers)",
     mechanism=lambda coupler="consistent": extended_mechanism(coupler=coupler),

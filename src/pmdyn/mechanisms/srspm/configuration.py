@@ -12,7 +12,8 @@ tips a_i(q) = b_i + l_i R_y(phi_i) R_x(psi_i) e_z (thesis Eq. 4.1), in the compa
   eta_12 = (a_1 - a_5).[(a_1 - a_4) x (a_1 - a_6)] (coplanarity).
 
 The parameter symbols are those of the extended-configuration-space (ECS) model
-(:func:`pmdyn.mechanisms.srspm.description.extended_mechanism`), so :func:`pmdyn.mechanisms.srspm.description.parameter_values`
+(:func:`pmdyn.mechanisms.srspm.description.extended_mechanism`), so
+:func:`pmdyn.mechanisms.srspm.description.parameter_values`
 serves both: joint points b_i, a_{l,i}, masses, full symmetric inertias, centre-of-mass offsets and g.
 The leg bodies are exactly those of the ECS model (rod and cylinder per leg, turning with the U-joint).
 

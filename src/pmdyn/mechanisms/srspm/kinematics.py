@@ -26,7 +26,8 @@ import numpy as np
 from pmdyn.errors import KinematicsError
 from pmdyn.kinematics.rotations import cayley, cayley_rate_world, skew
 
-__all__ = ["ik", "ik_velocity", "ik_state", "ik_acceleration", "ik_jacobian", "leg_jacobian", "platform_vertices", "leg_axes",
+__all__ = ["ik", "ik_velocity", "ik_state", "ik_acceleration", "ik_jacobian", "leg_jacobian", "platform_vertices",
+           "leg_axes",
            "MIN_LEG_LENGTH", "MIN_COS_PSI"]
 
 # the same guards as the symbolic IK that the fast path is generated from
