@@ -43,6 +43,16 @@ RKF45_TOLS = (1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11)
 MUJOCO_STEPS = (2e-4, 1e-4, 5e-5)  # s; each divides the 10 ms output interval
 
 
+def print_rk4_rows(engine, rows, timing):
+    """One line per fixed-step RK4 run of a peer engine: its failure, or ``timing(row)`` then the accuracy."""
+    for r in rows:
+        if "failed" in r:
+            print(f"  {engine} rk4 dt={r['dt']:.1e}: failed ({r['failed'][:60]})")
+        else:
+            print(f"  {engine} rk4 dt={r['dt']:.1e}: {timing(r)}"
+                  f"dev {r['pose_deviation']:.1e}, loop {r['loop_position']:.1e} / {r['loop_velocity']:.1e}")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer repeats")
@@ -209,12 +219,7 @@ def main(argv=None):
     for r in pm_rows:
         print(f"  pmdyn rkf45 tol={r['tol']:.0e}: {r['seconds'] * 1e3:8.1f} ms, nfev {r['nfev']:5d}, "
               f"dev {r['pose_deviation']:.1e}, loop {r['loop_position']:.1e} / {r['loop_velocity']:.1e}")
-    for r in pin_rows:
-        if "failed" in r:
-            print(f"  pinocchio rk4 dt={r['dt']:.1e}: failed ({r['failed'][:60]})")
-        else:
-            print(f"  pinocchio rk4 dt={r['dt']:.1e}: {r['seconds'] * 1e3:8.1f} ms, {r['calls']:5d} calls, "
-                  f"dev {r['pose_deviation']:.1e}, loop {r['loop_position']:.1e} / {r['loop_velocity']:.1e}")
+    print_rk4_rows("pinocchio", pin_rows, lambda r: f"{r['seconds'] * 1e3:8.1f} ms, {r['calls']:5d} calls, ")
     for name, p in pairs.items():
         a, b = p["pmdyn"], p["pinocchio"]
         if a and b:
@@ -228,13 +233,8 @@ def main(argv=None):
         print(f"MuJoCo: mj_step (RK4, 4 forward evaluations) {mj['mj_step_s'] * 1e6:8.1f} us | mj_forward "
               f"{mj['mj_forward_s'] * 1e6:8.1f} us | acceleration agreement {mj['relative_acceleration_difference']:.1e} "
               f"(soft constraints, d = {mj['settings']['solimp'][0]})")
-        for r in mj_rows:
-            if "failed" in r:
-                print(f"  mujoco rk4 dt={r['dt']:.1e}: failed ({r['failed'][:60]})")
-            else:
-                print(f"  mujoco rk4 dt={r['dt']:.1e}: {r['seconds'] * 1e3:8.1f} ms stepping "
-                      f"({r['call_seconds'] * 1e3:.1f} ms call), {r['steps']:5d} steps, {r['step_us']:.1f} us/step, "
-                      f"dev {r['pose_deviation']:.1e}, loop {r['loop_position']:.1e} / {r['loop_velocity']:.1e}")
+        print_rk4_rows("mujoco", mj_rows, lambda r: f"{r['seconds'] * 1e3:8.1f} ms stepping "
+                       f"({r['call_seconds'] * 1e3:.1f} ms call), {r['steps']:5d} steps, {r['step_us']:.1f} us/step, ")
         for p in mj_pairs:
             if p["pmdyn_tol"] is None:
                 print(f"equal accuracy (MuJoCo dt={p['dt']:.1e}, dev <= {p['level']:.1e}): not reached by pmdyn")

@@ -261,3 +261,38 @@ def random_peer_states(n, seed):
         ik(P, x)
         out.append((x, rng.normal(scale=0.5, size=6)))
     return out
+
+
+def assert_kernel_equals_reference(model, p, offset, n_inputs, *, spread=1.0, energy=False, seed=7):
+    """A generated model's jointly CSE'd kernel against its plain symbolic expressions (graph evaluation, no CSE).
+
+    Three random states q = offset + U(-spread, spread), qd = U(-1, 1), u = U(-100, 100) (``n_inputs`` values):
+    M, h, G, Q, J and gamma agree to 1e-12 (relative, and absolute to 1e-12 of the largest entry), and with
+    ``energy`` the kinetic and potential energies to 1e-12 too.
+    """
+    rng = np.random.default_rng(seed)
+    offset = np.asarray(offset, dtype=float)
+    for _ in range(3):
+        q = rng.uniform(-spread, spread, offset.size) + offset
+        qd = rng.uniform(-1, 1, offset.size)
+        u = rng.uniform(-100, 100, n_inputs)
+        a, b = model.evaluate(q, qd, u, p), model.reference(q, qd, u, p)
+        for name in ("M", "h", "G", "Q", "J", "gamma"):
+            x, y = getattr(a, name), getattr(b, name)
+            assert np.allclose(x, y, rtol=1e-12, atol=1e-12 * max(1, np.abs(y).max())), name
+        if energy:
+            (T1, V1), (T2, V2) = model.energy(q, qd, p), model.reference_energy(q, qd, p)
+            assert np.isclose(T1, T2, rtol=1e-12) and np.isclose(V1, V2, rtol=1e-12)
+
+
+@pytest.fixture(scope="module")
+def params(request):
+    """The thesis's parameters of the mechanism a test module is about: its ``PARAMETERS`` class's ``.thesis()``
+    (a module that defines its own ``params`` fixture keeps it)."""
+    return request.module.PARAMETERS.thesis()
+
+
+@pytest.fixture(scope="module")
+def task(request, params):
+    """The task-space formulation a test module is about: its ``TASK`` class at :func:`params`."""
+    return request.module.TASK(params)

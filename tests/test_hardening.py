@@ -341,6 +341,31 @@ def test_cli_failed_final_write_keeps_the_previous_file(tmp_path, capsys, monkey
     assert (tmp_path / "a.csv").read_text() == "previous\n" and [p.name for p in tmp_path.iterdir()] == ["a.csv"]
 
 
+def _default_sigint():
+    """Run in the child before exec: SIGINT back to its default action.
+
+    A child inherits an ignored SIGINT (a background job of a non-interactive shell, e.g. ``.ci/run &``),
+    and Python installs its KeyboardInterrupt handler only when SIGINT is not ignored at start-up: the
+    interrupt below would then be lost and the run go on to its end. ``restore_signals`` resets only the signals
+    Python itself ignores (SIGPIPE, SIGXFSZ), so the disposition is set here explicitly.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def test_a_child_gets_the_default_sigint_even_when_ours_is_ignored():
+    """The helper above does what the Ctrl-C test needs, however the test run was started."""
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        probe = [sys.executable, "-c", "import signal; print(signal.getsignal(signal.SIGINT) is signal.SIG_IGN)"]
+        inherited = subprocess.run(probe, capture_output=True, text=True, check=True).stdout.strip()
+        restored = subprocess.run(probe, capture_output=True, text=True, check=True,
+                                  preexec_fn=_default_sigint).stdout.strip()
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    assert inherited == "True", "an ignored SIGINT is inherited (else this check proves nothing)"
+    assert restored == "False", "the child still ignores SIGINT: Ctrl-C would not interrupt it"
+
+
 def test_cli_ctrl_c_writes_the_samples_so_far_and_exits_130(tmp_path):
     """A real interrupt (SIGINT) of a run in progress, on a terminal: one line, the samples marked partial."""
     out = tmp_path / "run.csv"
@@ -350,7 +375,8 @@ def test_cli_ctrl_c_writes_the_samples_so_far_and_exits_130(tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "pmdyn.cli", "simulate", "--formulation", "ecs-task",
                              "--x0", *map(str, X0), "--method", "rk4", "--dt", "2e-6", "--t-end", "1",
                              "--samples", "1000", "-o", str(out)], stdin=subprocess.DEVNULL,
-                            stdout=subprocess.DEVNULL, stderr=slave, env=env, cwd=tmp_path)
+                            stdout=subprocess.DEVNULL, stderr=slave, env=env, cwd=tmp_path,
+                            preexec_fn=_default_sigint)
     os.close(slave)
     text = b""
     deadline = time.time() + 120

@@ -171,12 +171,17 @@ def markdown_texts():
 
 # --- the checks on the book ---------------------------------------------------------------------------------------
 
+def assert_none_unless_pending(stem, kind, bad, problem):
+    """No ``bad`` cells in ``stem``, unless the (stem, kind) rule is still pending (PENDING): then skip, saying why."""
+    if bad and (stem, kind) in PENDING:
+        pytest.skip(PENDING[stem, kind])
+    assert not bad, f"{stem}: {problem}: {bad}"
+
+
 @pytest.mark.parametrize("stem", notebooks())
 def test_glue_only_in_hidden_cells(stem):
-    bad = visible_glue(notebook(stem))
-    if bad and (stem, "glue") in PENDING:
-        pytest.skip(PENDING[stem, "glue"])
-    assert not bad, f"{stem}: glue( in a visible code cell (move it to a remove-input cell after it): {bad}"
+    assert_none_unless_pending(stem, "glue", visible_glue(notebook(stem)),
+                               "glue( in a visible code cell (move it to a remove-input cell after it)")
 
 
 @pytest.mark.parametrize("stem", notebooks())
@@ -187,10 +192,8 @@ def test_hidden_cells_show_nothing(stem):
 
 @pytest.mark.parametrize("stem", notebooks())
 def test_code_cells_are_short(stem):
-    bad = long_cells(notebook(stem))
-    if bad and (stem, "long") in PENDING:
-        pytest.skip(PENDING[stem, "long"])
-    assert not bad, f"{stem}: code cells longer than {MAX_LINES} lines (split them into steps): {bad}"
+    assert_none_unless_pending(stem, "long", long_cells(notebook(stem)),
+                               f"code cells longer than {MAX_LINES} lines (split them into steps)")
 
 
 def figure_cells(nb: dict) -> list[str]:

@@ -15,15 +15,7 @@ X0 = [0, 0, 1.1, 0, 0, 0]
 CPP_Z = {1: 1.09976, 50: 0.498663, 100: -1.28789}        # output index -> z (m)
 CPP_ZDD_1 = -9.80827                                     # zdd at t = 0.007 (m/s^2)
 
-
-@pytest.fixture(scope="module")
-def params():
-    return SixRSSParameters.thesis()
-
-
-@pytest.fixture(scope="module")
-def task(params):
-    return SixRSSTask(params)
+PARAMETERS, TASK = SixRSSParameters, SixRSSTask          # the params and task fixtures (conftest.py)
 
 
 def _random_poses(n, seed):

@@ -21,6 +21,8 @@ from pmdyn.mechanisms.srspm import parameter_values
 from pmdyn.mechanisms.srspm_configuration import check_platform_frame, platform_pose_numeric
 from pmdyn.mechanisms.srspm_parameters import SRSPMParameters
 
+from conftest import assert_kernel_equals_reference
+
 X0 = [0, 0, 1.1, 0, 0, 0]
 T_SAFE = 0.45          # before the actuator-space singular pose (t ~ 0.4876 s)
 
@@ -117,17 +119,7 @@ def test_frame_construction_assumptions_are_checked(params):
 # the generated model
 def test_kernel_fast_path_equals_reference(model, p):
     """Jointly CSE'd C kernel vs the plain symbolic expressions (graph evaluation, no CSE), as for the ECS model."""
-    rng = np.random.default_rng(7)
-    for _ in range(3):
-        q = rng.uniform(-0.6, 0.6, 18) + np.r_[np.zeros(12), 1.2 * np.ones(6)]
-        qd = rng.uniform(-1, 1, 18)
-        u = rng.uniform(-100, 100, 6)
-        a, b = model.evaluate(q, qd, u, p), model.reference(q, qd, u, p)
-        for name in ("M", "h", "G", "Q", "J", "gamma"):
-            x, y = getattr(a, name), getattr(b, name)
-            assert np.allclose(x, y, rtol=1e-12, atol=1e-12 * max(1, np.abs(y).max())), name
-        (T1, V1), (T2, V2) = model.energy(q, qd, p), model.reference_energy(q, qd, p)
-        assert np.isclose(T1, T2, rtol=1e-12) and np.isclose(V1, V2, rtol=1e-12)
+    assert_kernel_equals_reference(model, p, np.r_[np.zeros(12), 1.2 * np.ones(6)], 6, spread=0.6, energy=True)
 
 
 def _body_functions(mech, p):

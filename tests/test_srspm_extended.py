@@ -16,17 +16,10 @@ from pmdyn.mechanisms.srspm import parameter_values
 from pmdyn.mechanisms.srspm_parameters import SRSPMParameters
 from pmdyn.simulation import read_csv
 
+from conftest import assert_kernel_equals_reference
+
 X0 = [0, 0, 1.1, 0, 0, 0]
-
-
-@pytest.fixture(scope="module")
-def params():
-    return SRSPMParameters.thesis()
-
-
-@pytest.fixture(scope="module")
-def task(params):
-    return ExtendedTask(params)
+PARAMETERS, TASK = SRSPMParameters, ExtendedTask          # the params and task fixtures (conftest.py)
 
 
 def _random_state(rng, params):
@@ -39,15 +32,7 @@ def _random_state(rng, params):
 def test_kernel_fast_path_equals_reference(params):
     model = extended_model()
     p = model.parameters(parameter_values(params))
-    rng = np.random.default_rng(7)
-    for _ in range(3):
-        q = rng.uniform(-1, 1, 24) + np.r_[0, 0, 1, np.zeros(15), np.ones(6)]
-        qd = rng.uniform(-1, 1, 24)
-        u = rng.uniform(-100, 100, 6)
-        a, b = model.evaluate(q, qd, u, p), model.reference(q, qd, u, p)
-        for name in ("M", "h", "G", "Q", "J", "gamma"):
-            x, y = getattr(a, name), getattr(b, name)
-            assert np.allclose(x, y, rtol=1e-12, atol=1e-12 * max(1, np.abs(y).max())), name
+    assert_kernel_equals_reference(model, p, np.r_[0, 0, 1, np.zeros(15), np.ones(6)], 6)
 
 
 def test_mass_matrix_spd_and_block_sparsity(params, task):
