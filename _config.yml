@@ -82,6 +82,9 @@ latex:
   latex_engine: xelatex
 
 sphinx:
+  # book/_ext on sys.path (relative to this file; tools/chapter.py keeps it so for its copy)
+  local_extensions:
+    pmdyn_api: book/_ext
   config:
     # Jupyter Book's default extensions without sphinx_thebe: it points every page at thebe on a CDN and
     # declares THEBE_JS_URL twice per page (a console error). sphinx_comments stays (Jupyter Book always
@@ -98,6 +101,11 @@ sphinx:
       - sphinx_book_theme
       - sphinxcontrib.bibtex
       - sphinx_multitoc_numbering
+      # The API reference (book/api/): autodoc of the public packages, their numpy-style docstrings rendered by
+      # napoleon; pmdyn_api (book/_ext) loads each package's __all__ first and lists the mechanism packages.
+      - sphinx.ext.autodoc
+      - sphinx.ext.napoleon
+      - pmdyn_api
     # The theme's colour mode when the reader has not chosen one ("" logs "Got invalid theme mode").
     html_context:
       default_mode: light
@@ -122,3 +130,23 @@ sphinx:
       - book/_extra
     html_show_sourcelink: false
     html_last_updated_fmt: null   # no build date in the pages: two builds of one commit are identical
+    # The API reference: numpy-style docstrings only; members in the order of __all__ (or of the source).
+    napoleon_google_docstring: false
+    napoleon_numpy_docstring: true
+    # Types of parameters, returns and attributes are shown as written ("(K, 6) ndarray", "array_like"), not
+    # turned into cross-references: the docstrings state shapes and units in words, which no target can match.
+    napoleon_use_param: false
+    napoleon_use_rtype: false
+    napoleon_use_ivar: true
+    autodoc_member_order: bysource
+    autodoc_typehints: signature
+    # Nitpicky (-n) without exceptions, but for two kinds of names that no target can match:
+    nitpick_ignore_regex:
+      # the classes of Python's standard library, numpy, sympy, scipy and meshcat in signatures: the book is built
+      # offline, so no intersphinx inventory of theirs is fetched to link them
+      - [py:class, "(numpy|sympy|scipy|pathlib|os|collections|typing|meshcat|matplotlib)\\..*"]
+      # docstring type words of numpy-style Attributes sections, which napoleon types: shapes and kinds such as
+      # "(K, 6) ndarray", "array_like", "callable", "optional", and the sizes and letters of a shape
+      - [py:class, "ndarray|array_like|array-like|shape|optional|callable|sequence|path-like|\\d+|[A-Za-z]"]
+      # a Raises entry "InputError (a ParameterError)": napoleon reads the parenthesis as a second exception's name
+      - [py:exc, "a ParameterError"]

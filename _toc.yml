@@ -27,6 +27,22 @@ parts:
       - file: book/c-integrators
       - file: book/d-conventions
       - file: book/e-ledger
+  - caption: API reference
+    chapters:
+      - file: book/api/architecture
+      - file: book/api/pmdyn
+      - file: book/api/description
+      - file: book/api/mechanisms
+      - file: book/api/symbolic
+      - file: book/api/codegen
+      - file: book/api/ode
+      - file: book/api/kinematics
+      - file: book/api/formulations
+      - file: book/api/simulation
+      - file: book/api/control
+      - file: book/api/viz
+      - file: book/api/peers
+      - file: book/api/support
   - caption: Back matter
     chapters:
       - file: book/glossary

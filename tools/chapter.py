@@ -45,6 +45,10 @@ def main(argv: list[str]) -> int:
     config = yaml.safe_load((TOP / "_config.yml").read_text(encoding="utf-8"))
     others = sorted(p.relative_to(TOP).as_posix() for p in (TOP / "book").glob("*.ipynb") if p != notebook)
     config.setdefault("execute", {})["exclude_patterns"] = others
+    # the copy lives in _build/chapter: its local extensions' folders stay those of the top _config.yml
+    local = config.get("sphinx", {}).get("local_extensions") or {}
+    for name, folder in local.items():
+        local[name] = str((TOP / folder).resolve())
 
     toc = yaml.safe_load((TOP / "_toc.yml").read_text(encoding="utf-8"))
     if docname not in _toc_files(toc):
