@@ -1,6 +1,6 @@
 """Sphinx helpers of the book's API reference (book/api/).
 
-* :func:`load_exports`: every name of a package's ``__all__`` is touched once before autodoc reads the package,
+* :func:`load_exports`: every name of a module's ``__all__`` is touched once before autodoc reads the module,
   so the names a package imports on first use (``pmdyn.simulate``, ``pmdyn.formulations.TaskSpace``, ...) are in
   its namespace and ``automodule`` with ``:members:`` documents all of ``__all__``.
 * ``.. pmdyn-exports:: pmdyn``: a table of a package's ``__all__``, each name linked to where the layer that owns
@@ -23,15 +23,18 @@ from docutils.statemachine import StringList
 from sphinx.util.docutils import SphinxDirective
 from sphinx.util.nodes import nested_parse_with_titles
 
-#: The packages of the reference whose ``__all__`` is loaded before autodoc runs.
-PACKAGES = ("pmdyn", "pmdyn.description", "pmdyn.mechanisms", "pmdyn.symbolic", "pmdyn.codegen", "pmdyn.ode",
-            "pmdyn.numerics", "pmdyn.kinematics", "pmdyn.formulations", "pmdyn.simulation", "pmdyn.control",
-            "pmdyn.viz", "pmdyn.peers", "pmdyn.report", "pmdyn.errors", "pmdyn.data", "pmdyn.ledger",
-            "pmdyn.files", "pmdyn.validation")
+
+def documented_modules() -> list[str]:
+    """``pmdyn``, its modules and subpackages (one level down), and the mechanism packages."""
+    top = importlib.import_module("pmdyn")
+    found = ["pmdyn"] + [f"pmdyn.{info.name}" for info in pkgutil.iter_modules(top.__path__)
+                         if not info.name.startswith("_")]
+    return found + mechanism_packages()
 
 
 def load_exports(app=None) -> None:
-    for name in PACKAGES:
+    """Every name of each module's ``__all__``, touched once (a name that does not exist fails the build)."""
+    for name in documented_modules():
         module = importlib.import_module(name)
         for export in getattr(module, "__all__", ()):
             getattr(module, export)
@@ -184,6 +187,20 @@ def _scopes(node) -> list[str]:
     return list(dict.fromkeys(filter(None, scopes)))
 
 
+def _has_instance_attribute(cls, name: str) -> bool:
+    """Whether instances of ``cls`` have ``name``: an annotated field, or ``self.<name> =`` in its source."""
+    for klass in inspect.getmro(cls):
+        if name in getattr(klass, "__annotations__", {}):
+            return True
+        try:
+            source = inspect.getsource(klass)
+        except (OSError, TypeError):
+            continue
+        if re.search(rf"\bself\.{re.escape(name)}\s*(:[^=]*)?=", source):
+            return True
+    return False
+
+
 def resolve_alias(app, env, node, contnode):
     """A pmdyn name that the python domain does not hold: the object it names, where that object is documented
     (under another of its names), else the page of the nearest documented package that holds it. A name that
@@ -200,8 +217,9 @@ def resolve_alias(app, env, node, contnode):
         obj = _import(path)
         if obj is None and node.get("reftype") == "attr" and "." in path:
             # an instance attribute (set in __init__, or a dataclass field without a default): its class says it
-            obj = _import(path.rsplit(".", 1)[0])
-            obj = obj if inspect.isclass(obj) else None
+            owner, attr = path.rsplit(".", 1)
+            obj = _import(owner)
+            obj = obj if inspect.isclass(obj) and _has_instance_attribute(obj, attr) else None
         if obj is None:
             continue
         found = table.get(id(obj))
