@@ -66,10 +66,11 @@ class MechanismPackages(SphinxDirective):
 
 
 def _summary(obj) -> str:
-    """The first paragraph of an object's docstring, its cross-references as literals (they are read in the
+    """The first sentence of an object's docstring, its cross-references as literals (they are read in the
     context of the object's own class or module, not of the table)."""
     doc = inspect.getdoc(obj) if (inspect.isclass(obj) or callable(obj) or inspect.ismodule(obj)) else None
     first = (doc or "").strip().split("\n\n")[0].replace("\n", " ")
+    first = re.split(r"(?<=[a-z)0-9]\.)\s+(?=[A-Z])", first, maxsplit=1)[0]     # its first sentence
     return _escape_bars(_ROLE.sub(lambda m: f"``{m.group(1).split('.')[-1]}``", first))
 
 
