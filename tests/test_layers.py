@@ -82,10 +82,13 @@ def _violations(root=SRC):
                 private = [n for n in names if n.startswith("_") and not n.startswith("__")]
                 if private:
                     yield f"{'.'.join(parts)} imports the private {private} of {'.'.join(target)}"
-            if _generic(parts):
-                for t in _targets(target, names):
-                    if tuple(t[:2]) == MECHANISMS and len(t) > 2:
-                        yield f"{'.'.join(parts)} (generic) imports the mechanism {'.'.join(t)}"
+            for t in _targets(target, names):
+                if tuple(t[:2]) != MECHANISMS or len(t) < 3:
+                    continue
+                if _generic(parts):
+                    yield f"{'.'.join(parts)} (generic) imports the mechanism {'.'.join(t)}"
+                elif tuple(parts[:2]) == MECHANISMS and len(parts) > 3 and t[2] != parts[2]:
+                    yield f"{'.'.join(parts)} imports another mechanism, {'.'.join(t)}"
             if path.name == "__init__.py" or own is None or len(target) < 2:
                 continue
             theirs = _layer(target)
@@ -120,12 +123,16 @@ def test_the_check_catches_an_upward_import_a_private_name_and_a_mechanism_in_a_
                           "pmdyn.kinematics.__init__ (generic) imports the mechanism pmdyn.mechanisms.srspm.fk"]
 
 
-def test_a_mechanism_package_may_import_the_generic_layers(tmp_path):
+def test_a_mechanism_package_imports_the_generic_layers_but_no_other_mechanism(tmp_path):
     pkg = tmp_path / "pmdyn" / "mechanisms" / "mine"
     pkg.mkdir(parents=True)
     (pkg / "specification.py").write_text("from ...formulations.registry import Specification\n"
-                                          "from ...viz.scene import Sphere\nfrom . import description\n")
+                                          "from ...viz.scene import Sphere\nfrom . import description\n"
+                                          "from ..mine.viz import visuals\n")
     assert list(_violations(tmp_path / "pmdyn")) == []
+    (pkg / "description.py").write_text("from ..srspm.parameters import SRSPMParameters\n")
+    assert list(_violations(tmp_path / "pmdyn")) == [
+        "pmdyn.mechanisms.mine.description imports another mechanism, pmdyn.mechanisms.srspm.parameters"]
 
 
 def test_kinematics_imports_neither_simulation_nor_formulations():

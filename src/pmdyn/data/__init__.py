@@ -32,6 +32,12 @@ import numpy as np
 SOURCE_REPOSITORY = "akhilsathuluri/SRSPM_dynamics"
 SOURCE_COMMIT = "d20e6388c71dd73514fcf78b3d9ab7badc0aaecd"
 
+#: The platform's mass (kg) and principal inertias about its centre (kg m^2) hard-coded in the companion code
+#: ("from the CAD model"): there is no formula for them, so they are the only typed-in mechanical numbers. The
+#: SRSPM's parameters and the 6-RSS's (which carries the same platform) both read them from here.
+CAD_PLATFORM_MASS = 0.20339
+CAD_PLATFORM_INERTIA = (1.17172, 1.17172, 2.343101)
+
 #: Key -> (shipped file, the program it times, in the thesis's words). Each file holds 1000 wall times (s) of the
 #: whole process, GNU ``time -f %e`` (10 ms resolution), run by the companion's own timing scripts.
 TIMED_PROGRAMS = {

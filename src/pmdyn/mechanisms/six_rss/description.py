@@ -38,7 +38,7 @@ from ...errors import ParameterError
 from ...description import serial
 from ...description.geometry import semi_regular_vertices, solid_cylinder
 # the thesis's 6-RSS carries the SRSPM's platform (the companion's CAD values)
-from ..srspm.parameters import CAD_PLATFORM_INERTIA, CAD_PLATFORM_MASS
+from ...data import CAD_PLATFORM_INERTIA, CAD_PLATFORM_MASS
 
 LEGS = range(1, 7)
 POSE = ("x", "y", "z", "c1", "c2", "c3")

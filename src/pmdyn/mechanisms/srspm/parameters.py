@@ -21,6 +21,7 @@ import numpy as np
 
 from pmdyn.errors import ParameterError
 
+from ...data import CAD_PLATFORM_INERTIA, CAD_PLATFORM_MASS
 from ...description import serial
 from ...description.geometry import semi_regular_vertices, solid_cylinder, tube
 
@@ -65,10 +66,6 @@ _R_INNER = 0.035 / 2         # m, tube inner radius = rod radius
 _L_ROD = 1.5                 # m, l_a
 _L_CYL = 0.5                 # m, l_b
 _PLATE_THICKNESS = 0.01      # m, [C1]/[C11] steel plate
-# Platform values hard-coded in the companion code ("from the CAD model"); there is no formula to
-# compute them from, so they are the only typed-in mechanical numbers here.
-CAD_PLATFORM_MASS = _CAD_PLATFORM_MASS = 0.20339
-CAD_PLATFORM_INERTIA = _CAD_PLATFORM_INERTIA = (1.17172, 1.17172, 2.343101)
 # Thesis Table A.1 geometry.
 _THESIS_GEOMETRY = dict(r_b=1.0, r_t=0.5803, gamma_b=0.2985, gamma_t=0.6573)
 
@@ -333,16 +330,16 @@ class SRSPMParameters:
         m_b, i_b = tube(rho, _R_OUTER, _R_INNER, _L_CYL)
         r_t = geometry["r_t"]
         if reading == "companion":
-            m_p, i_p = _CAD_PLATFORM_MASS, np.diag(_CAD_PLATFORM_INERTIA)
+            m_p, i_p = CAD_PLATFORM_MASS, np.diag(CAD_PLATFORM_INERTIA)
         elif reading == "table-labels":
             m_a, m_b = m_b, m_a
-            m_p, i_p = _CAD_PLATFORM_MASS, np.diag(_CAD_PLATFORM_INERTIA)
+            m_p, i_p = CAD_PLATFORM_MASS, np.diag(CAD_PLATFORM_INERTIA)
         elif reading == "steel-plate":
             m_p = rho * _PLATE_THICKNESS * 1.5 * np.sqrt(3.0) * r_t**2
             izz = m_p * r_t**2 * (1.0 - 2.0 / 3.0 * np.sin(np.pi / 6.0) ** 2)
             i_p = np.diag([izz / 2.0, izz / 2.0, izz])
         elif reading == "consistent-plate":
-            m_p = _CAD_PLATFORM_MASS
+            m_p = CAD_PLATFORM_MASS
             izz = 5.0 / 12.0 * m_p * r_t**2
             i_p = np.diag([izz / 2.0, izz / 2.0, izz])
         else:
