@@ -23,20 +23,18 @@ and cached by the hash of its source (:mod:`pmdyn.codegen.cache`).
 from __future__ import annotations
 
 import ctypes
-import hashlib
 from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
-from . import cache
+from . import cache, keys
 from ..errors import CompilerError
 from .kernel import CFLAGS, compile_c, compiler
 
-__all__ = ["CONTROL_VERSION", "CTC", "OSC", "CODES", "MAXN", "MAXK", "Side", "Law", "Step", "Loop",
+__all__ = ["CTC", "OSC", "CODES", "MAXN", "MAXK", "Side", "Law", "Step", "Loop",
            "ControlLibrary", "library", "address"]
 
-CONTROL_VERSION = "pmdyn-control-4"
 
 #: the control laws
 CTC, OSC = 0, 1
@@ -307,13 +305,13 @@ def library():
     if cc is None:
         return None
     src = source()
-    key = hashlib.sha256("|".join([CONTROL_VERSION, src, " ".join(CFLAGS)]).encode()).hexdigest()
+    key = keys.key("control", [src], generators=(__name__,), cc=cc, flags=CFLAGS)
 
     def build(tmp: Path):
         (tmp / "control.c").write_text(src)
         compile_c([cc, *CFLAGS, "-o", str(tmp / "control.so"), str(tmp / "control.c"), "-lm"],
                   "the control library")
-        return dict(generator=CONTROL_VERSION, c_bytes=len(src.encode()))
+        return dict(generator=__name__, c_bytes=len(src.encode()))
 
     try:
         lib = cache.load(key, build, ControlLibrary, "control library")

@@ -20,7 +20,6 @@ control library).
 from __future__ import annotations
 
 import ctypes
-import hashlib
 import shutil
 import subprocess
 import time
@@ -29,11 +28,10 @@ from pathlib import Path
 
 import numpy as np
 
-from . import cache
+from . import cache, keys
 from ..errors import CompilerError
 from .kernel import CFLAGS, compile_c, compiler, generate
 
-DRIVER_VERSION = "pmdyn-gsl-driver-2"
 #: the C files of the driver library (``kinematics.h`` is included by ``actuated.c`` and the control library)
 SOURCES = ("driver.c", "tracked.c", "actuated.c", "kinematics.h")
 #: failure codes of the driver besides a right-hand side's own (> 0)
@@ -94,8 +92,8 @@ def library():
     here = resources.files("pmdyn.codegen")
     texts = {name: here.joinpath(name).read_text() for name in SOURCES}
     cflags, libs, version = _gsl_flags()
-    key = hashlib.sha256("|".join([DRIVER_VERSION, *texts.values(), " ".join(CFLAGS), " ".join(cflags + libs),
-                                   version, cc]).encode()).hexdigest()
+    key = keys.key("driver", [list(texts.items()), cflags, libs, version], generators=(__name__,), cc=cc,
+                   flags=CFLAGS)
 
     def build(tmp: Path):
         for name, text in texts.items():
@@ -103,7 +101,7 @@ def library():
         t0 = time.perf_counter()
         compile_c([cc, *CFLAGS, *cflags, "-o", str(tmp / "driver.so"),
                    *[str(tmp / name) for name in SOURCES if name.endswith(".c")], *libs], "the GSL driver")
-        return dict(generator=DRIVER_VERSION, gsl=version, seconds=dict(compile=time.perf_counter() - t0))
+        return dict(generator=__name__, gsl=version, seconds=dict(compile=time.perf_counter() - t0))
 
     try:
         lib = cache.load(key, build, Driver, "the GSL driver")

@@ -1,13 +1,13 @@
 """A mechanism's dynamics as generated numerics: the fast path (one jointly CSE'd kernel) and the
 reference path (plain sympy -> numpy, no CSE), which the tests compare.
 
-The cache key is the content hash of the *description* plus the derivation options, so on a cache hit
+The cache key is the content hash of the *description*, the derivation options and the deriving modules' source
+(:mod:`pmdyn.codegen.keys`), so on a cache hit
 the symbolic derivation is skipped entirely; it runs (lazily) only for generation or the reference path.
 """
 
 from __future__ import annotations
 
-import hashlib
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -16,6 +16,7 @@ import sympy as sp
 
 from ..description.mechanism import Mechanism
 from ..symbolic.lagrange import Dynamics, derive
+from . import keys
 from .kernel import generate
 
 
@@ -44,7 +45,9 @@ class Model:
     def __init__(self, mechanism: Mechanism, angular="rotation", backend=None):
         self.mechanism = mechanism
         self.angular = angular
-        self.key = hashlib.sha256(f"{mechanism.fingerprint()}|angular={angular}".encode()).hexdigest()
+        #: the content key of the derivation (:func:`pmdyn.codegen.keys.key`): the description's fingerprint, the
+        #: options and the source of the deriving modules (this class's module and the Lagrangian engine)
+        self.key = keys.key("model", [mechanism.fingerprint(), angular], generators=(type(self), Model, derive, Mechanism))
         m = mechanism
         q, qd, u, p = m.coordinates, m.speeds(), m.inputs, m.parameters
         self.kernel = generate(self.key, f"{m.name}-dynamics", [("q", q), ("qd", qd), ("u", u), ("p", p)],

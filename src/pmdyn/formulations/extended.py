@@ -32,9 +32,7 @@ True
 from __future__ import annotations
 
 import ctypes
-import hashlib
 import importlib
-import json
 import weakref
 from dataclasses import dataclass, field
 from typing import Callable
@@ -43,6 +41,7 @@ import numpy as np
 import sympy as sp
 
 from .. import validation as check
+from ..codegen import keys
 from ..codegen.driver import actuated, sample_kernel, tracked
 from ..codegen.kernel import generate
 from ..codegen.model import Model
@@ -50,15 +49,11 @@ from ..codegen.reduced import BLOCK_SINGULAR, FORCE_MAP_SINGULAR, GUARD, NOT_SPD
 from ..description.mechanism import Mechanism
 from ..errors import KinematicsError, ParameterError, SingularityError
 from ..kinematics.tracking import newton
-from ..symbolic.inverse import INVERSE_VERSION, inverse_dynamics_system, jets
+from ..symbolic.inverse import inverse_dynamics_system, jets
 from .constrained import COND_LIMIT, Formulation, Projection, consistency, solve_spd
 
 __all__ = ["Specification", "register", "specification", "models", "extended_model", "task_inverse_system",
            "task_kernel", "TaskSpace", "ActuatorSpace", "ActuatorKinematics", "FORMULATIONS"]
-
-#: part of the cache key of the generated actuator kinematics: bump when its output changes
-KINEMATICS_VERSION = "pmdyn-actuator-kinematics-2"
-
 
 def _no_limits():
     return ()
@@ -253,7 +248,7 @@ def models() -> dict:
     return dict(sorted(_REGISTRY.items()))
 
 
-_MODELS = {}
+_MODELS = {}      # (the description's fingerprint, backend) -> its Model
 
 
 def extended_model(spec, backend=None, **options) -> Model:
@@ -267,9 +262,10 @@ def extended_model(spec, backend=None, **options) -> Model:
     (9, 6)
     """
     spec = specification(spec)
-    key = (spec.name, backend or "default", tuple(sorted(options.items())))
+    mech = spec.mechanism(**options)
+    key = (mech.fingerprint(), backend or "default")        # the description's content, not the model's name
     if key not in _MODELS:
-        _MODELS[key] = Model(spec.mechanism(**options), backend=backend)
+        _MODELS[key] = Model(mech, backend=backend)
     return _MODELS[key]
 
 
@@ -298,45 +294,38 @@ def task_inverse_system(model: Model, projection: Projection, inverse_kinematics
     return prologue, H, r, dets, tau, [speeds[i] for i in indep], [qdd[i] for i in indep]
 
 
-_REDUCED = {}
-
-
 def task_kernel(model: Model, projection: Projection, inverse_kinematics, limits=(), cond_limit=COND_LIMIT):
     """The compiled ECS -> task-space right-hand side and inverse dynamics of the model
     (:mod:`pmdyn.codegen.reduced`): the symbolic closed-form IK, the model's constraint Jacobian and dynamics
     and the per-leg block reduction in one C function, with the inverse dynamics of
     :func:`task_inverse_system`. ``limits``: the run-time symbols of the IK's guards. None without a C backend.
-    Each call returns its own buffers (parameters, inputs) on the one loaded library."""
+    Each call returns its own buffers (parameters, inputs) on the one loaded library, which is kept per process
+    under its content key (every IK value and guard, the projection, the limits, ``cond_limit``, the model:
+    :func:`pmdyn.codegen.reduced.generate_reduced`)."""
     limits = tuple(limits)
-    key = (model.key, model.kernel.kind, cond_limit)
-    if key not in _REDUCED:
-        mech = model.mechanism
-        values, guards = inverse_kinematics()
-        index = {c: i for i, c in enumerate(mech.coordinates)}
-        mapping = [(index[c], e) for c, e in values.items()]
-        solver = projection.solver
-        indep = list(map(int, projection.indep))
-        if not solver.batched:
-            raise ValueError(f"{mech.name}: the compiled path needs equal square blocks of J_y (one per leg)")
+    mech = model.mechanism
+    values, guards = inverse_kinematics()
+    index = {c: i for i, c in enumerate(mech.coordinates)}
+    mapping = [(index[c], e) for c, e in values.items()]
+    solver = projection.solver
+    indep = list(map(int, projection.indep))
+    if not solver.batched:
+        raise ValueError(f"{mech.name}: the compiled path needs equal square blocks of J_y (one per leg)")
 
-        def inverse():
-            prologue, H, r, dets, _, xd, xdd = task_inverse_system(model, projection, inverse_kinematics)
-            return prologue, H, r, dets, xd, xdd
+    def inverse():
+        prologue, H, r, dets, _, xd, xdd = task_inverse_system(model, projection, inverse_kinematics)
+        return prologue, H, r, dets, xd, xdd
 
-        _REDUCED[key] = generate_reduced(
-            f"{mech.name}-task-rhs", model.key, mapping, [(f"leg {i} {why}", e) for i, why, e in guards],
-            [mech.coordinates[i] for i in indep], mech.parameters, limits, q_symbols=mech.coordinates,
-            qd_symbols=mech.speeds(), u_symbols=mech.inputs, jacobian=lambda: model.dynamics.J,
-            dynamics=model.dynamics_outputs, n=mech.n, indep=indep, backend=model.kernel.kind,
-            block_rows=solver.block_rows, block_cols=projection.dep[solver.block_cols], inverse=inverse,
-            inverse_version=INVERSE_VERSION, cond_limit=cond_limit)
-    kern = _REDUCED[key]
-    return None if kern is None else ReducedKernel(kern.entry, kern.meta)
+    return generate_reduced(
+        f"{mech.name}-task-rhs", model.key, mapping, [(f"leg {i} {why}", e) for i, why, e in guards],
+        [mech.coordinates[i] for i in indep], mech.parameters, limits, q_symbols=mech.coordinates,
+        qd_symbols=mech.speeds(), u_symbols=mech.inputs, jacobian=lambda: model.dynamics.J,
+        dynamics=model.dynamics_outputs, n=mech.n, indep=indep, backend=model.kernel.kind,
+        block_rows=solver.block_rows, block_cols=projection.dep[solver.block_cols], inverse=inverse,
+        inverse_key=keys.sources(task_inverse_system, inverse_dynamics_system), cond_limit=cond_limit)
 
 
-#: part of the cache key of the generated per-output samples of the C driver: bump when their outputs change
-SAMPLE_VERSION = "pmdyn-task-sample-2"
-_SAMPLERS = {}
+_SAMPLERS = {}     # content key of the sampler (keys.key) -> its Sampler
 
 
 def closed_form_rates(values, x, xd, prefix="_cfr"):
@@ -364,11 +353,11 @@ def task_sampler(model: Model, projection: Projection, inverse_kinematics, task_
     coordinate and its rate at (x, xdot) from the closed-form IK (:func:`closed_form_rates`), then the model's
     energy kernel; the task and actuated coordinates are picked from q. None without a C backend."""
     limits = tuple(limits)
-    key = (model.key, model.kernel.kind, tuple(map(int, projection.indep)), tuple(map(int, task_index)),
-           tuple(map(int, actuated_index)), limits)
+    indep, task_index, actuated_index = (list(map(int, a)) for a in (projection.indep, task_index, actuated_index))
+    content = keys.key("task-sample", [model.key, keys.ik_fingerprint(inverse_kinematics), indep, task_index,
+                                       actuated_index, list(limits)], generators=(closed_form_rates, sample_kernel))
+    key = (content, model.kernel.kind)
     if key not in _SAMPLERS:
-        indep = list(key[2])
-        layout = json.dumps([SAMPLE_VERSION, indep, list(key[3]), list(key[4]), [str(s) for s in limits]])
         mech = model.mechanism
         q, qd = list(mech.coordinates), list(mech.speeds())
         x, xd = [q[i] for i in indep], [qd[i] for i in indep]
@@ -383,8 +372,9 @@ def task_sampler(model: Model, projection: Projection, inverse_kinematics, task_
                     ("guard", sp.Matrix([e for _, _, e in guards]), False)]
 
         _SAMPLERS[key] = sample_kernel(
-            hashlib.sha256(f"{model.key}|{layout}".encode()).hexdigest(), f"{mech.name}-task-sample", x, xd,
-            mech.parameters, limits, outputs, lambda: memo["defs"], model.energy_kernel, mech.n, key[3], key[4],
+            content, f"{mech.name}-task-sample", x, xd,
+            mech.parameters, limits, outputs, lambda: memo["defs"], model.energy_kernel, mech.n, task_index,
+            actuated_index,
             backend=model.kernel.kind)
     return _SAMPLERS[key]
 
@@ -456,7 +446,11 @@ class ActuatorKinematics:
             full = sp.Matrix([values.get(c, c) for c in q])
             return [("q", full, False), ("guards", sp.Matrix([e for _, _, e in guards]), False)]
 
-        key = hashlib.sha256(f"{KINEMATICS_VERSION}|{self.model.key}|{spec.task}|{spec.actuated}".encode()).hexdigest()
+        #: the content key of the generated kinematics (:mod:`pmdyn.codegen.keys`): the model, the closed-form IK's
+        #: values and guards, the task and actuated coordinates, the limit symbols, the generating source
+        self.key = key = keys.key("actuator-kinematics", [
+            self.model.key, keys.ik_fingerprint(spec.inverse_kinematics), list(map(int, self.task_index)),
+            list(map(int, self.actuated_index)), list(lim)], generators=(ActuatorKinematics, jets))
         kind = self.model.kernel.kind
         inputs = [("x", x), ("xd", xd), ("xdd", xdd), ("lim", lim), ("p", mech.parameters)]
         self._kin = generate(key, f"{mech.name}-actuator-kinematics", inputs, lambda: derivation()["outputs"], kind,
@@ -465,7 +459,7 @@ class ActuatorKinematics:
 
         def part(names):
             # the same derivation with some outputs only: the definitions they do not use are dropped
-            return generate(hashlib.sha256(f"{key}|{'|'.join(names)}".encode()).hexdigest(),
+            return generate(keys.fingerprint(key, list(names)),
                             f"{mech.name}-actuator-kinematics-{'-'.join(names)}", inputs,
                             lambda: [o for o in derivation()["outputs"] if o[0] in names], kind,
                             prologue=lambda: derivation()["prologue"])
@@ -951,11 +945,8 @@ class ActuatorSpace(Extended):
             if not task.solver.batched or parts is None:
                 return None
             lim = np.asarray(self.spec.limit_values(self.params), dtype=float)
-            key = (self.model.key, self.model.kernel.kind, self.cond_limit, tuple(self.task_index))
-            if key not in _TASK_RHS:             # one loaded kernel; each right-hand side has its own context
-                _TASK_RHS[key] = task_kernel(self.model, task, self.spec.inverse_kinematics, self.spec.limits(),
-                                             self.cond_limit)
-            fast = _TASK_RHS[key]
+            # one loaded kernel per content key (task_kernel); each right-hand side has its own context
+            fast = task_kernel(self.model, task, self.spec.inverse_kinematics, self.spec.limits(), self.cond_limit)
             if fast is None:
                 return None
             samples = task_sampler(self.model, task, self.spec.inverse_kinematics, self.task_index,
@@ -971,7 +962,7 @@ class ActuatorSpace(Extended):
         return float(np.linalg.det(J[:, self.dep]))
 
 
-_PARTS, _PROJECTIONS, _TASK_RHS = {}, {}, {}
+_PARTS, _PROJECTIONS = {}, {}
 
 
 def task_projection(model: Model, task_index):
@@ -990,9 +981,9 @@ def actuator_parts(form: Extended):
     """The part (a, J, guards) of the generated actuator kinematics of a formulation's model, Newton's kernel on
     the pose (:meth:`ActuatorKinematics.part`; loaded once per process and model), or None without compiled C
     kernels or with unequal numbers of task and actuated coordinates."""
-    key = (form.model.key, form.model.kernel.kind, form.spec.task, form.spec.actuated)
+    kin = form.kinematics
+    key = (kin.key, form.model.kernel.kind)            # the content key of the kinematics (ActuatorKinematics.key)
     if key not in _PARTS:
-        kin = form.kinematics
         newton = kin.part("a", "J", "guards")
         _PARTS[key] = newton if kin.n_task == kin.n_act and newton.address is not None else None
     return _PARTS[key]

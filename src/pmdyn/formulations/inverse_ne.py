@@ -22,18 +22,17 @@ own CSE); the totals, ``table_row`` and ``mul``/``add`` of the whole are exact.
 
 from __future__ import annotations
 
-import hashlib
 import re
 from pathlib import Path
 
 import numpy as np
 import sympy as sp
 
-from ..codegen import cache
-from ..codegen.kernel import GENERATOR_VERSION, Block, lower
+from ..codegen import cache, keys
+from ..codegen.kernel import Block, lower
 from ..codegen.reduced import ops_by_type, solve_flops
 from ..mechanisms.srspm import inverse_kinematics, stroke_symbols
-from ..symbolic.newton_euler import NE_VERSION, twist_inverse_system
+from ..symbolic.newton_euler import twist_inverse_system
 from .srspm import ExtendedTask
 
 MUL_KINDS = ("MUL", "DIV", "POW")
@@ -147,14 +146,16 @@ def _generated(task: ExtendedTask, legs="kane", zero=()):
     """(meta, Python source) of the generated twist-organised inverse dynamics, from the on-disk cache
     (:mod:`pmdyn.codegen.cache`; generated on first use: the derivation, two lowerings and the count's breakdown)."""
     zero = tuple(sorted(zero))
-    key = hashlib.sha256("|".join([NE_VERSION, GENERATOR_VERSION, task.model.key, legs, *zero]).encode()).hexdigest()
+    key = keys.key("twist-inverse", [task.model.key, keys.ik_fingerprint(inverse_kinematics), legs, list(zero),
+                                     list(stroke_symbols())],
+                   generators=(_generated, twist_inverse_system, lower, ops_by_type))
 
     def build(tmp: Path):
         system = _zeroed(twist_system(task, legs=legs), zero)
         low = _lower(system, _outputs(system, qx=True))
         (tmp / "inverse.py").write_text(low["py_src"])
         count = _count(system, _lower(system, _outputs(system)))
-        return dict(name="srspm-inverse-twist", generator=NE_VERSION, legs=legs, zero=list(zero), ops=count,
+        return dict(name="srspm-inverse-twist", generator=__name__, legs=legs, zero=list(zero), ops=count,
                     blocks=[b.to_json() for b in low["blocks"]])
 
     def loader(entry, meta):

@@ -56,8 +56,6 @@ expression graph directly, each distinct node once, instead of printing the tree
 
 from __future__ import annotations
 
-import hashlib
-import inspect
 import math
 import time
 from functools import cached_property
@@ -65,6 +63,7 @@ from functools import cached_property
 import numpy as np
 import sympy as sp
 
+from ..codegen import keys
 from ..codegen.driver import mapped, tracked
 from ..codegen.kernel import generate
 from ..codegen.model import Model, Terms
@@ -234,8 +233,8 @@ def evaluate_graph(exprs, values):
 def route_tag():
     """Cache-key tag of the derivation route: its name plus a hash of the code of the composed derivation,
     so that editing that code regenerates the kernels (the description's own hash covers the mechanism)."""
-    src = "".join(inspect.getsource(f) for f in (derive_composed, derive_configuration))
-    return "rotation|composed:platform-via-pose-entries-and-tips|" + hashlib.sha256(src.encode()).hexdigest()[:16]
+    return "rotation|composed:platform-via-pose-entries-and-tips|" + keys.sources(derive_composed,
+                                                                                  derive_configuration)[:16]
 
 
 class ConfigurationModel(Model):
@@ -621,16 +620,16 @@ def _stroke_values(params):
     return np.array(params.stroke if params.stroke is not None else (-np.inf, np.inf), dtype=float)
 
 
-#: part of the cache key of the task space's generated closed-form map: bump when its outputs change
-TASK_MAP_VERSION = "pmdyn-classical-task-map-1"
-_TASK_MAPS = {}
+_TASK_MAPS = {}     # (content key of the map, backend) -> its kernel (or None)
 
 
 def task_map_kernel(model: ConfigurationModel):
     """The generated closed-form map of the task space (x, xd, p, stroke) -> q, S = dq/dx, c = (dS/dt) xd and the
     IK's guards, from the symbolic IK of the legs (:func:`pmdyn.mechanisms.srspm.inverse_kinematics`; c by
     forward-mode jets along its expression graph, :func:`pmdyn.symbolic.inverse.jets`). None without C."""
-    key = (model.key, model.kernel.kind)
+    content = keys.key("classical-task-map", [model.key, keys.ik_fingerprint(inverse_kinematics),
+                                              list(stroke_symbols())], generators=(task_map_kernel, jets))
+    key = (content, model.kernel.kind)
     if key not in _TASK_MAPS:
         mech = model.mechanism
         x = list(sp.symbols("x y z c1 c2 c3", real=True))
@@ -646,8 +645,7 @@ def task_map_kernel(model: ConfigurationModel):
             return [("q", sp.Matrix(vals), False), ("S", S, False), ("c", sp.Matrix(seconds), False),
                     ("guard", sp.Matrix([e for _, _, e in guards]), False)]
 
-        kern = generate(hashlib.sha256(f"{TASK_MAP_VERSION}|{model.key}".encode()).hexdigest(),
-                        "srspm-classical-task-map", [("x", x), ("xd", xd), ("p", mech.parameters),
+        kern = generate(content, "srspm-classical-task-map", [("x", x), ("xd", xd), ("p", mech.parameters),
                                                      ("lim", list(stroke_symbols()))],
                         outputs, model.kernel.kind, prologue=lambda: memo["defs"])
         _TASK_MAPS[key] = kern if kern.address is not None else None

@@ -21,8 +21,6 @@ import sympy as sp
 
 from .lagrange import Dynamics
 
-# part of the cache key of code generated from inverse_dynamics_system: bump when its output changes
-INVERSE_VERSION = "pmdyn-inverse-3"   # 2: the closed form substituted, no trigonometric calls; 3: reproducible
 
 
 def jets(exprs, variables, rates, accelerations, prefix="_jet"):
@@ -118,4 +116,4 @@ def inverse_dynamics_system(dyn: Dynamics, closed_form: dict, indep, blocks, inp
     return prologue, H, r, sp.Matrix(dets), tau
 
 
-__all__ = ["jets", "inverse_dynamics_system", "INVERSE_VERSION"]
+__all__ = ["jets", "inverse_dynamics_system"]

@@ -36,8 +36,6 @@ from ..description.rotations import skew, vee
 from .inverse import jets
 from .lagrange import Dynamics, simplify_entry
 
-# part of the cache key of code generated from twist_inverse_system: bump when its output changes
-NE_VERSION = "pmdyn-ne-7"
 
 
 def _split(eta, x, y):
@@ -242,4 +240,4 @@ def twist_inverse_system(mech: Mechanism, dyn: Dynamics, closed_form: dict, inde
     return pro, A, W, sp.Matrix(dets), T.T, leg_vectors
 
 
-__all__ = ["twist_inverse_system", "NE_VERSION"]
+__all__ = ["twist_inverse_system"]

@@ -26,20 +26,19 @@ True
 
 from __future__ import annotations
 
-import hashlib
 
 import numpy as np
 import sympy as sp
 
+from ..codegen import keys
 from ..codegen.kernel import generate
 from ..errors import ParameterError
-from ..formulations.extended import TaskSpace, specification
+from ..formulations.extended import TaskSpace, extended_model, specification
 from .scene import Cylinder, Prism, Scene, SceneObject, Sphere, homogeneous
 
 __all__ = ["BodyFrames", "mechanism_scene", "mechanism_frames", "register_visuals", "VISUALS"]
 
-FRAMES_VERSION = "pmdyn-body-frames-1"
-_FRAMES = {}
+_FRAMES = {}     # (model's content key, backend, parameter set) -> (parameter set, its BodyFrames)
 
 
 class BodyFrames:
@@ -67,7 +66,7 @@ class BodyFrames:
             p = sp.Matrix([[e for e in b.position] for b in mech.bodies])
             return [("R", R, False), ("p", p, False)]
 
-        key = hashlib.sha256(f"{FRAMES_VERSION}|{self.form.model.key}".encode()).hexdigest()
+        key = keys.key("body-frames", [self.form.model.key], generators=(BodyFrames,))
         self._kernel = generate(key, f"{mech.name}-body-frames", [("q", mech.coordinates), ("p", mech.parameters)],
                                 outputs, self.form.model.kernel.kind)
         self._bR, self._bp = self._kernel.blocks["R"], self._kernel.blocks["p"]
@@ -94,7 +93,7 @@ class BodyFrames:
 def _frames(model, params=None):
     """The (cached) :class:`BodyFrames` of a model with ``params`` (None: its default set)."""
     spec = specification(model)
-    key = (spec.name, None if params is None else id(params))
+    key = (extended_model(spec).key, None if params is None else id(params))
     if key not in _FRAMES or _FRAMES[key][0] is not params:
         _FRAMES[key] = (params, BodyFrames(spec, params))
     return _FRAMES[key][1]

@@ -1,0 +1,181 @@
+"""Every cache key and in-process memo key of pmdyn, built from what its artifact is made of.
+
+A key is the sha256 of one canonical text (:func:`text`) of
+
+* the artifact's *kind* (``"kernel"``, ``"reduced"``, ``"driver"``, ...) and its *inputs*: every expression
+  handed to its generator (a description's fingerprint, closed-form IK values and guards, projections, limit
+  symbols, output lists), written by ``sympy.srepr`` (symbols by name, with their assumptions), and every option
+  baked into it (condition limit, backend, index tables, tolerances), written by ``repr``;
+* the *generators*: the source text of the modules (and the C files they include) that produce it
+  (:func:`sources`), so that editing the generator, not bumping a version string, gives a new key;
+* the sympy version, the toolchain (the compiler's path and its ``--version`` output, :func:`toolchain`, computed
+  once per process) and the compiler flags.
+
+Nothing in the key depends on the process: no ``hash()`` (randomised per process), no ``id()``, no dict order
+other than the caller's own. The same inputs give the same key in every process; any changed input gives a new
+one. The in-process memos (the loaded kernels of :mod:`pmdyn.formulations.extended`, ...) use the same keys, so
+a kernel served from memory is exactly the one the disk cache would serve.
+
+The warm path
+-------------
+Today a key is computed from the expressions themselves: the closed-form IK is cheap to build (milliseconds) and
+is rebuilt anyway, so fingerprinting it costs little. The derivations that the cache spares (the Lagrangian, the
+inverse-dynamics system, CSE, compilation) never run to compute a key: they are what the key is *of*, and are
+called only when the entry is built. Where building even the inputs becomes too costly (a latency target), the
+same :func:`key` takes cheaper inputs instead: the source text of the mechanism module that builds the
+expressions (``sources(module)``) plus the arguments it is called with (its options, the parameter *symbols*),
+with the expression fingerprint recorded in the entry's metadata and compared when the entry is built (a
+mismatch is a bug in the module's purity, not a stale kernel). :func:`fingerprint` and :func:`sources` are the
+two halves of that choice.
+
+Examples
+--------
+>>> import sympy as sp
+>>> x = sp.Symbol("x", real=True)
+>>> key("demo", [sp.sin(x)]) == key("demo", [sp.sin(x)])
+True
+>>> key("demo", [sp.sin(x)]) == key("demo", [sp.cos(x)])
+False
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import importlib
+import importlib.util
+import inspect
+import subprocess
+import types
+from importlib import resources
+
+import numpy as np
+import sympy as sp
+
+__all__ = ["text", "fingerprint", "sources", "toolchain", "key", "ik_fingerprint"]
+
+
+def text(obj) -> str:
+    """A canonical, process-independent text of ``obj``: sympy objects by ``sympy.srepr``, sequences and
+    mappings item by item in their order, numbers and strings by ``repr``, numpy arrays by their values and
+    dtype. Anything else raises TypeError (its ``repr`` could name an address)."""
+    if isinstance(obj, (sp.MatrixBase,)):
+        return f"Matrix{obj.shape}[" + ",".join(text(e) for e in obj) + "]"
+    if isinstance(obj, sp.Basic):
+        return _expression(obj)
+    if obj is None or isinstance(obj, (bool, int, str)):
+        return repr(obj)
+    if isinstance(obj, float):
+        return repr(float(obj))
+    if isinstance(obj, np.generic):
+        return text(obj.item())
+    if isinstance(obj, np.ndarray):
+        return f"array[{obj.dtype.str}{obj.shape}](" + text(obj.tolist()) + ")"
+    if isinstance(obj, (list, tuple)):
+        return "[" + ",".join(text(e) for e in obj) + "]"
+    if isinstance(obj, dict):
+        return "{" + ",".join(f"{text(k)}:{text(v)}" for k, v in obj.items()) + "}"
+    raise TypeError(f"no canonical text for a {type(obj).__name__} in a cache key")
+
+
+#: expression -> its text, in this process (sympy's structural equality: an equal expression has the same text);
+#: the IK's expressions come back from sympy's cache as the same objects, so a repeated key costs a lookup
+_TEXTS: dict = {}
+_MAX_TEXTS = 4096
+
+
+def _expression(e) -> str:
+    """``sympy.srepr`` of an expression as a DAG: every distinct node once, in post-order (the order of its
+    ``args``, which sympy keeps canonical), atoms by ``srepr`` (symbols by name with their assumptions), compound
+    nodes by their class and the numbers of their arguments; then its sha256. The same expression gives the same
+    text in every process; a different one (any node, symbol, number or assumption) a different text. Shared
+    subexpressions are written once, so a closed form with deep sharing costs its distinct nodes, not its tree."""
+    memo = _TEXTS.get((type(e), e))        # with its type: 1 and 1.0 may compare equal, their texts differ
+    if memo is not None:
+        return memo
+    ids, lines, stack = {}, [], [(e, False)]
+    while stack:
+        node, ready = stack.pop()
+        tag = (type(node), node)
+        if tag in ids:
+            continue
+        args = node.args
+        if not args:
+            ids[tag] = len(lines)
+            lines.append(sp.srepr(node))
+        elif ready:
+            ids[tag] = len(lines)
+            lines.append(f"{type(node).__name__}({','.join(str(ids[(type(a), a)]) for a in args)})")
+        else:
+            stack.append((node, True))
+            stack.extend((a, False) for a in reversed(args) if (type(a), a) not in ids)
+    out = "expr:" + hashlib.sha256("\n".join(lines).encode()).hexdigest()
+    if len(_TEXTS) >= _MAX_TEXTS:
+        _TEXTS.clear()
+    _TEXTS[(type(e), e)] = out
+    return out
+
+
+def fingerprint(*parts) -> str:
+    """sha256 of :func:`text` of the parts: the content hash of some inputs (e.g. a closed form's expressions)."""
+    return hashlib.sha256(text(list(parts)).encode()).hexdigest()
+
+
+def ik_fingerprint(inverse_kinematics) -> str:
+    """The fingerprint of a closed-form IK, ``inverse_kinematics() -> (values, guards)``: every value (its
+    coordinate and expression, in order) and every guard (its labels and expression)."""
+    values, guards = inverse_kinematics()
+    return fingerprint(list(values.items()), [list(g) for g in guards])
+
+
+def _module_file(thing):
+    """The file of a module, of a function's or class's module, or a file of this package (``"tracked.c"``)."""
+    if isinstance(thing, str):
+        if thing.endswith((".c", ".h")):
+            return str(resources.files("pmdyn.codegen").joinpath(thing))
+        spec = importlib.util.find_spec(thing)
+        if spec is None or spec.origin is None:
+            raise ValueError(f"no source for {thing!r}")
+        return spec.origin
+    if not isinstance(thing, types.ModuleType):
+        thing = inspect.getmodule(thing)
+    path = getattr(thing, "__file__", None)
+    if path is None:
+        raise ValueError(f"no source file for {thing!r}")
+    return path
+
+
+@functools.lru_cache(maxsize=None)
+def _file_digest(path: str) -> str:
+    with open(path, "rb") as fh:
+        return hashlib.sha256(fh.read()).hexdigest()
+
+
+def sources(*things) -> str:
+    """The content hash of the source text of generators: modules (or their dotted names), the modules of
+    functions or classes, and C files of :mod:`pmdyn.codegen` by name (``"kinematics.h"``). Each file is read
+    once per process. Named by file name and content only, so moving the package gives the same hash."""
+    files = sorted({_module_file(t) for t in things})
+    return fingerprint([(f.rsplit("/", 1)[-1], _file_digest(f)) for f in files])
+
+
+@functools.lru_cache(maxsize=None)
+def toolchain(cc=None) -> str:
+    """The compiler's identity: its path and the output of ``cc --version`` (computed once per process), or
+    ``"python"`` for the Python kernels (``cc`` None)."""
+    if cc is None:
+        return "python"
+    try:
+        res = subprocess.run([cc, "--version"], capture_output=True, text=True, timeout=60)
+        version = res.stdout.strip() or res.stderr.strip()
+    except (OSError, subprocess.SubprocessError) as exc:
+        version = f"unknown ({type(exc).__name__})"
+    return f"{cc}\n{version}"
+
+
+def key(kind, inputs=(), *, generators=(), cc=None, flags=()) -> str:
+    """The key of an artifact of ``kind`` made of ``inputs`` (anything :func:`text` accepts, e.g. a list of
+    expressions, fingerprints and options) by the ``generators`` (:func:`sources`), compiled by ``cc`` (a path,
+    or None) with ``flags``."""
+    return fingerprint(kind, inputs, sources(*generators) if generators else "", sp.__version__, toolchain(cc),
+                       list(flags))
