@@ -127,9 +127,12 @@ class BlockSolver:
         B = Jy[R[:, :, None], C[:, None, :]]                              # (nb, s, s)
         try:
             Binv = np.linalg.inv(B)
-        except np.linalg.LinAlgError:
-            raise SingularityError(f"{name} is exactly singular{context}", matrix=name, cond=np.inf,
-                                   det=0.0) from None
+        except np.linalg.LinAlgError:              # which block: the same words as the compiled path's
+            dets = np.linalg.det(B)
+            worst = int(np.argmin(np.abs(dets)))
+            raise SingularityError(f"{name} is singular{context}: block {worst + 1} has condition number inf > "
+                                   f"{cond_limit:.1g}, det = {float(dets[worst]):.3g}", matrix=name, cond=np.inf,
+                                   det=float(dets[worst])) from None
         conds = condition_number(B, Binv)
         worst = int(np.argmax(conds))
         if not np.isfinite(conds[worst]) or conds[worst] > cond_limit:

@@ -499,12 +499,19 @@ class ActuatorKinematics:
 
     def _check(self, g, x):
         if not (g > 0).all():
-            k = int(np.argmax(~(g > 0)))
-            leg, why = self._guard_labels()[k]
-            if self.spec.configuration is not None:
-                self.spec.configuration(self.params, np.asarray(x, float))   # the mechanism's own wording
-            raise KinematicsError(f"{self.spec.name}: closed-form inverse kinematics fails at leg {leg} ({why}) "
-                                  f"at x = {np.array2string(np.asarray(x, float), precision=6)}")
+            raise self.guard_error(int(np.argmax(~(g > 0))), x)
+
+    def guard_error(self, k, x, t=None):
+        """The :func:`workspace_error` of guard ``k`` of the closed-form IK failing at x (and time t), with the
+        mechanism's own words where its numeric IK (:attr:`Specification.configuration`) refuses x too."""
+        leg, why = self._guard_labels()[k]
+        detail = ""
+        if self.spec.configuration is not None:
+            try:
+                self.spec.configuration(self.params, np.asarray(x, float))
+            except KinematicsError as exc:
+                detail = str(exc)
+        return workspace_error(self.spec, leg, why, x, t, detail)
 
     def __call__(self, x, xdot, xddot=None):
         flat = self._kin(x, xdot, self._zero if xddot is None else xddot, self.lim, self.p)
@@ -521,6 +528,32 @@ class ActuatorKinematics:
         q, g = (blk.dense(flat) for blk in self._cb)
         self._check(g[:, 0], x)
         return q[:, 0]
+
+
+def workspace_error(spec, leg, why, x, t=None, detail=""):
+    """The error of a pose outside a model's workspace, worded the same on every path (the numeric IK, the
+    generated closed form, the compiled right-hand side and inverse dynamics, GSL's driver): the model, the leg and
+    the guard of the closed-form IK that fails (its label, :attr:`Specification.inverse_kinematics`), the time
+    and the pose; ``detail``: the mechanism's own words, if it has any.
+
+    Examples
+    --------
+    >>> print(workspace_error(specification("3rpr"), 1, "length", [0.0, 0.0, 0.0]))
+    3rpr: the pose is outside the workspace: leg 1 (length) fails at x = [0. 0. 0.]
+    """
+    at = f" at t = {t:.6g} s" if t is not None else ""
+    pose = np.array2string(np.asarray(x, dtype=float), precision=6)
+    return KinematicsError(f"{spec.name}: the pose is outside the workspace: leg {leg} ({why}) fails{at} at x = "
+                           f"{pose}" + (f" ({detail})" if detail else ""))
+
+
+def block_singular_error(where, block, cond, det, cond_limit):
+    """The error of a singular block of J_y (one per leg), worded as the numpy path's
+    (:class:`~pmdyn.formulations.constrained.BlockSolver`): which block, its condition number and determinant,
+    the time and the pose (``where``)."""
+    return SingularityError(f"J_y is singular{where}: block {block + 1} has condition number {cond:.3g} > "
+                            f"{cond_limit:.1g}, det = {det:.3g}", matrix="J_y", cond=float(cond), det=float(det),
+                            time=getattr(where, "t", None))
 
 
 # ---- the formulations -----------------------------------------------------------------------------------
@@ -671,9 +704,19 @@ class Extended(Formulation):
     input_matrix = _input_matrix
 
     def _closed_form(self, x):
-        """Every coordinate at the task coordinates x: the specification's numeric IK, else the generated one."""
+        """Every coordinate at the task coordinates x: the specification's numeric IK, else the generated one. A
+        pose outside the workspace raises :func:`workspace_error` (the leg and the guard) on either."""
         if self.spec.configuration is not None:
-            return self.spec.configuration(self.params, x)
+            try:
+                return self.spec.configuration(self.params, x)
+            except KinematicsError:
+                try:
+                    self.kinematics.coordinates(x)        # the guards: the same words as every other path
+                except KinematicsError as worded:
+                    raise worded from None
+                except Exception:                         # noqa: BLE001 - keep the numeric IK's own error
+                    pass
+                raise
         return self.kinematics.coordinates(x)
 
 
@@ -715,13 +758,24 @@ class TaskSpace(Extended):
         return self.reduced is not None
 
     def _fail(self, code, t, y):
-        """Word the failure of the compiled path: the numpy path raises the precise error at the same state."""
+        """Word the failure of the compiled path: the numpy path raises the precise error at the same state; where
+        it does not (round-off at the edge of a guard or of the condition limit), the compiled path's own finding
+        is worded the same way (:func:`workspace_error`, :func:`block_singular_error`)."""
         self._accelerations(t, y)
-        what = {GUARD: "closed-form IK guard", BLOCK_SINGULAR: "J_y block singular", NOT_SPD: "M_x not SPD",
-                FORCE_MAP_SINGULAR: "actuator map singular"}.get(code, f"code {code}")
-        err = KinematicsError if code == GUARD else SingularityError
-        raise err(f"compiled ECS->task right-hand side failed ({what}){_Where(t, y, slice(0, self.n_indep))}, but the "
-                  f"numpy path did not: info = {self.reduced.info.tolist()}")
+        info = self.reduced.info
+        where = _Where(t, y, slice(0, self.n_indep))
+        if code == GUARD:
+            raise self.kinematics.guard_error(int(info[0]), y[:self.n_indep], t)
+        if code == BLOCK_SINGULAR:
+            raise block_singular_error(where, int(info[0]), info[1], info[2], self.cond_limit)
+        if code == NOT_SPD:
+            raise SingularityError(f"reduced mass matrix is not positive definite{where} (pivot {int(info[0]) + 1} "
+                                   f"of its Cholesky factor is {info[1]:.3g})", matrix="M_x", time=t)
+        if code == FORCE_MAP_SINGULAR:
+            raise SingularityError(f"the actuator force map of the inverse dynamics is singular{where}: condition "
+                                   f"number {info[1]:.3g} > {self.cond_limit:.1g}, det = {info[2]:.3g}",
+                                   matrix="H", cond=float(info[1]), det=float(info[2]), time=t)
+        raise SingularityError(f"the compiled ECS->task right-hand side failed with code {code}{where}", time=t)
 
     def driver_rhs(self):
         """(address, context) of the compiled right-hand side for :mod:`pmdyn.codegen.driver`, or None: the C
@@ -796,8 +850,10 @@ class TaskSpace(Extended):
         return self._closed_form(x)
 
     def initial_state(self, x0, xdot0=None):
-        """The state (x0, xdot0) (xdot0 = 0 by default), checked."""
+        """The state (x0, xdot0) (xdot0 = 0 by default), checked: a pose outside the workspace is refused here
+        (:func:`workspace_error`)."""
         x0, xdot0 = self._initial_arguments(x0, xdot0)
+        self._closed_form(x0)
         return np.concatenate([x0, np.zeros(self.n_indep) if xdot0 is None else xdot0])
 
     def actuator_rates(self, x, xdot):

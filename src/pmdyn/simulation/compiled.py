@@ -70,7 +70,11 @@ def _fail(form, r, T, Y, rows, counts, max_steps, rtol, atol):
             stop(rhs_failure_message(METHOD, exc, r["t_fail"], t_last), METHOD, T, Y, rows, *counts, exc)
         stop(f"{METHOD}: the compiled right-hand side failed (code {code}) at t = {r['t_fail']!r} but its Python "
              "path did not", METHOD, T, Y, rows, *counts)
-    if code == driver.SAMPLE_GUARD:
+    if code == driver.SAMPLE_GUARD:               # an output row's closed form: the Python path words it too
+        try:
+            form.rhs_unchecked(r["t_fail"], Y[rows])
+        except Exception as exc:                  # noqa: BLE001 - the error the Python integrator would wrap
+            stop(rhs_failure_message(METHOD, exc, r["t_fail"], t_last), METHOD, T, Y, rows, *counts, exc)
         stop(f"{METHOD}: the closed form of the outputs is not valid at t = {r['t_fail']!r} (guard {r['index']})",
              METHOD, T, Y, rows, *counts)
     if code in (driver.NO_PROGRESS_COLLAPSE, driver.NO_PROGRESS_BUDGET):      # pmdyn.ode's watch, in C
