@@ -152,9 +152,10 @@ def _file_digest(path: str) -> str:
 
 
 def sources(*things) -> str:
-    """The content hash of the source text of generators: modules (or their dotted names), the modules of
-    functions or classes, and C files of :mod:`pmdyn.codegen` by name (``"kinematics.h"``). Each file is read
-    once per process. Named by file name and content only, so moving the package gives the same hash."""
+    """The content hash of the source text of generators: modules (or their dotted names, the safer spelling: a
+    function may be wrapped by a caller, e.g. a test's memo, and its module would be the wrapper's), the modules
+    of classes, and C files of :mod:`pmdyn.codegen` by name (``"kinematics.h"``). Each file is read once per
+    process. Named by file name and content only, so moving the package gives the same hash."""
     files = sorted({_module_file(t) for t in things})
     return fingerprint([(f.rsplit("/", 1)[-1], _file_digest(f)) for f in files])
 

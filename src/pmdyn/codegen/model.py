@@ -47,7 +47,8 @@ class Model:
         self.angular = angular
         #: the content key of the derivation (:func:`pmdyn.codegen.keys.key`): the description's fingerprint, the
         #: options and the source of the deriving modules (this class's module and the Lagrangian engine)
-        self.key = keys.key("model", [mechanism.fingerprint(), angular], generators=(type(self), Model, derive, Mechanism))
+        self.key = keys.key("model", [mechanism.fingerprint(), angular], generators=(
+            type(self), __name__, "pmdyn.symbolic.lagrange", "pmdyn.description.mechanism"))
         m = mechanism
         q, qd, u, p = m.coordinates, m.speeds(), m.inputs, m.parameters
         self.kernel = generate(self.key, f"{m.name}-dynamics", [("q", q), ("qd", qd), ("u", u), ("p", p)],

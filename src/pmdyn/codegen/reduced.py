@@ -473,7 +473,7 @@ def generate_reduced(name, key, mapping, guards, x_symbols, p_symbols, lim_symbo
         list(p_symbols), list(lim_symbols), list(q_symbols), list(qd_symbols), list(u_symbols), int(n),
         list(map(int, indep)), block_rows.tolist(), block_cols.tolist(), float(cond_limit),
         inverse_key if inverse is not None else None],
-        generators=(__name__, lower), cc=cc, flags=CFLAGS + DRIVER_FLAGS)
+        generators=(__name__, "pmdyn.codegen.kernel"), cc=cc, flags=CFLAGS + DRIVER_FLAGS)
     if full_key in _LOADED:
         kern = _LOADED[full_key]
         return ReducedKernel(kern.entry, kern.meta)

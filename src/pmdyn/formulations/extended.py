@@ -322,7 +322,7 @@ def task_kernel(model: Model, projection: Projection, inverse_kinematics, limits
         qd_symbols=mech.speeds(), u_symbols=mech.inputs, jacobian=lambda: model.dynamics.J,
         dynamics=model.dynamics_outputs, n=mech.n, indep=indep, backend=model.kernel.kind,
         block_rows=solver.block_rows, block_cols=projection.dep[solver.block_cols], inverse=inverse,
-        inverse_key=keys.sources(task_inverse_system, inverse_dynamics_system), cond_limit=cond_limit)
+        inverse_key=keys.sources(__name__, "pmdyn.symbolic.inverse"), cond_limit=cond_limit)
 
 
 _SAMPLERS = {}     # content key of the sampler (keys.key) -> its Sampler
@@ -355,7 +355,7 @@ def task_sampler(model: Model, projection: Projection, inverse_kinematics, task_
     limits = tuple(limits)
     indep, task_index, actuated_index = (list(map(int, a)) for a in (projection.indep, task_index, actuated_index))
     content = keys.key("task-sample", [model.key, keys.ik_fingerprint(inverse_kinematics), indep, task_index,
-                                       actuated_index, list(limits)], generators=(closed_form_rates, sample_kernel))
+                                       actuated_index, list(limits)], generators=(__name__, "pmdyn.codegen.driver"))
     key = (content, model.kernel.kind)
     if key not in _SAMPLERS:
         mech = model.mechanism
@@ -450,7 +450,7 @@ class ActuatorKinematics:
         #: values and guards, the task and actuated coordinates, the limit symbols, the generating source
         self.key = key = keys.key("actuator-kinematics", [
             self.model.key, keys.ik_fingerprint(spec.inverse_kinematics), list(map(int, self.task_index)),
-            list(map(int, self.actuated_index)), list(lim)], generators=(ActuatorKinematics, jets))
+            list(map(int, self.actuated_index)), list(lim)], generators=(__name__, "pmdyn.symbolic.inverse"))
         kind = self.model.kernel.kind
         inputs = [("x", x), ("xd", xd), ("xdd", xdd), ("lim", lim), ("p", mech.parameters)]
         self._kin = generate(key, f"{mech.name}-actuator-kinematics", inputs, lambda: derivation()["outputs"], kind,

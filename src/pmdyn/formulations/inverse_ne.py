@@ -148,7 +148,8 @@ def _generated(task: ExtendedTask, legs="kane", zero=()):
     zero = tuple(sorted(zero))
     key = keys.key("twist-inverse", [task.model.key, keys.ik_fingerprint(inverse_kinematics), legs, list(zero),
                                      list(stroke_symbols())],
-                   generators=(_generated, twist_inverse_system, lower, ops_by_type))
+                   generators=(__name__, "pmdyn.symbolic.newton_euler", "pmdyn.codegen.kernel",
+                               "pmdyn.codegen.reduced"))
 
     def build(tmp: Path):
         system = _zeroed(twist_system(task, legs=legs), zero)

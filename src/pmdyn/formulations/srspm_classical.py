@@ -233,8 +233,7 @@ def evaluate_graph(exprs, values):
 def route_tag():
     """Cache-key tag of the derivation route: its name plus a hash of the code of the composed derivation,
     so that editing that code regenerates the kernels (the description's own hash covers the mechanism)."""
-    return "rotation|composed:platform-via-pose-entries-and-tips|" + keys.sources(derive_composed,
-                                                                                  derive_configuration)[:16]
+    return "rotation|composed:platform-via-pose-entries-and-tips|" + keys.sources(__name__)[:16]
 
 
 class ConfigurationModel(Model):
@@ -628,7 +627,7 @@ def task_map_kernel(model: ConfigurationModel):
     IK's guards, from the symbolic IK of the legs (:func:`pmdyn.mechanisms.srspm.inverse_kinematics`; c by
     forward-mode jets along its expression graph, :func:`pmdyn.symbolic.inverse.jets`). None without C."""
     content = keys.key("classical-task-map", [model.key, keys.ik_fingerprint(inverse_kinematics),
-                                              list(stroke_symbols())], generators=(task_map_kernel, jets))
+                                              list(stroke_symbols())], generators=(__name__, "pmdyn.symbolic.inverse"))
     key = (content, model.kernel.kind)
     if key not in _TASK_MAPS:
         mech = model.mechanism

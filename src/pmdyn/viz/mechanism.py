@@ -66,7 +66,7 @@ class BodyFrames:
             p = sp.Matrix([[e for e in b.position] for b in mech.bodies])
             return [("R", R, False), ("p", p, False)]
 
-        key = keys.key("body-frames", [self.form.model.key], generators=(BodyFrames,))
+        key = keys.key("body-frames", [self.form.model.key], generators=(__name__,))
         self._kernel = generate(key, f"{mech.name}-body-frames", [("q", mech.coordinates), ("p", mech.parameters)],
                                 outputs, self.form.model.kernel.kind)
         self._bR, self._bp = self._kernel.blocks["R"], self._kernel.blocks["p"]
