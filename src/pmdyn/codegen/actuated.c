@@ -81,18 +81,7 @@ static int ac_pose(pmdyn_actuated *m, const double *theta, double *x, double *Ji
         double cond = pmdyn_invert(na, J, Ji);
         if (!(cond <= m->cond_limit)) { m->info[0] = it; m->info[1] = cond; return AC_SINGULAR; }
         if (err <= m->tol) { converged = 1; break; }
-        double smax = 0.0, xmax = 1.0;
-        for (int i = 0; i < n; i++) {
-            double s = 0.0;
-            for (int j = 0; j < na; j++) s += Ji[i * na + j] * r[j];
-            dx[i] = s;
-        }
-        for (int i = 0; i < n; i++) {
-            x[i] -= dx[i];
-            smax = fmax(smax, fabs(dx[i]));
-            xmax = fmax(xmax, fabs(x[i]));
-        }
-        if (smax <= 1e-15 * xmax) { converged = 1; fresh = 0; break; }
+        if (pmdyn_newton_update(n, na, Ji, r, x, NULL, dx)) { converged = 1; fresh = 0; break; }
     }
     if (!converged) { m->info[0] = m->max_iter; return AC_NOT_CONVERGED; }
     if (!fresh) {                       /* J at the last update */

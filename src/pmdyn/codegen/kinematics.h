@@ -1,6 +1,7 @@
 /* Generic numerics on a generated actuator-kinematics kernel, shared by the control library
  * (pmdyn.codegen.control) and the GSL driver's ECS -> actuator right-hand side (actuated.c): the kernel's flat
- * outputs scattered into a dense buffer, a Gauss-Jordan inverse with its 1-norm condition number, a linear solve.
+ * outputs scattered into a dense buffer, a Gauss-Jordan inverse with its 1-norm condition number, a linear solve,
+ * and the Newton update that the driver's two root trackers share (actuated.c, tracked.c).
  * Nothing here is derived from a model: the kernel (x, xd, xdd, lim, p) -> a, ad, add, J = da/dx, guards is
  * reached through its address.
  */
@@ -61,6 +62,26 @@ static double pmdyn_invert(int s, const double *A, double *Ai)
     }
     double c = na * ni;
     return isfinite(c) ? c : INFINITY;
+}
+
+/* one Newton update z -= A r, A (rows x cols, row-major), of the entries z[idx[i]] (idx NULL: z[i]), the step
+   kept in step (rows); returns 1 when the step is below 1e-15 of the largest |z| (at least 1): converged */
+static int pmdyn_newton_update(int rows, int cols, const double *A, const double *r, double *z, const int *idx,
+                               double *step)
+{
+    double smax = 0.0, zmax = 1.0;
+    for (int i = 0; i < rows; i++) {
+        double s = 0.0;
+        for (int j = 0; j < cols; j++) s += A[i * cols + j] * r[j];
+        step[i] = s;
+    }
+    for (int i = 0; i < rows; i++) {
+        double *zi = idx != NULL ? &z[idx[i]] : &z[i];
+        *zi -= step[i];
+        smax = fmax(smax, fabs(step[i]));
+        zmax = fmax(zmax, fabs(*zi));
+    }
+    return smax <= 1e-15 * zmax;
 }
 
 /* z = A^-1 r by Gaussian elimination with partial pivoting; 0 if singular */

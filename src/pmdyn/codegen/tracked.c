@@ -7,6 +7,7 @@
  */
 #include <math.h>
 #include <string.h>
+#include "kinematics.h"
 
 typedef void (*pmdyn_k2)(const double *a, const double *b, double *out);
 typedef void (*pmdyn_k4)(const double *a, const double *b, const double *c, const double *d, double *out);
@@ -145,18 +146,7 @@ static int tr_configuration(pmdyn_tracked *m, const double *x, double *q, double
         double cond = tr_dep_inverse(m, J, Jy, Jyinv, &det);
         if (!(cond <= m->cond_limit)) { m->info[0] = it; m->info[1] = cond; m->info[2] = det; return TR_NEWTON_SINGULAR; }
         if (err <= m->tol) { converged = 1; break; }
-        double smax = 0.0, ymax = 1.0;
-        for (int i = 0; i < k; i++) {
-            double s = 0.0;
-            for (int j = 0; j < k; j++) s += Jyinv[i * k + j] * eta[j];
-            step[i] = s;
-        }
-        for (int i = 0; i < k; i++) {
-            q[m->dep[i]] -= step[i];
-            smax = fmax(smax, fabs(step[i]));
-            ymax = fmax(ymax, fabs(q[m->dep[i]]));
-        }
-        if (smax <= 1e-15 * ymax) { converged = 1; fresh = 0; break; }
+        if (pmdyn_newton_update(k, k, Jyinv, eta, q, m->dep, step)) { converged = 1; fresh = 0; break; }
     }
     if (!converged) { m->info[0] = m->max_iter; return TR_NOT_CONVERGED; }
     if (!fresh) {                       /* J at the last update (the numpy path evaluates it there too) */
