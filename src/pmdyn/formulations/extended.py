@@ -1001,8 +1001,11 @@ class ActuatorSpace(Extended):
             if not task.solver.batched or parts is None:
                 return None
             lim = np.asarray(self.spec.limit_values(self.params), dtype=float)
-            # one loaded kernel per content key (task_kernel); each right-hand side has its own context
+            # one ReducedKernel per content key (its on-disk key, the entry's name); each right-hand side has its
+            # own context block of it
             fast = task_kernel(self.model, task, self.spec.inverse_kinematics, self.spec.limits(), self.cond_limit)
+            if fast is not None:
+                fast = _TASK_RHS.setdefault(fast.entry.name, fast)
             if fast is None:
                 return None
             samples = task_sampler(self.model, task, self.spec.inverse_kinematics, self.task_index,
@@ -1018,7 +1021,7 @@ class ActuatorSpace(Extended):
         return float(np.linalg.det(J[:, self.dep]))
 
 
-_PARTS, _PROJECTIONS = {}, {}
+_PARTS, _PROJECTIONS, _TASK_RHS = {}, {}, {}
 
 
 def task_projection(model: Model, task_index):
