@@ -121,11 +121,34 @@ def fingerprint(*parts) -> str:
     return hashlib.sha256(text(list(parts)).encode()).hexdigest()
 
 
+#: id(callable) -> (the callable, {arguments' text: its result's fingerprint}); the callable is held, so its id is
+#: not reused while the entry lives
+_CALLABLES: dict = {}
+
+
+def once_per_callable(fn, args, compute):
+    """``compute()`` (a fingerprint of what ``fn(*args)`` builds) once per callable object and arguments in this
+    process: the warm path's cheap input. A mechanism's builders (its description, its closed-form IK) are pure
+    functions of their code and arguments; a changed mechanism is a new callable (a new
+    :class:`~pmdyn.formulations.extended.Specification`, e.g. by ``dataclasses.replace`` and ``register(...,
+    replace=True)``), fingerprinted again, and a new process fingerprints every one afresh."""
+    entry = _CALLABLES.get(id(fn))
+    if entry is None or entry[0] is not fn:
+        entry = _CALLABLES[id(fn)] = (fn, {})
+    k = text(args)
+    if k not in entry[1]:
+        entry[1][k] = compute()
+    return entry[1][k]
+
+
 def ik_fingerprint(inverse_kinematics) -> str:
     """The fingerprint of a closed-form IK, ``inverse_kinematics() -> (values, guards)``: every value (its
-    coordinate and expression, in order) and every guard (its labels and expression)."""
-    values, guards = inverse_kinematics()
-    return fingerprint(list(values.items()), [list(g) for g in guards])
+    coordinate and expression, in order) and every guard (its labels and expression); computed once per callable
+    (:func:`once_per_callable`)."""
+    def compute():
+        values, guards = inverse_kinematics()
+        return fingerprint(list(values.items()), [list(g) for g in guards])
+    return once_per_callable(inverse_kinematics, (), compute)
 
 
 def _module_file(thing):
@@ -156,6 +179,17 @@ def sources(*things) -> str:
     function may be wrapped by a caller, e.g. a test's memo, and its module would be the wrapper's), the modules
     of classes, and C files of :mod:`pmdyn.codegen` by name (``"kinematics.h"``). Each file is read once per
     process. Named by file name and content only, so moving the package gives the same hash."""
+    if all(isinstance(t, str) for t in things):
+        return _sources_by_name(things)
+    return _sources(things)
+
+
+@functools.lru_cache(maxsize=None)
+def _sources_by_name(names):
+    return _sources(names)
+
+
+def _sources(things) -> str:
     files = sorted({_module_file(t) for t in things})
     return fingerprint([(f.rsplit("/", 1)[-1], _file_digest(f)) for f in files])
 

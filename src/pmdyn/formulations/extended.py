@@ -262,10 +262,15 @@ def extended_model(spec, backend=None, **options) -> Model:
     (9, 6)
     """
     spec = specification(spec)
-    mech = spec.mechanism(**options)
-    key = (mech.fingerprint(), backend or "default")        # the description's content, not the model's name
+    built = []
+
+    def fingerprint():
+        built.append(spec.mechanism(**options))
+        return built[0].fingerprint()
+    # the description's content, not the model's name (fingerprinted once per builder and options)
+    key = (keys.once_per_callable(spec.mechanism, sorted(options.items()), fingerprint), backend or "default")
     if key not in _MODELS:
-        _MODELS[key] = Model(mech, backend=backend)
+        _MODELS[key] = Model(built[0] if built else spec.mechanism(**options), backend=backend)
     return _MODELS[key]
 
 
@@ -294,6 +299,9 @@ def task_inverse_system(model: Model, projection: Projection, inverse_kinematics
     return prologue, H, r, dets, tau, [speeds[i] for i in indep], [qdd[i] for i in indep]
 
 
+_REDUCED = {}      # content key of the inputs (keys.key) -> the loaded ReducedKernel (or None)
+
+
 def task_kernel(model: Model, projection: Projection, inverse_kinematics, limits=(), cond_limit=COND_LIMIT):
     """The compiled ECS -> task-space right-hand side and inverse dynamics of the model
     (:mod:`pmdyn.codegen.reduced`): the symbolic closed-form IK, the model's constraint Jacobian and dynamics
@@ -303,6 +311,14 @@ def task_kernel(model: Model, projection: Projection, inverse_kinematics, limits
     under its content key (every IK value and guard, the projection, the limits, ``cond_limit``, the model:
     :func:`pmdyn.codegen.reduced.generate_reduced`)."""
     limits = tuple(limits)
+    solver = projection.solver
+    content = keys.key("task-kernel", [model.key, model.kernel.kind, keys.ik_fingerprint(inverse_kinematics),
+                                       list(map(int, projection.indep)), list(map(int, projection.dep)),
+                                       solver.block_rows.tolist() if solver.batched else None, list(limits),
+                                       float(cond_limit)])
+    if content in _REDUCED:
+        kern = _REDUCED[content]
+        return None if kern is None else ReducedKernel(kern.entry, kern.meta)
     mech = model.mechanism
     values, guards = inverse_kinematics()
     index = {c: i for i, c in enumerate(mech.coordinates)}
@@ -316,13 +332,14 @@ def task_kernel(model: Model, projection: Projection, inverse_kinematics, limits
         prologue, H, r, dets, _, xd, xdd = task_inverse_system(model, projection, inverse_kinematics)
         return prologue, H, r, dets, xd, xdd
 
-    return generate_reduced(
+    kern = _REDUCED[content] = generate_reduced(
         f"{mech.name}-task-rhs", model.key, mapping, [(f"leg {i} {why}", e) for i, why, e in guards],
         [mech.coordinates[i] for i in indep], mech.parameters, limits, q_symbols=mech.coordinates,
         qd_symbols=mech.speeds(), u_symbols=mech.inputs, jacobian=lambda: model.dynamics.J,
         dynamics=model.dynamics_outputs, n=mech.n, indep=indep, backend=model.kernel.kind,
         block_rows=solver.block_rows, block_cols=projection.dep[solver.block_cols], inverse=inverse,
         inverse_key=keys.sources(__name__, "pmdyn.symbolic.inverse"), cond_limit=cond_limit)
+    return kern
 
 
 _SAMPLERS = {}     # content key of the sampler (keys.key) -> its Sampler
