@@ -16,6 +16,7 @@ import os
 import subprocess
 import sys
 import textwrap
+import types
 from pathlib import Path
 
 import numpy as np
@@ -218,18 +219,18 @@ def test_model_key_follows_the_description_and_the_options():
 def reduced_keys(monkeypatch):
     """task_kernel's on-disk key (the call stops before anything is generated)."""
     monkeypatch.setattr(reduced, "_LOADED", {})
-    monkeypatch.setattr(reduced.cache, "load", _capture)
+    monkeypatch.setattr(extended, "_REDUCED", {})
+    monkeypatch.setattr(reduced, "cache", types.SimpleNamespace(load=_capture))
     monkeypatch.setattr(reduced, "compiler", lambda: "/usr/bin/cc")
 
     def key(ik=ik_original, limits=(), cond_limit=1e12, task=("x", "y", "alpha")):
         form = TaskSpace(copy("keys-reduced", task=task), compiled=False)
-        model = form.model
-        model.kernel.kind = "c"
-        return _key_of(extended.task_kernel, model, form.projection, ik, limits, cond_limit)
+        return _key_of(extended.task_kernel, form.model, form.projection, ik, limits, cond_limit)
     yield key
     extended._REGISTRY.pop("keys-reduced", None)
 
 
+@needs_cc
 def test_reduced_kernel_key_follows_ik_guards_limits_and_options(reduced_keys):
     base = reduced_keys()
     assert reduced_keys() == base
@@ -286,7 +287,7 @@ def test_classical_task_map_key_follows_the_ik(monkeypatch):
 def test_twist_inverse_key_follows_the_ik_and_options(monkeypatch):
     from pmdyn.formulations import inverse_ne
     from pmdyn.mechanisms import srspm as ms
-    monkeypatch.setattr(inverse_ne.cache, "load", _capture)
+    monkeypatch.setattr(inverse_ne, "cache", types.SimpleNamespace(load=_capture))
     task = type("T", (), {})()
     task.model = type("M", (), {"key": "model-content"})()
     base = _key_of(inverse_ne._generated, task)
@@ -300,7 +301,7 @@ def test_twist_inverse_key_follows_the_ik_and_options(monkeypatch):
 
 def test_driver_library_key_follows_its_sources_flags_and_compiler(monkeypatch):
     monkeypatch.setattr(driver, "_LIB", {})
-    monkeypatch.setattr(driver.cache, "load", _capture)
+    monkeypatch.setattr(driver, "cache", types.SimpleNamespace(load=_capture))
     monkeypatch.setattr(driver, "compiler", lambda: "/usr/bin/cc")
     monkeypatch.setattr(driver, "_gsl_flags", lambda: (["-I/x"], ["-lgsl"], "2.7"))
 
@@ -331,7 +332,7 @@ def test_driver_library_key_follows_its_sources_flags_and_compiler(monkeypatch):
 
 def test_control_library_key_follows_its_source_and_compiler(monkeypatch):
     monkeypatch.setattr(control, "_LIBRARY", [])
-    monkeypatch.setattr(control.cache, "load", _capture)
+    monkeypatch.setattr(control, "cache", types.SimpleNamespace(load=_capture))
     monkeypatch.setattr(control, "compiler", lambda: "/usr/bin/cc")
     base = _key_of(control.library)
     assert _key_of(control.library) == base

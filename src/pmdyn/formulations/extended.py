@@ -870,7 +870,7 @@ class TaskSpace(Extended):
         """The state (x0, xdot0) (xdot0 = 0 by default), checked: a pose outside the workspace is refused here
         (:func:`workspace_error`)."""
         x0, xdot0 = self._initial_arguments(x0, xdot0)
-        self._closed_form(x0)
+        self.configuration(x0)              # the closed-form IK's guards: refused where it is given
         return np.concatenate([x0, np.zeros(self.n_indep) if xdot0 is None else xdot0])
 
     def actuator_rates(self, x, xdot):
