@@ -287,7 +287,9 @@ _MODELS = {}
 
 def configuration_model(backend=None) -> ConfigurationModel:
     """The generated configuration-space model (kernels loaded once per process and backend)."""
-    key = backend or "default"
+    # the description's content (fingerprinted once per process) and the backend
+    key = (keys.once_per_callable(configuration_mechanism, (), lambda: configuration_mechanism().fingerprint()),
+           backend or "default")
     if key not in _MODELS:
         _MODELS[key] = ConfigurationModel(backend=backend)
     return _MODELS[key]
