@@ -16,17 +16,15 @@ other than the caller's own. The same inputs give the same key in every process;
 one. The in-process memos (the loaded kernels of :mod:`pmdyn.formulations.extended`, ...) use the same keys, so
 a kernel served from memory is exactly the one the disk cache would serve.
 
-The warm path
--------------
-Today a key is computed from the expressions themselves: the closed-form IK is cheap to build (milliseconds) and
-is rebuilt anyway, so fingerprinting it costs little. The derivations that the cache spares (the Lagrangian, the
-inverse-dynamics system, CSE, compilation) never run to compute a key: they are what the key is *of*, and are
-called only when the entry is built. Where building even the inputs becomes too costly (a latency target), the
+The warm path. A key never costs a derivation: the derivations the cache spares (the Lagrangian, the
+inverse-dynamics system, CSE, compilation) are what a key is *of*, and run only when the entry is built. Its
+inputs are cheap: the description and the closed-form IK are built (milliseconds) and fingerprinted once per
+builder object and arguments in a process (:func:`once_per_callable`); a repeated construction (e.g. ``simulate``
+called in a loop) costs a few dictionary lookups. Where even one build becomes too costly (a latency target), the
 same :func:`key` takes cheaper inputs instead: the source text of the mechanism module that builds the
-expressions (``sources(module)``) plus the arguments it is called with (its options, the parameter *symbols*),
-with the expression fingerprint recorded in the entry's metadata and compared when the entry is built (a
-mismatch is a bug in the module's purity, not a stale kernel). :func:`fingerprint` and :func:`sources` are the
-two halves of that choice.
+expressions (``sources(module)``) plus the arguments it is called with, with the expression fingerprint recorded
+in the entry's metadata and compared when the entry is built (a mismatch is a bug in the module's purity, not a
+stale kernel). :func:`fingerprint` and :func:`sources` are the two halves of that choice.
 
 Examples
 --------

@@ -454,7 +454,7 @@ def generate_reduced(name, key, mapping, guards, x_symbols, p_symbols, lim_symbo
         inverse-dynamics system H u = r of :func:`pmdyn.symbolic.inverse.inverse_dynamics_system` (called only
         when the library is generated); the guards are evaluated with it. ``inverse_key`` (part of the cache
         key) is the content key of the derivation that produces it (:mod:`pmdyn.codegen.keys`)
-    key : the content key of the model whose ``jacobian`` and ``dynamics`` these are (:attr:`Model.key`)
+    key : the content key of the model whose ``jacobian`` and ``dynamics`` these are (its ``Model.key``)
 
     The library's key (:func:`pmdyn.codegen.keys.key`) is made of all of these: the model's key, every value and
     guard expression, the symbols, the index tables, the condition limit, the inverse dynamics' key, this

@@ -520,7 +520,7 @@ class ActuatorKinematics:
 
     def guard_error(self, k, x, t=None):
         """The :func:`workspace_error` of guard ``k`` of the closed-form IK failing at x (and time t), with the
-        mechanism's own words where its numeric IK (:attr:`Specification.configuration`) refuses x too."""
+        mechanism's own words where its numeric IK (``Specification.configuration``) refuses x too."""
         leg, why = self._guard_labels()[k]
         detail = ""
         if self.spec.configuration is not None:
@@ -550,7 +550,7 @@ class ActuatorKinematics:
 def workspace_error(spec, leg, why, x, t=None, detail=""):
     """The error of a pose outside a model's workspace, worded the same on every path (the numeric IK, the
     generated closed form, the compiled right-hand side and inverse dynamics, GSL's driver): the model, the leg and
-    the guard of the closed-form IK that fails (its label, :attr:`Specification.inverse_kinematics`), the time
+    the guard of the closed-form IK that fails (its label in ``Specification.inverse_kinematics``), the time
     and the pose; ``detail``: the mechanism's own words, if it has any.
 
     Examples
