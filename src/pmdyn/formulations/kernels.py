@@ -16,27 +16,21 @@ Each is generated on first use and memoised per process; the runtime classes
 
 from __future__ import annotations
 
-import hashlib
-import json
-
 import sympy as sp
 
+from ..codegen import keys
 from ..codegen.driver import sample_kernel
 from ..codegen.kernel import generate
 from ..codegen.model import Model
 from ..codegen.reduced import ReducedKernel, generate_reduced
-from ..symbolic.inverse import INVERSE_VERSION, closed_form_rates, inverse_dynamics_system, jets_and_jacobian
+from ..symbolic.inverse import closed_form_rates, inverse_dynamics_system, jets_and_jacobian
 from .constrained import COND_LIMIT, Projection
 from .registry import specification
 
 __all__ = ["extended_model", "task_inverse_system", "task_kernel", "task_sampler", "task_projection",
-           "ActuatorKinematicsKernels", "KINEMATICS_VERSION", "SAMPLE_VERSION"]
+           "ActuatorKinematicsKernels"]
 
-#: part of the cache key of the generated actuator kinematics: bump when its output changes
-KINEMATICS_VERSION = "pmdyn-actuator-kinematics-2"
-
-
-_MODELS = {}
+_MODELS = {}      # (the description's fingerprint, backend) -> its Model
 
 
 def extended_model(spec, backend=None, **options) -> Model:
@@ -50,9 +44,15 @@ def extended_model(spec, backend=None, **options) -> Model:
     (9, 6)
     """
     spec = specification(spec)
-    key = (spec.name, backend or "default", tuple(sorted(options.items())))
+    built = []
+
+    def fingerprint():
+        built.append(spec.mechanism(**options))
+        return built[0].fingerprint()
+    # the description's content, not the model's name (fingerprinted once per builder and options)
+    key = (keys.once_per_callable(spec.mechanism, sorted(options.items()), fingerprint), backend or "default")
     if key not in _MODELS:
-        _MODELS[key] = Model(spec.mechanism(**options), backend=backend)
+        _MODELS[key] = Model(built[0] if built else spec.mechanism(**options), backend=backend)
     return _MODELS[key]
 
 
@@ -81,7 +81,7 @@ def task_inverse_system(model: Model, projection: Projection, inverse_kinematics
     return prologue, H, r, dets, tau, [speeds[i] for i in indep], [qdd[i] for i in indep]
 
 
-_REDUCED = {}
+_REDUCED = {}      # content key of the inputs (keys.key) -> the loaded ReducedKernel (or None)
 
 
 def task_kernel(model: Model, projection: Projection, inverse_kinematics, limits=(), cond_limit=COND_LIMIT):
@@ -89,37 +89,42 @@ def task_kernel(model: Model, projection: Projection, inverse_kinematics, limits
     (:mod:`pmdyn.codegen.reduced`): the symbolic closed-form IK, the model's constraint Jacobian and dynamics
     and the per-leg block reduction in one C function, with the inverse dynamics of
     :func:`task_inverse_system`. ``limits``: the run-time symbols of the IK's guards. None without a C backend.
-    Each call returns its own buffers (parameters, inputs) on the one loaded library."""
+    Each call returns its own buffers (parameters, inputs) on the one loaded library, which is kept per process
+    under its content key (every IK value and guard, the projection, the limits, ``cond_limit``, the model:
+    :func:`pmdyn.codegen.reduced.generate_reduced`)."""
     limits = tuple(limits)
-    key = (model.key, model.kernel.kind, cond_limit)
-    if key not in _REDUCED:
-        mech = model.mechanism
-        values, guards = inverse_kinematics()
-        index = {c: i for i, c in enumerate(mech.coordinates)}
-        mapping = [(index[c], e) for c, e in values.items()]
-        solver = projection.solver
-        indep = list(map(int, projection.indep))
-        if not solver.batched:
-            raise ValueError(f"{mech.name}: the compiled path needs equal square blocks of J_y (one per leg)")
+    solver = projection.solver
+    content = keys.key("task-kernel", [model.key, model.kernel.kind, keys.ik_fingerprint(inverse_kinematics),
+                                       list(map(int, projection.indep)), list(map(int, projection.dep)),
+                                       solver.block_rows.tolist() if solver.batched else None, list(limits),
+                                       float(cond_limit)])
+    if content in _REDUCED:
+        kern = _REDUCED[content]
+        return None if kern is None else ReducedKernel(kern.entry, kern.meta)
+    mech = model.mechanism
+    values, guards = inverse_kinematics()
+    index = {c: i for i, c in enumerate(mech.coordinates)}
+    mapping = [(index[c], e) for c, e in values.items()]
+    solver = projection.solver
+    indep = list(map(int, projection.indep))
+    if not solver.batched:
+        raise ValueError(f"{mech.name}: the compiled path needs equal square blocks of J_y (one per leg)")
 
-        def inverse():
-            prologue, H, r, dets, _, xd, xdd = task_inverse_system(model, projection, inverse_kinematics)
-            return prologue, H, r, dets, xd, xdd
+    def inverse():
+        prologue, H, r, dets, _, xd, xdd = task_inverse_system(model, projection, inverse_kinematics)
+        return prologue, H, r, dets, xd, xdd
 
-        _REDUCED[key] = generate_reduced(
-            f"{mech.name}-task-rhs", model.key, mapping, [(f"leg {i} {why}", e) for i, why, e in guards],
-            [mech.coordinates[i] for i in indep], mech.parameters, limits, q_symbols=mech.coordinates,
-            qd_symbols=mech.speeds(), u_symbols=mech.inputs, jacobian=lambda: model.dynamics.J,
-            dynamics=model.dynamics_outputs, n=mech.n, indep=indep, backend=model.kernel.kind,
-            block_rows=solver.block_rows, block_cols=projection.dep[solver.block_cols], inverse=inverse,
-            inverse_version=INVERSE_VERSION, cond_limit=cond_limit)
-    kern = _REDUCED[key]
-    return None if kern is None else ReducedKernel(kern.entry, kern.meta)
+    kern = _REDUCED[content] = generate_reduced(
+        f"{mech.name}-task-rhs", model.key, mapping, [(f"leg {i} {why}", e) for i, why, e in guards],
+        [mech.coordinates[i] for i in indep], mech.parameters, limits, q_symbols=mech.coordinates,
+        qd_symbols=mech.speeds(), u_symbols=mech.inputs, jacobian=lambda: model.dynamics.J,
+        dynamics=model.dynamics_outputs, n=mech.n, indep=indep, backend=model.kernel.kind,
+        block_rows=solver.block_rows, block_cols=projection.dep[solver.block_cols], inverse=inverse,
+        inverse_key=keys.sources(__name__, "pmdyn.symbolic.inverse"), cond_limit=cond_limit)
+    return kern
 
 
-#: part of the cache key of the generated per-output samples of the C driver: bump when their outputs change
-SAMPLE_VERSION = "pmdyn-task-sample-2"
-_SAMPLERS = {}
+_SAMPLERS = {}     # content key of the sampler (keys.key) -> its Sampler
 
 
 def task_sampler(model: Model, projection: Projection, inverse_kinematics, task_index, actuated_index, limits=()):
@@ -127,11 +132,11 @@ def task_sampler(model: Model, projection: Projection, inverse_kinematics, task_
     coordinate and its rate at (x, xdot) from the closed-form IK (:func:`closed_form_rates`), then the model's
     energy kernel; the task and actuated coordinates are picked from q. None without a C backend."""
     limits = tuple(limits)
-    key = (model.key, model.kernel.kind, tuple(map(int, projection.indep)), tuple(map(int, task_index)),
-           tuple(map(int, actuated_index)), limits)
+    indep, task_index, actuated_index = (list(map(int, a)) for a in (projection.indep, task_index, actuated_index))
+    content = keys.key("task-sample", [model.key, keys.ik_fingerprint(inverse_kinematics), indep, task_index,
+                                       actuated_index, list(limits)], generators=(__name__, "pmdyn.codegen.driver"))
+    key = (content, model.kernel.kind)
     if key not in _SAMPLERS:
-        indep = list(key[2])
-        layout = json.dumps([SAMPLE_VERSION, indep, list(key[3]), list(key[4]), [str(s) for s in limits]])
         mech = model.mechanism
         q, qd = list(mech.coordinates), list(mech.speeds())
         x, xd = [q[i] for i in indep], [qd[i] for i in indep]
@@ -146,8 +151,9 @@ def task_sampler(model: Model, projection: Projection, inverse_kinematics, task_
                     ("guard", sp.Matrix([e for _, _, e in guards]), False)]
 
         _SAMPLERS[key] = sample_kernel(
-            hashlib.sha256(f"{model.key}|{layout}".encode()).hexdigest(), f"{mech.name}-task-sample", x, xd,
-            mech.parameters, limits, outputs, lambda: memo["defs"], model.energy_kernel, mech.n, key[3], key[4],
+            content, f"{mech.name}-task-sample", x, xd,
+            mech.parameters, limits, outputs, lambda: memo["defs"], model.energy_kernel, mech.n, task_index,
+            actuated_index,
             backend=model.kernel.kind)
     return _SAMPLERS[key]
 
@@ -169,7 +175,11 @@ class ActuatorKinematicsKernels:
         self.lim = lim = tuple(spec.limits())
         self.actuated_index = list(actuated_index)
         self.inputs = [("x", x), ("xd", xd), ("xdd", xdd), ("lim", lim), ("p", mech.parameters)]
-        self.key = hashlib.sha256(f"{KINEMATICS_VERSION}|{model.key}|{spec.task}|{spec.actuated}".encode()).hexdigest()
+        #: the content key of the generated kinematics (:mod:`pmdyn.codegen.keys`): the model, the closed-form IK's
+        #: values and guards, the task and actuated coordinates, the limit symbols, the generating source
+        self.key = keys.key("actuator-kinematics", [
+            model.key, keys.ik_fingerprint(spec.inverse_kinematics), list(map(int, task_index)),
+            list(map(int, actuated_index)), list(lim)], generators=(__name__, "pmdyn.symbolic.inverse"))
         self._graph = None
 
     def derivation(self):
@@ -193,7 +203,7 @@ class ActuatorKinematicsKernels:
     def part(self, names):
         """The same derivation with some outputs only: the definitions they do not use are dropped."""
         key, mech = self.key, self.model.mechanism
-        return generate(hashlib.sha256(f"{key}|{'|'.join(names)}".encode()).hexdigest(),
+        return generate(keys.fingerprint(key, list(names)),
                         f"{mech.name}-actuator-kinematics-{'-'.join(names)}", self.inputs,
                         lambda: [o for o in self.derivation()[1] if o[0] in names], self.model.kernel.kind,
                         prologue=lambda: self.derivation()[0])
