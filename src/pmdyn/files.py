@@ -9,13 +9,18 @@ limit, an interrupt) leaves the previous file as it was and no truncated one. Im
 
 from __future__ import annotations
 
+import csv
+import json
 import os
+import sys
 import tempfile
+import time
 from pathlib import Path
 
 from .errors import InputError
 
-__all__ = ["check_output", "write_atomic", "STDOUT"]
+__all__ = ["check_output", "write_atomic", "STDOUT", "write_table", "write_provenance", "provenance_path",
+           "versions", "PROVENANCE_SUFFIX"]
 
 #: The path that means standard output.
 STDOUT = "-"
@@ -67,3 +72,77 @@ def write_atomic(path, write, newline=None) -> None:
         except FileNotFoundError:
             pass
         raise
+
+
+#: The provenance file of a table ``traj.csv`` is ``traj.csv.json``.
+PROVENANCE_SUFFIX = ".json"
+
+
+def write_table(fh, header, rows) -> None:
+    """Write one plain CSV table: a header line of column names, then one line per row of numbers at repr
+    precision (the shortest text that reads back as the same double). Nothing else: no comment or
+    metadata line, so that ``pandas.read_csv(path)``, ``numpy.genfromtxt(path, delimiter=",", names=True)``
+    and ``csv.DictReader`` read it with their default options; what describes the run goes to its provenance
+    file (:func:`write_provenance`). The one writer of ``pmdyn simulate`` and ``pmdyn track``.
+
+    Examples
+    --------
+    >>> import io
+    >>> fh = io.StringIO()
+    >>> write_table(fh, ["t", "x"], [[0.0, 0.1], [0.5, 1 / 3]])
+    >>> fh.getvalue().splitlines()
+    ['t,x', '0.0,0.1', '0.5,0.3333333333333333']
+    """
+    w = csv.writer(fh, lineterminator="\r\n")
+    w.writerow(list(header))
+    for row in rows:
+        w.writerow([repr(float(v)) for v in row])
+
+
+def provenance_path(path) -> Path:
+    """Where the provenance of the table at ``path`` goes: beside it, ``<path>.json``."""
+    return Path(f"{os.fspath(path)}{PROVENANCE_SUFFIX}")
+
+
+def versions() -> dict:
+    """The versions that produced a result: Python, pmdyn, numpy, scipy, sympy (None where not installed)."""
+    from importlib import metadata
+    out = {"python": sys.version.split()[0]}
+    for name in ("pmdyn", "numpy", "scipy", "sympy"):
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = None
+    return out
+
+
+def write_provenance(path, record) -> Path:
+    """Write ``record`` (a JSON-able dict: what describes a run) atomically to ``path``'s provenance file
+    (:func:`provenance_path`, or ``path`` itself if it ends in ``.json``), with the versions and the time of
+    writing added. Returns the path written."""
+    target = Path(path) if os.fspath(path).endswith(PROVENANCE_SUFFIX) else provenance_path(path)
+    doc = {"written": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "versions": versions(), **record}
+    text = json.dumps(_clean(doc), indent=1, default=_jsonable, allow_nan=False)
+    write_atomic(target, lambda fh: fh.write(text + "\n"))
+    return target
+
+
+def _clean(value):
+    """Non-finite floats as None (strict JSON has no NaN), containers recursively."""
+    if isinstance(value, float):
+        return value if value == value and abs(value) != float("inf") else None
+    if isinstance(value, dict):
+        return {str(k): _clean(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_clean(v) for v in value]
+    tolist = getattr(value, "tolist", None)
+    return _clean(tolist()) if tolist is not None else value
+
+
+def _jsonable(value):
+    tolist = getattr(value, "tolist", None)
+    if tolist is not None:
+        return tolist()
+    if isinstance(value, (set, frozenset, tuple)):
+        return list(value)
+    return repr(value)

@@ -7,12 +7,13 @@ closes the loop the way a controller board does:
   measurement and computes the inputs, which the plant receives unchanged until ``t_{k+1}``;
 * an optional **measurement delay** of ``delay`` samples (the controller at ``t_k`` sees the measurement of
   ``t_{k-delay}``; before that, the first one);
-* **Gaussian noise** of standard deviation ``noise`` (m) on the measured actuated coordinates (the SRSPM's leg
-  lengths); the controller recovers the pose from them by Newton's forward kinematics on its model, warm-started
+* **Gaussian noise** of standard deviation ``noise`` (in the actuated coordinates' unit: m for leg lengths, rad
+  for crank angles) on the measured actuated coordinates; the controller recovers the pose from them by Newton's forward kinematics on its model, warm-started
   at its previous estimate, and the pose rate from the actuated rates (exact: a tachometer) through ``J^-1``;
-* **input saturation** at ``force_limit`` (N, each leg, symmetric): the plant receives ``clip(u, -F, F)``;
+* **input saturation** at ``force_limit`` (each input, symmetric, in the model's input unit: N or N m): the
+  plant receives ``clip(u, -F, F)``;
 * a **plant whose parameters differ** from the controller's model (:func:`perturb`: platform mass scale, a
-  payload at the platform centre, another reading of Table A.1).
+  payload at the platform centre, another reading of the parameter table where the class has readings).
 
 The plant is integrated over each hold interval by the classical fixed-step RK4 (``substeps`` per sample, one by
 default: the closed loop's fastest designed mode, ``sqrt(Kp) = 45 rad/s``, gives ``omega dt = 0.045`` at 1 kHz) on
@@ -31,7 +32,6 @@ Example
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import time
 from dataclasses import dataclass
@@ -42,29 +42,36 @@ from .. import validation as check
 from ..errors import ParameterError
 from ..formulations.extended import TaskSpace
 from ..ode import rk4_step
-from .tracking import ComputedTorque
+from .tracking import ComputedTorque, position_error
 
-__all__ = ["perturb", "run_loop", "LoopResult", "SETTLE", "summary", "parse_plant", "NOMINAL_PEAK", "FORCE_LIMIT",
-           "nominal_peak"]
+__all__ = ["perturb", "run_loop", "LoopResult", "SETTLE", "summary", "NOMINAL_PEAK", "FORCE_LIMIT",
+           "nominal_peak", "default_force_limit"]
 
 #: s, the settling time after which the tracking errors are reported (about 9 time constants 1/sqrt(Kp))
 SETTLE = 0.2
 
-#: N, the peak |leg force| of nominal actuator-space computed torque on the 4 s square (the companion code's
-#: rectangle, 1 s per side) in this loop at 1 kHz with an exact plant, no delay, noise or limit, rounded to
-#: 0.01 N (:func:`nominal_peak` computes it; a test checks the two agree)
+#: N, the thesis's case (the SRSPM with its default parameters): the peak |leg force| of nominal actuator-space
+#: computed torque on the 4 s square (the companion code's rectangle, 1 s per side) in this loop at 1 kHz with an
+#: exact plant, no delay, noise or limit, rounded to 0.01 N (:func:`nominal_peak` computes it for any model; a
+#: test checks the two agree)
 NOMINAL_PEAK = 4652.99
-#: N, the default leg-force limit: 1.2 x :data:`NOMINAL_PEAK`, so that the 2 s square saturates
+#: N, the thesis's default leg-force limit: 1.2 x :data:`NOMINAL_PEAK`, so that the 2 s square saturates
+#: (:func:`default_force_limit` is the same rule for any model)
 FORCE_LIMIT = 1.2 * NOMINAL_PEAK
 
 
-def nominal_peak(task=None):
-    """The peak |leg force| (N) of nominal computed torque on the 4 s square (see :data:`NOMINAL_PEAK`)."""
-    from ..formulations.srspm import ExtendedTask
-    from .tracking import rectangle
-    task = ExtendedTask() if task is None else task
-    res = run_loop(ComputedTorque(task, rectangle(1.0)))
+def nominal_peak(task, reference=None):
+    """The peak |input| (the model's input unit) of nominal computed torque on ``reference`` (default the
+    4 s square placed in the model's workspace, :func:`pmdyn.control.study.reference`)."""
+    from .study import reference as named
+    ref = named("square4", task) if reference is None else reference
+    res = run_loop(ComputedTorque(task, ref))
     return float(np.abs(res.forces).max())
+
+
+def default_force_limit(task):
+    """1.2 x :func:`nominal_peak` rounded to 0.01 (the rule of :data:`FORCE_LIMIT`, for any model)."""
+    return 1.2 * round(nominal_peak(task), 2)
 
 
 def perturb(params, platform_mass_scale=1.0, payload=0.0, reading=None, **fields):
@@ -79,8 +86,9 @@ def perturb(params, platform_mass_scale=1.0, payload=0.0, reading=None, **fields
         A point mass (kg) added at the platform centre (the platform COM): added to the platform mass, inertia
         unchanged.
     reading : str or None
-        Start from another reading of the thesis's Table A.1 (``SRSPMParameters.thesis(reading)``, e.g.
-        ``"table-labels"``, which swaps the two leg bodies' masses) instead of ``params``.
+        Start from another reading of the parameter table instead of ``params``, for parameter classes whose
+        ``thesis(reading, gravity=...)`` has readings (the SRSPM's Table A.1: e.g. ``"table-labels"``, which swaps
+        the two leg bodies' masses).
     **fields
         Any other field of the parameters object, replaced as given.
 
@@ -93,7 +101,10 @@ def perturb(params, platform_mass_scale=1.0, payload=0.0, reading=None, **fields
     2.0
     """
     if reading is not None:
-        params = type(params).thesis(reading, gravity=params.gravity)
+        try:
+            params = type(params).thesis(reading, gravity=params.gravity)
+        except (AttributeError, TypeError):
+            raise ParameterError(f"reading: {type(params).__name__} has no readings to choose from") from None
     scale, payload = float(platform_mass_scale), float(payload)
     if not (scale > 0 and math.isfinite(scale)):
         raise ParameterError(f"platform_mass_scale must be a positive number, got {platform_mass_scale!r}")
@@ -102,20 +113,6 @@ def perturb(params, platform_mass_scale=1.0, payload=0.0, reading=None, **fields
     if scale != 1.0 or payload != 0.0:
         fields["platform_mass"] = params.platform_mass * scale + payload
     return params.replace(**fields) if fields else params
-
-
-def parse_plant(text, params):
-    """Plant parameters from a JSON object (the CLI's ``--plant-params``): the keywords of :func:`perturb`."""
-    try:
-        spec = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise ParameterError(f"--plant-params must be a JSON object, got {text!r} ({exc})") from None
-    if not isinstance(spec, dict):
-        raise ParameterError(f"--plant-params must be a JSON object, got {text!r}")
-    try:
-        return perturb(params, **spec)
-    except (TypeError, ParameterError) as exc:
-        raise ParameterError(f"--plant-params: {exc}") from None
 
 
 @dataclass
@@ -136,7 +133,7 @@ class LoopResult:
     desired: np.ndarray      # (K, n) reference pose at t_k
     demand: np.ndarray       # (K, m) the controller's output before saturation
     forces: np.ndarray       # (K, m) the inputs the plant receives from t_k to t_{k+1} (saturated)
-    error: np.ndarray        # (K,) |p_d - p|, m
+    error: np.ndarray        # (K,) |p_d - p| over the task coordinates that are lengths (the position), m
     solve_s: np.ndarray      # (K,) controller compute time of the step (wall clock), s
     cpu_s: np.ndarray        # (K,) the same in the thread's CPU time (preemption by other processes excluded), s;
     #                          NaN in the compiled loop (reading the thread's CPU clock costs as much as the step)
@@ -155,6 +152,11 @@ class LoopResult:
 
     def after(self, t0=SETTLE):
         return self.t >= t0 - 1e-12
+
+    @property
+    def errors(self):
+        """(K, n) ``desired - pose``, per task coordinate in its own unit."""
+        return self.desired - self.pose
 
 
 def _rk4(f, t, y, h, n):
@@ -190,11 +192,11 @@ def run_loop(controller, plant=None, rate=1000.0, delay=0, noise=0.0, seed=None,
     delay : int
         Measurement delay, samples.
     noise : float
-        Standard deviation of the Gaussian noise on the measured actuated coordinates (m).
+        Standard deviation of the Gaussian noise on the measured actuated coordinates (their unit: m or rad).
     seed : int or None
         Seed of the noise generator (numpy's default_rng).
     force_limit : float or None
-        Input saturation (N), None for none.
+        Input saturation (the model's input unit, N or N m), None for none.
     t_end : float or None
         Run time (s), default the reference's duration.
     x0 : array or None
@@ -223,10 +225,10 @@ def run_loop(controller, plant=None, rate=1000.0, delay=0, noise=0.0, seed=None,
     ref = controller.trajectory
     rate = check.number(rate, "rate", low=0.0, low_open=True, unit="Hz")
     delay = check.count(delay, "delay", minimum=0)
-    noise = check.number(noise, "noise", low=0.0, unit="m")
+    noise = check.number(noise, "noise", low=0.0)
     substeps = check.count(substeps, "substeps", minimum=1)
     if force_limit is not None:
-        force_limit = check.number(force_limit, "force_limit", low=0.0, low_open=True, unit="N")
+        force_limit = check.number(force_limit, "force_limit", low=0.0, low_open=True, unit=task.spec.input_unit)
     t_end = check.number(ref.duration if t_end is None else t_end, "t_end", low=0.0, low_open=True, unit="s")
     dt = 1.0 / rate
     steps = max(1, int(math.floor(t_end * rate + 1e-9)))
@@ -252,7 +254,7 @@ def run_loop(controller, plant=None, rate=1000.0, delay=0, noise=0.0, seed=None,
                                          force_limit, substeps)
             wall = time.perf_counter() - start
             return LoopResult(t=T, pose=Y[:, :n], velocity=Y[:, n:], desired=X, demand=D, forces=U,
-                              error=np.linalg.norm(X[:, :3] - Y[:, :3], axis=1), solve_s=S, cpu_s=C,
+                              error=position_error(task, X, Y[:, :n]), solve_s=S, cpu_s=C,
                               force_limit=force_limit, rate=rate, controller=type(controller).__name__,
                               trajectory=ref.name, wall_time=wall)
     kin_p, kin_c = plant.kinematics, task.kinematics
@@ -292,14 +294,15 @@ def run_loop(controller, plant=None, rate=1000.0, delay=0, noise=0.0, seed=None,
     wall = time.perf_counter() - start
     desired = ref.path(T)
     return LoopResult(t=T, pose=Y[:, :n], velocity=Y[:, n:], desired=desired, demand=D, forces=U,
-                      error=np.linalg.norm(desired[:, :3] - Y[:, :3], axis=1), solve_s=S, cpu_s=C,
+                      error=position_error(task, desired, Y[:, :n]), solve_s=S, cpu_s=C,
                       force_limit=force_limit,
                       rate=rate, controller=type(controller).__name__, trajectory=ref.name, wall_time=wall)
 
 
 def summary(res: LoopResult, settle=SETTLE):
-    """The table row of a run: RMS and max position error after ``settle`` (m), peak |force| (N), time in
-    saturation (s), median and p99 compute time per step (s).
+    """The table row of a run: RMS and max position error after ``settle`` (m, over the task coordinates that
+    are lengths), peak |input| (the model's input unit), time in saturation (s), median and p99 compute time per
+    step (s).
 
     Examples
     --------

@@ -1,7 +1,9 @@
 """Runs of the three controllers under stated conditions, one at a time or as a sweep on any executor (issue 15).
 
-A *case* is a plain dict (picklable, so that it can be sent to another process or a cluster): ``reference``
-(``circle``, ``lissajous``, ``square4``, ``square2``), ``controller`` (``ctc``, ``osc``, ``mpc``) and the
+A *case* is a plain dict (picklable, so that it can be sent to another process or a cluster): ``model`` (a
+registered model's name; default :data:`THESIS_MODEL`, the thesis's mechanism), ``reference`` (``circle``,
+``lissajous``, ``square4``, ``square2``, placed in the model's workspace), ``controller`` (``ctc``, ``osc``,
+``mpc``) and the
 keywords of a condition (:data:`CONDITIONS`): ``rate`` (Hz), ``delay`` (samples), ``noise`` (m), ``seed``,
 ``force_limit`` (N) and ``plant`` (the keywords of :func:`~pmdyn.control.loop.perturb`). :func:`run_case` runs
 one and returns its :func:`~pmdyn.control.loop.summary` (and the arrays with ``arrays=True``); :func:`sweep`
@@ -28,21 +30,34 @@ import numpy as np
 from .loop import FORCE_LIMIT, run_loop, summary
 
 __all__ = ["CONDITIONS", "run_case", "sweep", "perturbed_cases", "REFERENCES", "CONTROLLERS", "reference",
-           "controller"]
+           "controller", "THESIS_MODEL"]
 
 REFERENCES = ("circle", "lissajous", "square4", "square2")
 CONTROLLERS = ("ctc", "osc", "mpc")
+#: the model of a case that names none: the mechanism of the thesis's Chapter 7 (and of :data:`CONDITIONS`)
+THESIS_MODEL = "srspm"
 
 
-def reference(name):
-    """The thesis reference called ``name`` (:data:`REFERENCES`)."""
-    from .tracking import circle, lissajous, rectangle
+def reference(name, task=None):
+    """The reference called ``name`` (:data:`REFERENCES`) placed in the workspace of ``task``'s model
+    (:func:`pmdyn.control.tracking.placed` in :func:`pmdyn.control.workspace.workspace`); ``task`` None: the
+    thesis model's. For the SRSPM these are the thesis's references.
+
+    Examples
+    --------
+    >>> from pmdyn.formulations.extended import TaskSpace
+    >>> ref = reference("circle", TaskSpace("3rpr"))
+    >>> ref(0.0)[0].shape
+    (3,)
+    """
     from ..errors import ParameterError
-    table = {"circle": circle, "lissajous": lissajous, "square4": lambda: rectangle(1.0),
-             "square2": lambda: rectangle(0.5)}
-    if name not in table:
+    from .tracking import placed
+    from .workspace import position_index, workspace
+    if name not in REFERENCES:
         raise ParameterError(f"reference must be one of {', '.join(REFERENCES)}, got {name!r}")
-    return table[name]()
+    task = _model() if task is None else task
+    centre, half = workspace(task)
+    return placed(name, centre, half, position_index(task.spec))
 
 
 def controller(name, task, ref, force_limit):
@@ -70,15 +85,16 @@ CONDITIONS = {
 _LOCAL = threading.local()        # one set of models per thread: a model's compiled buffers are not shared
 
 
-def _model(params_key=None):
-    from ..formulations.srspm import ExtendedTask
-    from ..mechanisms.srspm_parameters import SRSPMParameters
+def _model(params_key=None, model=THESIS_MODEL):
+    from ..formulations.extended import specification
+    from ..simulation.simulate import make_formulation
     from .loop import perturb
-    key = repr(params_key)
+    key = (model, repr(params_key))
     _MODELS = _LOCAL.__dict__.setdefault("models", {})
     if key not in _MODELS:
-        base = SRSPMParameters.thesis()
-        _MODELS[key] = ExtendedTask(base if params_key is None else perturb(base, **params_key))
+        base = specification(model).default_parameters()
+        _MODELS[key] = make_formulation("ecs-task", base if params_key is None else perturb(base, **params_key),
+                                        model=model)
     return _MODELS[key]
 
 
@@ -88,11 +104,13 @@ def run_case(case, arrays=False):
     entry in the case)."""
     case = dict(case)
     arrays = bool(case.pop("arrays", arrays))
-    ref = reference(case.get("reference", "circle"))
+    model = case.get("model", THESIS_MODEL)
+    task = _model(None, model)
+    ref = reference(case.get("reference", "circle"), task)
     limit = case.get("force_limit", FORCE_LIMIT)
-    ctl = controller(case.get("controller", "ctc"), _model(), ref, limit)
+    ctl = controller(case.get("controller", "ctc"), task, ref, limit)
     plant = case.get("plant")
-    res = run_loop(ctl, plant=None if plant is None else _model(plant), rate=case.get("rate", 1000.0),
+    res = run_loop(ctl, plant=None if plant is None else _model(plant, model), rate=case.get("rate", 1000.0),
                    delay=case.get("delay", 0), noise=case.get("noise", 0.0), seed=case.get("seed"),
                    force_limit=limit, t_end=case.get("t_end"))
     row = {k: v for k, v in case.items() if k != "plant"}

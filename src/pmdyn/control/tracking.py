@@ -24,8 +24,11 @@ Example
 >>> bool(res.error.max() < 1e-7)
 True
 
-Reference trajectories keep the platform parallel to the base (Cayley parameters zero) and return
-``(x_d, xd_d, xdd_d)``, 6-vectors in m, m/s, m/s^2.
+Reference trajectories return ``(x_d, xd_d, xdd_d)``, vectors of the model's task dimension in the units of
+its task coordinates (:func:`pmdyn.control.workspace.units`; per second, per second squared). The thesis's
+(:func:`circle`, :func:`lissajous`, :func:`rectangle` with their defaults) move a platform's centre (m) and
+keep it parallel to the base (Cayley parameters zero): 6-vectors. :func:`placed` puts the same shapes in any
+model's workspace, for any task dimension (:func:`pmdyn.control.study.reference`).
 """
 
 from __future__ import annotations
@@ -42,8 +45,8 @@ from ..numerics import COND_LIMIT, condition_number
 from ..formulations.extended import TaskSpace
 from ..ode import integrate
 
-__all__ = ["ReferenceTrajectory", "task_trajectory", "circle", "lissajous", "rectangle", "ComputedTorque", "TrackingResult",
-           "simulate_tracking", "error_ode_solution", "KP", "KV"]
+__all__ = ["ReferenceTrajectory", "task_trajectory", "circle", "lissajous", "rectangle", "placed", "SHAPES",
+           "ComputedTorque", "TrackingResult", "simulate_tracking", "error_ode_solution", "KP", "KV"]
 
 KP = 2000.0                       # 1/s^2, the thesis's gain (conventions §7)
 KV = 2.0 * math.sqrt(2000.0)      # 1/s, critical damping: omega_n = sqrt(Kp) = 44.72 rad/s
@@ -52,7 +55,8 @@ KV = 2.0 * math.sqrt(2000.0)      # 1/s, critical damping: omega_n = sqrt(Kp) = 
 # ---- reference trajectories -----------------------------------------------------------------------------
 @dataclass(frozen=True)
 class ReferenceTrajectory:
-    """A desired platform motion: ``traj(t) -> (x_d, xd_d, xdd_d)``, each shape (6,), orientation zero.
+    """A desired motion: ``traj(t) -> (x_d, xd_d, xdd_d)``, each of shape (n,): the task dimension with
+    ``task=True`` (any mechanism's), else a platform pose (6,) whose orientation stays zero.
 
     ``duration`` is the thesis's run time (s); ``breakpoints`` the times (s) in ``(0, duration)`` where the
     reference is not smooth (velocity jumps): the closed-loop run restarts the integrator there.
@@ -86,7 +90,7 @@ class ReferenceTrajectory:
         return np.concatenate([p, z]), np.concatenate([pd, z]), np.concatenate([pdd, z])
 
     def path(self, times):
-        """Desired poses at many times, shape (K, 6)."""
+        """Desired task coordinates at many times, shape (K, n)."""
         return self.samples(times)[0]
 
     def samples(self, times):
@@ -204,6 +208,63 @@ def rectangle(side_time=1.0, corners=RECTANGLE_CORNERS, height=1.0):
                                tuple(k * side_time for k in range(1, n)), vectorised=True)
 
 
+#: The named shapes of :func:`placed`, in a box of half-widths (h0, h1, h2) on the first length coordinates:
+#: a circle of radius 0.6 min(h0, h1), the thesis's Lissajous curve with amplitudes (0.8 h0, 0.4 h1, 0.8 h2 / 3),
+#: squares through the corners (+-h0, +-h1), 1 s and 0.5 s per side. With the SRSPM's box (half-widths 0.5 m
+#: about z = 1 m) they are the thesis's circle, Lissajous curve and squares.
+SHAPES = ("circle", "lissajous", "square4", "square2")
+
+
+def placed(shape, centre, half, axes):
+    """The reference ``shape`` (:data:`SHAPES`) in a box of task coordinates: ``centre`` (n,) and half-widths
+    ``half`` (n,), moving the task coordinates ``axes`` (indices of lengths, in m: the first two for a plane
+    curve, a third for the Lissajous curve's height); the other coordinates stay at the centre. Returns a
+    :class:`ReferenceTrajectory` of the task dimension n.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> ref = placed("circle", [0.05, -0.05, 0.1], [0.2, 0.2, 0.0], [0, 1])     # a planar pose (x, y, alpha)
+    >>> [round(v, 12) for v in ref(0.0)[0]]
+    [-0.07, -0.05, 0.1]
+    """
+    centre, half = np.array(centre, float), np.array(half, float)
+    axes = [int(a) for a in axes]
+    if centre.shape != half.shape or centre.ndim != 1 or len(axes) < 2 or not np.isfinite(centre).all() \
+            or not np.isfinite(half).all():
+        raise ParameterError(f"placed: centre and half must be finite vectors of one size and axes at least two "
+                             f"task indices, got {centre!r}, {half!r}, {axes!r}")
+    h = half[axes]
+    c = centre[axes]
+    if shape == "circle":
+        r = 0.6 * min(h[0], h[1])
+        base = circle(radius=r, height=0.0)
+        k = 2
+    elif shape == "lissajous":
+        k = min(3, len(axes))
+        amp = [0.8 * h[0], 0.4 * h[1], 0.8 * h[2] / 3 if k == 3 else 0.0]
+        base = ReferenceTrajectory("lissajous", math.pi, _sines(amp, [2.0, 8.0, 4.0], [math.pi / 2, 0.0, math.pi / 2],
+                                                                [0, 0, 0.0]), vectorised=True)
+    elif shape in ("square4", "square2"):
+        corners = np.array([[h[0], h[1]], [-h[0], h[1]], [-h[0], -h[1]], [h[0], -h[1]]])
+        base = rectangle(1.0 if shape == "square4" else 0.5, corners=corners, height=0.0)
+        k = 2
+    else:
+        raise ParameterError(f"reference must be one of {', '.join(SHAPES)}, got {shape!r}")
+    idx = axes[:k]
+    offset = c[:k]
+
+    def position(t):
+        p, pd, pdd = base.position(t)
+        shape_ = (len(t), len(centre)) if np.ndim(t) else (len(centre),)
+        x, xd, xdd = np.broadcast_to(centre, shape_).copy(), np.zeros(shape_), np.zeros(shape_)
+        x[..., idx] = offset + p[..., :k]
+        xd[..., idx] = pd[..., :k]
+        xdd[..., idx] = pdd[..., :k]
+        return x, xd, xdd
+    return ReferenceTrajectory(base.name, base.duration, position, base.breakpoints, task=True, vectorised=True)
+
+
 def error_ode_solution(t, e0, ed0, kp=KP):
     """The critically damped error ``e(t) = (e0 + (ed0 + w e0) t) exp(-w t)``, ``w = sqrt(kp)``
     (solution of ``e'' + 2 w e' + w^2 e = 0``); ``t`` shape (K,), ``e0, ed0`` shape (6,); returns (K, 6).
@@ -307,13 +368,13 @@ class TrackingResult:
     """
 
     t: np.ndarray              # s
-    pose: np.ndarray           # (K, 6) actual pose
-    velocity: np.ndarray       # (K, 6) pose rate
-    legs: np.ndarray           # (K, 6) leg lengths, m
-    desired: np.ndarray        # (K, 6) desired pose
-    error: np.ndarray          # (K,) |p_d - p|, m
-    actuator_error: np.ndarray  # (K, 6) theta_d - theta, m
-    forces: np.ndarray         # (K, 6) applied leg forces, N (the held value with a zero-order hold)
+    pose: np.ndarray           # (K, n) actual task coordinates (units: pmdyn.control.workspace.units)
+    velocity: np.ndarray       # (K, n) their rates
+    legs: np.ndarray           # (K, m) actuated coordinates (the SRSPM's leg lengths in m, crank angles in rad)
+    desired: np.ndarray        # (K, n) desired task coordinates
+    error: np.ndarray          # (K,) |p_d - p| over the task coordinates that are lengths (the position), m
+    actuator_error: np.ndarray  # (K, m) theta_d - theta, in the actuated coordinates' units
+    forces: np.ndarray         # (K, m) applied inputs (N or N m; the held value with a zero-order hold)
     wall_time: float           # s, the integration alone
     nfev: int
     hold: float | None
@@ -322,6 +383,18 @@ class TrackingResult:
     def after(self, t0):
         """Boolean mask of the samples at t >= t0."""
         return self.t >= t0 - 1e-12
+
+    @property
+    def errors(self):
+        """(K, n) ``desired - pose``, per task coordinate in its own unit."""
+        return self.desired - self.pose
+
+
+def position_error(task, desired, pose):
+    """(K,) the norm of ``desired - pose`` over the task coordinates that are lengths (m) of ``task``'s model."""
+    from .workspace import position_index
+    idx = position_index(task.spec)
+    return np.linalg.norm(np.asarray(desired)[:, idx] - np.asarray(pose)[:, idx], axis=1)
 
 
 def _pieces(t_end, breakpoints):
@@ -412,5 +485,5 @@ def simulate_tracking(controller, x0, xdot0=None, t_end=None, samples=314, metho
     desired = ref.path(t_out)
     th_d = np.array([kin(x, rest)[0] for x in desired])
     return TrackingResult(t=t_out, pose=pose, velocity=Y[:, n:], legs=legs, desired=desired,
-                          error=np.linalg.norm(desired[:, :3] - pose[:, :3], axis=1), actuator_error=th_d - legs,
+                          error=position_error(task, desired, pose), actuator_error=th_d - legs,
                           forces=U, wall_time=wall, nfev=nfev, hold=hold, trajectory=ref.name)

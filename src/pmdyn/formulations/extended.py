@@ -111,6 +111,15 @@ class Specification:
     formulations : dict
         Extra formulations by name (e.g. the SRSPM's classical ones); default the generic ``ecs-task`` and
         ``ecs-actuator`` (:data:`FORMULATIONS`).
+    home : tuple, optional
+        A valid pose of the task coordinates, away from singularities (where scenes are drawn and the
+        references of :func:`pmdyn.control.study.reference` are centred); default zeros.
+    workspace : tuple, optional
+        ``(centre, half-widths)`` of the task-coordinate box that those references fill; default derived from
+        ``home`` and the reach of the inverse kinematics (:func:`pmdyn.control.workspace.workspace`).
+    units : tuple of str, optional
+        The unit of each task and actuated coordinate (``"m"``, ``"rad"``, ``"1"``); default derived from the
+        description (:func:`pmdyn.control.workspace.units`).
 
     Task coordinates named ``x, y, z, c1, c2, c3`` are checked as a platform pose; any others by their names.
     To add a mechanism, build its ``Specification`` and :func:`register` it: ``simulate(model=name)``, the
@@ -141,6 +150,9 @@ class Specification:
     input_unit: str = "N"
     defaults: Callable | None = None
     formulations: dict = field(default_factory=dict)
+    home: tuple | None = None
+    workspace: tuple | None = None
+    units: tuple | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "task", tuple(self.task))

@@ -56,7 +56,9 @@ SPEC = register(Specification(
     inverse_kinematics=inverse_kinematics, parameters=SRSPMParameters, parameter_values=parameter_values,
     limits=stroke_symbols, limit_values=_stroke, configuration=_configuration,
     columns=("x", "y", "z", "c1", "c2", "c3", "l1", "l2", "l3", "l4", "l5", "l6"), inputs="forces",
-    input_unit="N"))
+    input_unit="N", home=(0.0, 0.0, 1.1, 0.0, 0.0, 0.0),
+    # the companion code's references (thesis Ch. 7, Table A.2) fill the box |x|, |y|, |z - 1| <= 0.5 m
+    workspace=((0.0, 0.0, 1.0, 0.0, 0.0, 0.0), (0.5, 0.5, 0.5, 0.0, 0.0, 0.0))))
 
 
 def extended_model(backend=None) -> Model:

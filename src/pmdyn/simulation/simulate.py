@@ -13,7 +13,6 @@ True
 
 from __future__ import annotations
 
-import csv
 import io
 import time
 from dataclasses import dataclass, field
@@ -22,7 +21,8 @@ import numpy as np
 
 from .. import validation as check
 from ..errors import Interrupted, ParameterError, SimulationError
-from ..files import write_atomic
+from ..files import write_atomic, write_provenance, write_table
+from .. import ode as _ode
 from ..formulations import srspm as _extended
 from ..formulations.extended import specification
 from ..formulations.srspm_classical import CLASSICAL
@@ -32,12 +32,10 @@ from .compiled import integrate as integrate_in_gsl
 
 #: The SRSPM's CSV columns; another model's are ``["t", *traj.columns, "energy"]`` (:attr:`Trajectory.header`).
 CSV_HEADER = ["t", "x", "y", "z", "c1", "c2", "c3", "l1", "l2", "l3", "l4", "l5", "l6", "energy"]
-#: First line of the CSV of a run that did not reach t_end (stopped or interrupted): a comment line, which
-#: :func:`read_csv` and readers told about comments (pandas' ``read_csv(..., comment="#")``) skip.
-PARTIAL_MARK = "# partial:"
 #: More output samples than this would take gigabytes (the state, pose, legs and energy of every one).
 MAX_SAMPLES = 10**7
-METHODS = ("rkf45", "dop853", "rk4")
+#: The integration methods, by name (the one list: :data:`pmdyn.ode.METHODS`).
+METHODS = tuple(_ode.METHODS)
 # every SRSPM formulation by name: the extended space mapped to task / actuator space (Ch. 5) and the
 # classical configuration-, actuator- and task-space models (Ch. 2, 4); another model's are its
 # specification's (:func:`formulations`)
@@ -55,11 +53,16 @@ def formulations(model="srspm") -> dict:
     >>> sorted(formulations("3rpr"))
     ['ecs-actuator', 'ecs-task']
     """
-    spec = specification(model)
+    return {name: ctor for name, (ctor, _) in _constructors(specification(model)).items()}
+
+
+def _constructors(spec) -> dict:
+    """{name: (class, bound arguments)} of a specification's formulations: its own classes (bound to it
+    already) or the generic ones (:data:`pmdyn.formulations.extended.FORMULATIONS`), which take it first."""
     if spec.formulations:
-        return dict(spec.formulations)
+        return {name: (cls, ()) for name, cls in spec.formulations.items()}
     from ..formulations.extended import FORMULATIONS as generic
-    return dict(generic)
+    return {name: (cls, (spec,)) for name, cls in generic.items()}
 
 
 @dataclass
@@ -98,6 +101,7 @@ class Trajectory:
     settings: dict = field(default_factory=dict)
     model: str = "srspm"
     columns: tuple = tuple(CSV_HEADER[1:-1])
+    params: object = field(default=None, repr=False, compare=False)   # the parameter set (for the provenance)
 
     @property
     def header(self):
@@ -115,33 +119,49 @@ class Trajectory:
         return 100.0 * (self.energy - self.energy[0]) / self.energy[0]
 
     def write_csv(self, fh):
-        """Write the CSV to an open text file (see :meth:`to_csv`)."""
-        if self.status != "ok":
-            t_last = float(self.t[-1]) if len(self.t) else 0.0
-            why = " ".join(self.message.split())
-            fh.write(f"{PARTIAL_MARK} {self.status} at t = {t_last:.6g} s ({len(self.t)} of "
-                     f"{self.settings.get('samples', len(self.t) - 1) + 1} samples): {why}\r\n")
-        w = csv.writer(fh, lineterminator="\r\n")
-        w.writerow(self.header)
-        for row in np.column_stack([self.t, self.pose, self.legs, self.energy]):
-            w.writerow([repr(float(v)) for v in row])
+        """Write the CSV to an open text file (see :meth:`to_csv`): plain CSV, header and numbers only."""
+        write_table(fh, self.header, np.column_stack([self.t, self.pose, self.legs, self.energy]))
 
-    def to_csv(self, path):
-        """Write the columns :attr:`header` to ``path`` atomically (a failed write keeps the previous
-        file). A run that did not reach t_end gets a first line ``# partial: <status> at t = ... s ...``."""
+    def provenance(self, **extra) -> dict:
+        """What describes the run, for its provenance file: model, formulation, parameter fingerprint,
+        settings, status ("ok", "stopped", "interrupted"), stop reason, rows, timings, columns; ``extra``
+        (e.g. the command line) added."""
+        requested = self.settings.get("samples")
+        record = {"kind": "simulation", "model": self.model, "formulation": self.formulation,
+                  "method": self.method, "parameters": self._parameters(), "settings": dict(self.settings),
+                  "status": self.status, "stop_reason": None if self.status == "ok" else " ".join(self.message.split()),
+                  "rows": len(self.t), "rows_requested": None if requested is None else requested + 1,
+                  "t_last": float(self.t[-1]) if len(self.t) else None,
+                  "timings": {"integration_s": self.seconds, "nfev": self.nfev, "nsteps": self.nsteps,
+                              "nrejected": self.nrejected},
+                  "columns": self.header}
+        record.update(extra)
+        return record
+
+    def _parameters(self):
+        if self.params is None:
+            return None
+        from .parameters import fingerprint
+        return {"class": type(self.params).__name__, "sha256": fingerprint(specification(self.model), self.params)}
+
+    def to_csv(self, path, provenance=True, **extra):
+        """Write the columns :attr:`header` to ``path`` atomically (a failed write keeps the previous file),
+        complete or partial alike, and (``provenance``) :meth:`provenance` with ``extra`` to ``<path>.json``
+        beside it, atomically too. Returns the provenance file's path (or None)."""
         write_atomic(path, self.write_csv, newline="")
+        return write_provenance(path, self.provenance(**extra)) if provenance else None
 
 
 def read_csv(path):
-    """Read a trajectory CSV written by :meth:`Trajectory.to_csv` (a ``# partial:`` line is skipped): returns a
-    dict of column arrays.
+    """Read a trajectory CSV written by :meth:`Trajectory.to_csv` (or by ``pmdyn track``): returns a dict of
+    column arrays. Lines starting with ``#`` (the marks of files written by older versions) are skipped.
 
     Examples
     --------
     >>> import io, os, tempfile, pmdyn
     >>> traj = pmdyn.simulate([0.05, -0.05, 0.1], model="3rpr", t_end=0.02, samples=2)
     >>> path = os.path.join(tempfile.mkdtemp(), "run.csv")
-    >>> traj.to_csv(path)
+    >>> _ = traj.to_csv(path)
     >>> columns = read_csv(path)
     >>> columns["t"].tolist(), bool((columns["x"] == traj.pose[:, 0]).all())
     ([0.0, 0.01, 0.02], True)
@@ -170,11 +190,14 @@ def make_formulation(name="ecs-task", params=None, backend=None, compiled=True, 
     ('TaskSpace', 3)
     """
     spec = specification(model)
-    table = formulations(spec)
+    table = _constructors(spec)
     check.choice(name, "formulation", table)
-    params = spec.check_parameters(params)
-    cls = table[name]
-    bound = () if spec.formulations else (spec,)              # the generic classes take the specification
+    return _build(table[name], spec.check_parameters(params), backend, compiled)
+
+
+def _build(constructor, params, backend, compiled):
+    """A formulation from its (class, bound arguments) and checked parameters."""
+    cls, bound = constructor
     if getattr(cls, "compiled", None) is not None:          # a TaskSpace: it has a compiled path
         return cls(*bound, params, backend=backend, compiled=compiled)
     return cls(*bound, params, backend=backend)
@@ -187,14 +210,17 @@ def _sizes(form):
     return 6, 6                                       # the SRSPM's classical formulations
 
 
-def _sample(form, t, Y, x0, checks):
-    """Pose, legs, energy (and checks) at each output row."""
+def sample_outputs(form, t, Y, x0, checks=False):
+    """The outputs of each row of an integrated state: ``(rows, pose, legs, energy, checks)`` with ``pose``
+    (rows, n_x) the task coordinates, ``legs`` (rows, n_a) the actuated ones, ``energy`` (rows,) J and
+    ``checks`` (rows, 3) the thesis's e1, e2, e3 (None unless ``checks``). The formulation is restarted at
+    ``x0`` first (a tracker on its initial branch). ``rows < len(t)`` after a Ctrl-C while sampling (the rows
+    done are kept)."""
     K = len(t)
     n_x, n_a = _sizes(form)
     pose, legs, energy = np.zeros((K, n_x)), np.zeros((K, n_a)), np.zeros(K)
     chk = np.zeros((K, 3)) if checks else None
-    if hasattr(form, "_guess"):
-        form.initial_state(x0)                        # restart the tracker on the initial branch
+    form.initial_state(x0)                            # restart (a tracker: on the initial branch)
     k = 0
     try:
         for k in range(K):
@@ -257,8 +283,9 @@ def simulate(x0, xdot0=None, *, model="srspm", formulation="ecs-task", t_end=1.0
         size, step budget); :class:`~pmdyn.errors.Interrupted` (also a KeyboardInterrupt) on Ctrl-C.
     """
     check.choice(method, "method", METHODS)
-    spec = specification(model)
-    check.choice(formulation, "formulation", formulations(spec))
+    spec = specification(model)                      # looked up once; the parameters checked once
+    table = _constructors(spec)
+    check.choice(formulation, "formulation", table)
     params = spec.check_parameters(params)
     t_end = check.number(t_end, "t_end", low=0.0, low_open=True, unit="s")
     samples = check.count(samples, "samples", maximum=MAX_SAMPLES)
@@ -282,7 +309,7 @@ def simulate(x0, xdot0=None, *, model="srspm", formulation="ecs-task", t_end=1.0
         if h0 is not None:
             h0 = check.number(h0, "h0", low=0.0, low_open=True, unit="s")
         rtol, atol = check.tolerances(rtol, atol, float(np.max(np.abs(x0))))   # the state's scale: the pose's
-    form = make_formulation(formulation, params, backend, compiled, spec)
+    form = _build(table[formulation], params, backend, compiled)
     if inputs is not None:
         if not hasattr(form, "inputs"):
             raise check.InputError(f"formulation {formulation!r} takes no inputs", argument="inputs")
@@ -323,14 +350,14 @@ def simulate(x0, xdot0=None, *, model="srspm", formulation="ecs-task", t_end=1.0
         rows, chk = len(sol.t), None
         pose, legs, energy = samples_c[:, :n_x], samples_c[:, n_x:n_x + n_a], samples_c[:, n_x + n_a]
     else:
-        rows, pose, legs, energy, chk = _sample(form, sol.t, sol.y, x0, checks)
+        rows, pose, legs, energy, chk = sample_outputs(form, sol.t, sol.y, x0, checks)
     if rows < len(sol.t):                            # Ctrl-C while sampling: keep the rows done
         status, message = "interrupted", f"interrupted while sampling the outputs, after t = {sol.t[rows - 1]:.6g} s" \
             if rows else "interrupted while sampling the outputs"
         failure = Interrupted(message)
     traj = Trajectory(sol.t[:rows], pose, legs, energy, sol.y[:rows], formulation, method, status, message,
                       sol.nfev, sol.nsteps, sol.nrejected, seconds, chk, settings, spec.name,
-                      spec.task_columns + spec.actuator_columns)
+                      spec.task_columns + spec.actuator_columns, params)
     if failure is not None:
         kind = Interrupted if status == "interrupted" else type(failure) if isinstance(failure, SimulationError) \
             else SimulationError
