@@ -9,6 +9,7 @@ test instead of killing the run.
 from __future__ import annotations
 
 import errno
+import json
 import math
 import os
 import pty
@@ -39,7 +40,7 @@ from pmdyn.formulations.srspm import ExtendedTask
 from pmdyn.kinematics.srspm import ik, ik_acceleration, ik_velocity, leg_jacobian
 from pmdyn.simulation import integrators
 from pmdyn.simulation.integrators import dop853, integrate, rkf45
-from pmdyn.simulation.simulate import Trajectory, make_formulation, read_csv
+from pmdyn.simulation.simulate import CSV_HEADER, Trajectory, make_formulation, read_csv
 
 X0 = [0.0, 0.0, 1.1, 0.0, 0.0, 0.0]
 TOP = Path(__file__).resolve().parents[1]
@@ -237,7 +238,7 @@ def test_a_failed_write_keeps_the_previous_file(tmp_path, monkeypatch):
     with pytest.raises(OSError, match="File too large"):
         _traj().to_csv(out)
     assert out.read_bytes() == good
-    assert [p.name for p in tmp_path.iterdir()] == ["a.csv"]       # no temporary file left
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.csv", "a.csv.json"]   # no temporary file left
 
 
 def test_atomic_write_keeps_the_file_mode(tmp_path):
@@ -248,13 +249,55 @@ def test_atomic_write_keeps_the_file_mode(tmp_path):
     assert out.read_text() == "new" and (out.stat().st_mode & 0o777) == 0o640
 
 
-def test_partial_csv_is_marked_and_readable(tmp_path):
+def _three_readers(path):
+    """The rows of a CSV as read by csv.DictReader, numpy.genfromtxt(names=True) and pandas.read_csv, each with
+    its default options (pandas skipped, saying why, where it is not installed)."""
+    import csv
+    with open(path, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    table = np.genfromtxt(path, delimiter=",", names=True)
+    try:
+        import pandas
+    except ImportError:                                   # pragma: no cover - pandas is in the venv
+        frame = None
+    else:
+        frame = pandas.read_csv(path)
+    return rows, table, frame
+
+
+def _check_plain(path, n_rows, columns):
+    rows, table, frame = _three_readers(path)
+    assert len(rows) == n_rows and list(rows[0]) == columns
+    assert table.shape == (n_rows,) and list(table.dtype.names) == columns
+    assert np.isfinite(table["t"]).all() and not np.isnan(table.view((float, len(columns)))).any()
+    if frame is None:
+        pytest.skip("pandas is not installed: pandas.read_csv not checked")
+    assert list(frame.columns) == columns and frame.shape == (n_rows, len(columns))
+    assert (frame["t"].to_numpy() == table["t"]).all()
+
+
+def test_partial_csv_is_plain_and_its_provenance_says_why(tmp_path):
     out = tmp_path / "p.csv"
     _traj("interrupted", "rkf45: interrupted at t = 0.1").to_csv(out)
-    first = out.read_text().splitlines()[0]
-    assert first.startswith("# partial: interrupted at t = 0.1 s (3 of 5 samples)")
+    assert out.read_text().splitlines()[0].startswith("t,x,y,z")
     assert len(read_csv(out)["t"]) == 3
-    assert np.loadtxt(out, delimiter=",", skiprows=2).shape == (3, 14)   # a plain reader skips 2 lines
+    record = json.loads((tmp_path / "p.csv.json").read_text())
+    assert record["status"] == "interrupted" and record["stop_reason"] == "rkf45: interrupted at t = 0.1"
+    assert record["rows"] == 3 and record["rows_requested"] == 5 and record["versions"]["numpy"]
+    _check_plain(out, 3, CSV_HEADER)
+
+
+def test_the_readme_stopped_run_reads_in_every_reader(tmp_path, capsys, monkeypatch):
+    """The README's ecs-actuator free fall stops at the singular pose near t = 0.488 s: exit 1, a plain CSV of
+    the rows so far that the three readers read, and the stop in its provenance."""
+    code, _, err = _main(["simulate", "--formulation", "ecs-actuator", "--x0", "0", "0", "1.1", "0", "0", "0",
+                          "-o", "act.csv"], capsys, monkeypatch, tmp_path)
+    assert code == 1 and "simulation stopped" in err
+    record = json.loads((tmp_path / "act.csv.json").read_text())
+    assert record["status"] == "stopped" and "condition number" in record["stop_reason"]
+    assert record["command"][:2] == ["pmdyn", "simulate"] and record["parameters"]["sha256"]
+    assert 0.45 < record["t_last"] < 0.5 and record["rows"] < record["rows_requested"]
+    _check_plain(tmp_path / "act.csv", record["rows"], record["columns"])
 
 
 @pytest.mark.parametrize("path,fragment", [("missing/a.csv", "does not exist"), ("", "is a folder"),
@@ -285,7 +328,9 @@ CLI_CASES = {
     "tolerance below precision (was 66 s)": (SIM + ["--rtol", "1e-300", "--atol", "1e-300", "-o", "a.csv"], 2,
                                              "double precision"),
     "bad JSON names the file": (SIM + ["--params", "bad.json", "-o", "a.csv"], 2, "bad.json: SRSPM parameter JSON"),
-    "samples 2.7": (SIM + ["--samples", "2.7", "-o", "a.csv"], 2, "invalid int value"),
+    "samples 2.7": (SIM + ["--samples", "2.7", "-o", "a.csv"], 2, "--samples must be a whole number >= 1, got 2.7"),
+    "t-end -1, worded as the library does": (SIM[:-4] + ["--t-end", "-1", "-o", "a.csv"], 2,
+                                              "--t-end must be > 0 s, got -1.0"),
 }
 
 
@@ -294,12 +339,7 @@ def test_cli_bad_input_exits_2_with_a_message(case, tmp_path, capsys, monkeypatc
     args, code, fragment = CLI_CASES[case]
     (tmp_path / "bad.json").write_text('{"x": ')
     t0 = time.perf_counter()
-    if "invalid int" in fragment:                        # argparse's own usage error
-        with pytest.raises(SystemExit) as info:
-            _main(args, capsys, monkeypatch, tmp_path)
-        got, err = info.value.code, capsys.readouterr().err
-    else:
-        got, _, err = _main(args, capsys, monkeypatch, tmp_path)
+    got, _, err = _main(args, capsys, monkeypatch, tmp_path)   # the parser's validators and the library's alike
     assert got == code and fragment in err, err
     assert "Traceback" not in err and not (tmp_path / "a.csv").exists()
     assert time.perf_counter() - t0 < 30                  # refused before any integration
@@ -339,6 +379,7 @@ def test_cli_failed_final_write_keeps_the_previous_file(tmp_path, capsys, monkey
     code, _, err = _main(SIM + ["-o", "a.csv"], capsys, monkeypatch, tmp_path)
     assert code == 2 and "could not write the 3 samples to a.csv" in err and "No space left" in err
     assert (tmp_path / "a.csv").read_text() == "previous\n" and [p.name for p in tmp_path.iterdir()] == ["a.csv"]
+    # (the provenance is written after the table, so a failed table leaves no provenance either)
 
 
 def test_cli_ctrl_c_writes_the_samples_so_far_and_exits_130(tmp_path):
@@ -375,9 +416,10 @@ def test_cli_ctrl_c_writes_the_samples_so_far_and_exits_130(tmp_path):
         os.close(master)
     lines = [ln for ln in text.decode().replace("\r\n", "\n").split("\n") if ln.strip()]
     assert proc.returncode == 130, text
-    assert len(lines) == 1 and "interrupted" in lines[0] and "marked '# partial'" in lines[0], lines
+    assert len(lines) == 1 and "interrupted" in lines[0] and "status interrupted" in lines[0], lines
     assert "Traceback" not in text.decode()
-    assert out.read_text().startswith("# partial: interrupted at t = ")
+    assert out.read_text().startswith("t,x,y,z")
+    assert json.loads((tmp_path / "run.csv.json").read_text())["status"] == "interrupted"
     data = read_csv(out)
     assert len(data["t"]) >= 2 and np.all(np.diff(data["t"]) > 0) and data["t"][-1] < 1.0
 

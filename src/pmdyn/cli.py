@@ -76,11 +76,6 @@ def _count(name, minimum):
     return _typed(convert)
 
 
-def _finite(name):
-    from . import validation as check
-    return _typed(lambda text: check.number(_real(text, name), name))
-
-
 # ---- user modules and the registry ------------------------------------------------------------------------
 def load_module(name):
     """Import a module (dotted name) or a Python file (path) that registers a Specification when imported."""
@@ -151,11 +146,11 @@ def parser():
     _common(s)
     s.add_argument("--formulation", default="ecs-task",
                    help="formulation ('pmdyn models' lists those of each model); default ecs-task")
-    s.add_argument("--x0", nargs="+", type=_finite("--x0"), required=True, metavar="X",
+    s.add_argument("--x0", nargs="+", type=float, required=True, metavar="X",
                    help="initial task coordinates of the model, one number each, in their units ('pmdyn models')")
-    s.add_argument("--xdot0", nargs="+", type=_finite("--xdot0"), default=None, metavar="V",
+    s.add_argument("--xdot0", nargs="+", type=float, default=None, metavar="V",
                    help="initial rates of the task coordinates (their units per second); default at rest")
-    s.add_argument("--inputs", nargs="+", type=_finite("--inputs"), default=None, metavar="U",
+    s.add_argument("--inputs", nargs="+", type=float, default=None, metavar="U",
                    help="constant actuator inputs, one per actuated coordinate (the model's input unit)")
     s.add_argument("--t-end", type=_number("--t-end", "s", low=0.0, low_open=True), default=1.0, help="end time (s)")
     s.add_argument("--samples", type=_count("--samples", 1), default=100,
@@ -222,28 +217,29 @@ def _where(path):
     return "standard output" if path == STDOUT else path
 
 
-def _write(args, header, rows, record):
-    """Write the table (atomically, or to stdout for '-') and its provenance beside it."""
+def _write(args, write, record):
+    """Write the table with ``write(fh)`` (:func:`pmdyn.files.write_table`; atomically, or to stdout for '-')
+    and its provenance beside it."""
     if args.output == STDOUT:
-        write_table(sys.stdout, header, rows)
+        write(sys.stdout)
         sys.stdout.flush()
     else:
-        write_atomic(args.output, lambda fh: write_table(fh, header, rows), newline="")
+        write_atomic(args.output, write, newline="")
     target = args.provenance or (None if args.output == STDOUT else provenance_path(args.output))
     if target is not None:
         write_provenance(target, record)
 
 
-def _kept(args, header, rows, record):
+def _kept(args, traj, record):
     """Write a stopped or interrupted run's rows; returns what to say about it (one clause)."""
     try:
-        _write(args, header, rows, record)
+        _write(args, traj.write_csv, record)
     except (OSError, KeyboardInterrupt) as exc:
         why = "interrupted" if isinstance(exc, KeyboardInterrupt) else str(exc)
-        return f"could not write the {len(rows)} samples computed so far to {_where(args.output)} ({why})"
-    t_last = f" up to t = {rows[-1][0]:.6g} s" if len(rows) else ""
-    return f"wrote {len(rows)} samples{t_last} to {_where(args.output)} (partial; provenance: status " \
-           f"{record['status']})"
+        return f"could not write the {len(traj.t)} samples computed so far to {_where(args.output)} ({why})"
+    where = args.provenance or (None if args.output == STDOUT else provenance_path(args.output))
+    return (f"wrote {len(traj.t)} samples up to t = {traj.t[-1]:.6g} s to {_where(args.output)} (status "
+            f"{record['status']}{'' if where is None else f' in {where}'})")
 
 
 def _checked(args):
@@ -258,8 +254,6 @@ def _command(argv):
 
 # ---- the commands ----------------------------------------------------------------------------------------
 def _simulate(args, argv):
-    import numpy as np
-
     from .simulation.simulate import formulations, simulate
 
     _checked(args)
@@ -275,26 +269,24 @@ def _simulate(args, argv):
     params = _parameters(spec, args.params, "--params")
     extra = {"command": _command(argv)}
 
-    def rows(traj):
-        return np.column_stack([traj.t, traj.pose, traj.legs, traj.energy])
     try:
         traj = simulate(args.x0, args.xdot0, model=spec, formulation=args.formulation, t_end=args.t_end,
                         samples=args.samples, method=args.method, rtol=args.rtol, atol=args.atol,
                         params=params, dt=args.dt, inputs=args.inputs)
     except Interrupted as exc:                         # one line: where it stopped and what was kept
         part = exc.partial
-        kept = _kept(args, part.header, rows(part), part.provenance(**extra)) \
+        kept = _kept(args, part, part.provenance(**extra)) \
             if part is not None and len(part.t) else "nothing computed yet"
         _say(f"interrupted ({exc}): {kept}")
         return EXIT_INTERRUPTED
     except SimulationError as exc:
         part = exc.partial
         if part is not None:
-            _say(_kept(args, part.header, rows(part), part.provenance(**extra)))
+            _say(_kept(args, part, part.provenance(**extra)))
         _say(f"simulation stopped: {exc}")               # the stop is reported even if the write failed
         return EXIT_STOPPED
     try:
-        _write(args, traj.header, rows(traj), traj.provenance(**extra))
+        _write(args, traj.write_csv, traj.provenance(**extra))
     except OSError as exc:                             # e.g. a full disk: any previous file is kept intact
         _say(f"error: could not write the {len(traj.t)} samples to {_where(args.output)}: {exc}")
         return EXIT_USAGE
@@ -353,9 +345,10 @@ def _track(args, argv):
                           "step_p99_s": s["solve_p99"]},
               "summary": s, "columns": header,
               "units": {"task": dict(zip(spec.task_columns, u["task"])), "inputs": spec.input_unit}}
-    _write(args, header, rows, record)
+    _write(args, lambda fh: write_table(fh, header, rows), record)
     extra = f", max limit violation {max(ctl.violations):.1e} (relative)" if hasattr(ctl, "violations") else ""
-    per = ", ".join(f"{c} {np.abs(res.errors[res.after(min(0.2, res.t[-1] / 2)), i]).max():.3g} {un}"
+    per = ", ".join(f"{c} {np.abs(res.errors[res.after(min(0.2, res.t[-1] / 2)), i]).max():.3g}"
+                    + ("" if un == "1" else f" {un}")
                     for i, (c, un) in enumerate(zip(spec.task_columns, u["task"])))
     cpu = (f" (CPU time: median {s['cpu_median'] * 1e6:.0f} us, p99 {s['cpu_p99'] * 1e6:.0f} us)"
            if math.isfinite(s["cpu_p99"]) else " (compiled loop)")
@@ -418,7 +411,10 @@ def main(argv=None):
     os.environ.setdefault("PMDYN_PROGRESS", "1")
     shown, warnings.showwarning = warnings.showwarning, _notice
     try:
-        args = parser().parse_args(argv)
+        try:
+            args = parser().parse_args(argv)
+        except SystemExit as exc:                      # usage errors (exit 2, worded by the validators), --help
+            return exc.code if isinstance(exc.code, int) else EXIT_USAGE if exc.code else EXIT_OK
         try:
             return COMMANDS[args.command](args, argv)
         except (PmdynError, OSError, ValueError) as exc:

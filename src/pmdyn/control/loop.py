@@ -112,7 +112,12 @@ def perturb(params, platform_mass_scale=1.0, payload=0.0, reading=None, **fields
         raise ParameterError(f"payload must be a non-negative mass in kg, got {payload!r}")
     if scale != 1.0 or payload != 0.0:
         fields["platform_mass"] = params.platform_mass * scale + payload
-    return params.replace(**fields) if fields else params
+    if not fields:
+        return params
+    try:
+        return params.replace(**fields) if hasattr(params, "replace") else dataclasses.replace(params, **fields)
+    except TypeError as exc:                  # an unknown field
+        raise ParameterError(f"{type(params).__name__}: {exc}") from None
 
 
 @dataclass

@@ -82,6 +82,10 @@ def load(spec, source, name="--params"):
         except ParameterError as exc:
             raise ParameterError(f"{name}: {exc}") from None
     doc = read_document(source, name)
+    tag = f"pmdyn.{spec.name}-parameters/1"
+    if "format" in doc and doc["format"] != tag:
+        raise ParameterError(f"{name}: format must be {tag!r} (the parameters of model {spec.name!r}), got "
+                             f"{doc['format']!r}")
     return _build(spec, spec.default_parameters(), {k: v for k, v in doc.items() if k not in DESCRIPTIVE}, name)
 
 
@@ -127,7 +131,7 @@ def to_json(spec, params) -> str:
     else every dataclass field, tagged ``"format": "pmdyn.<model>-parameters/1"``."""
     if hasattr(params, "to_json"):
         return params.to_json()
-    doc = {"format": f"pmdyn.{spec.name}-parameters/1"}
+    doc = {"format": f"pmdyn.{spec.name}-parameters/1"}     # what load() checks
     doc.update({n: _plain(getattr(params, n)) for n in _fields(type(params))})
     return json.dumps(doc, indent=1, allow_nan=False)
 
