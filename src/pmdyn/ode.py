@@ -275,10 +275,78 @@ def stop(message: str, method: str, T, Y, rows: int, nfev: int, nsteps: int, nre
     _raise_failure(message, method, T, Y, rows, nfev, nsteps, nrej, cause, kind, **context)
 
 
+def fail(method: str, T, Y, rows: int, counts, *, exc: BaseException | None = None, message: str | None = None,
+         context: dict | None = None, t_call: float = math.nan, t_last: float = math.nan):
+    """The one failure path of every integrator (:func:`rkf45`, :func:`dop853`, :func:`rk4`) and of GSL's
+    driver (:mod:`pmdyn.simulation.compiled`): raise the named error with the rows done as ``partial``.
+
+    ``exc`` -- what left the stepping loop: a right-hand side that returned a non-finite value
+    (:class:`~pmdyn.errors.SimulationError`), Ctrl-C (:class:`~pmdyn.errors.Interrupted`, also a
+    KeyboardInterrupt), any other exception of the right-hand side (SimulationError with it as the cause); a
+    wrongly shaped result of ``f`` (a usage error) and other BaseExceptions are raised as they are.
+    ``message`` -- an integrator-side failure: with ``context`` (time, step, tolerance) an
+    :class:`~pmdyn.errors.IntegrationError`, else a SimulationError. ``counts`` is (nfev, nsteps, nrejected);
+    ``t_call`` the time of the failing call of ``f``, ``t_last`` the last accepted time."""
+    cause, kind = None, SimulationError
+    if exc is not None:
+        if isinstance(exc, _NonFinite):
+            message = _nonfinite_message(method, exc.t, exc.index, exc.value)
+        elif isinstance(exc, KeyboardInterrupt):
+            message, cause, kind = _interrupt_message(method, t_last), exc, Interrupted
+        elif isinstance(exc, Exception) and not isinstance(exc, _ShapeError):
+            message, cause = _rhs_failure_message(method, exc, t_call, t_last), exc
+        else:
+            raise exc
+    elif context is not None:
+        kind = IntegrationError
+    _raise_failure(message, method, T, Y, rows, *counts, cause, kind, **(context or {}))
+
+
 #: The messages of the integrators' failures (:func:`stop`): a right-hand side that raised, and one that
 #: returned a non-finite value.
 rhs_failure_message = _rhs_failure_message
 nonfinite_message = _nonfinite_message
+
+
+def collapse_message(method, h, t, span, steps, rtol, atol) -> str:
+    """A step size that stayed collapsed (:data:`COLLAPSE`) for ``steps`` steps (the :class:`_Watch`, in
+    Python or C)."""
+    return (f"{method}: no progress: the step size collapsed to h = {abs(h):.3g} s at t = {t!r} (below "
+            f"{COLLAPSE:g} of the time span {span:g} s for {steps} steps); the tolerance ({_tolerance_text(rtol, atol)}) "
+            "cannot be met there: the state may be at or near a singularity, or the tolerance may be too tight")
+
+
+def budget_message(method, n, ta, t, h, tb, max_steps, rtol, atol) -> str:
+    """``n`` steps that took the solution only from ``ta`` to ``t``: the projected count far over ``max_steps``."""
+    done = abs(t - ta) / abs(tb - ta)
+    need = n / done if done > 0 else math.inf
+    return (f"{method}: no progress: {n} steps took the solution only from t = {ta!r} to t = {t!r} "
+            f"(h = {abs(h):.3g} s), so reaching t = {tb!r} would take about {need:.3g} steps, far over max_steps = "
+            f"{max_steps}; the tolerance ({_tolerance_text(rtol, atol)}) cannot be met at a reasonable cost from this state")
+
+
+def underflow_message(method, t, h=None) -> str:
+    """GSL evolve's GSL_FAILURE: a rejected step that cannot shrink further."""
+    step = "" if h is None else f"h = {h!r}; "
+    return (f"{method}: step size underflow at t = {t!r}: the error tolerance cannot be met ({step}GSL evolve "
+            "returns GSL_FAILURE)")
+
+
+def maxiter_message(method, max_steps, ta, tb, t) -> str:
+    """GSL's driver GSL_EMAXITER: more than ``max_steps`` steps in one output interval."""
+    return (f"{method}: exceeded max_steps = {max_steps} steps between outputs t = {ta!r} and t = {tb!r} "
+            f"(reached t = {t!r}; GSL_EMAXITER)")
+
+
+def hmin_message(method, t, h=None, hmin=None) -> str:
+    """GSL's driver GSL_ENOPROG: the step size fell below hmin."""
+    size = "" if h is None else f" |h| = {abs(h)!r}"
+    below = "hmin" if hmin is None else f"hmin = {hmin!r}"
+    return f"{method}: step size{size} fell below {below} at t = {t!r} (GSL_ENOPROG)"
+
+
+def _tolerance_text(rtol, atol):
+    return f"rtol = {rtol:.3g}, atol = {atol:.3g}"
 
 
 #: Accepted steps between two looks of the :class:`_Watch` (progress line, stall and budget checks).
@@ -309,9 +377,6 @@ class _Watch:
         self.tick = ticker(f"{method}: integrating")
         self.collapsed_at = None      # the step count at the first check that saw the step size collapsed
 
-    def _tolerance(self):
-        return f"rtol = {self.rtol:.3g}, atol = {self.atol:.3g}"
-
     def check(self, t, h, nsteps, ta, tb, n_interval):
         t, h = float(t), float(h)
         self.tick(f"{nsteps} steps, t = {t:.6g} of {self.t1:g} s, h = {abs(h):.3g} s")
@@ -321,19 +386,14 @@ class _Watch:
         elif self.collapsed_at is None:
             self.collapsed_at = nsteps
         elif nsteps - self.collapsed_at >= COLLAPSE_STEPS:
-            return (f"{self.method}: no progress: the step size collapsed to h = {abs(h):.3g} s at t = {t!r} "
-                    f"(below {COLLAPSE:g} of the time span {self.span:g} s for {nsteps - self.collapsed_at} "
-                    f"steps); the tolerance ({self._tolerance()}) cannot be met there: the state may be at or "
-                    "near a singularity, or the tolerance may be too tight"), ctx
+            return collapse_message(self.method, h, t, self.span, nsteps - self.collapsed_at, self.rtol,
+                                    self.atol), ctx
         factor = next((f for after, f in reversed(BUDGETS) if n_interval >= after), None)
         if self.max_steps and factor is not None:
             done = abs(t - ta) / abs(tb - ta)
             if done * factor * self.max_steps < n_interval:
-                need = n_interval / done if done > 0 else math.inf
-                return (f"{self.method}: no progress: {n_interval} steps took the solution only from "
-                        f"t = {ta!r} to t = {t!r} (h = {abs(h):.3g} s), so reaching t = {tb!r} would take about "
-                        f"{need:.3g} steps, far over max_steps = {self.max_steps}; the tolerance "
-                        f"({self._tolerance()}) cannot be met at a reasonable cost from this state"), ctx
+                return budget_message(self.method, n_interval, ta, t, h, tb, self.max_steps, self.rtol,
+                                      self.atol), ctx
         return None
 
     def close(self):
@@ -479,9 +539,9 @@ def rkf45(
     M = np.zeros((7, 7))
     M[:6, 0] = 1.0
     M_h, S_h = M[:, 1:], S[:, 1:]
-    d2, d3, d4, d5, d6 = (M[i].dot for i in range(5))
+    stage = (None, None, *(M[i].dot for i in range(5)))  # stage[s](Z7): the input of k_s, s = 2..6
     dYE = M[5:7].dot
-    c2, c3, c4, c5, c6 = (float(c) for c in RKF45_C[1:])
+    cs = (None, None, *(float(c) for c in RKF45_C[1:]))  # cs[s]: the time fraction of stage s
     mul, absolute, fmax_reduce = np.multiply, np.abs, np.fmax.reduce
     zflat = Z.reshape(-1)  # a view: summing it is the cheap non-finite test (NaN/inf propagate)
     add_reduce = np.add.reduce
@@ -499,8 +559,8 @@ def rkf45(
     nfev = nsteps = nrej = 0
     rows = 1
     tc = t0  # time of the current f call (for error messages)
-    fail = None  # message of an integrator-side failure
-    fail_ctx = {}  # its context (IntegrationError attributes)
+    failed = None  # message of an integrator-side failure
+    failed_ctx = {}  # its context (IntegrationError attributes)
     watch = _Watch(method, t0, float(T[-1]), rtol, atol, nmax)
     watch_next = WATCH_EVERY
 
@@ -522,54 +582,28 @@ def rkf45(
                     else:
                         final = False
                     # ---- rkf45_apply ------------------------------------------------------
-                    if not exact_rounding:
-                        if hs != h_M:  # M = [1 | h S] for this step size
-                            mul(S_h, hs, out=M_h)
-                            h_M = hs
-                        tc = t_start + c2 * hs
-                        nfev += 1
-                        Z[2] = f(tc, d2(Z7))
-                        tc = t_start + c3 * hs
-                        nfev += 1
-                        Z[3] = f(tc, d3(Z7))
-                        tc = t_start + c4 * hs
-                        nfev += 1
-                        Z[4] = f(tc, d4(Z7))
-                        tc = t_start + c5 * hs
-                        nfev += 1
-                        Z[5] = f(tc, d5(Z7))
-                        tc = t_start + c6 * hs
-                        nfev += 1
-                        Z[6] = f(tc, d6(Z7))
-                        YE = dYE(Z7)
-                        y_new, err = YE[0], YE[1]
-                    else:
+                    if exact_rounding:
                         # GSL's operation order: R_s = ((b_s1 k1 + b_s2 k2) + ...), then
                         # y + h * R_s, each product and sum rounded separately.
                         yc = Z[0]
                         mul(Bc[0], Z[1], out=R)
-                        tc = t_start + c2 * hs
+                    elif hs != h_M:  # M = [1 | h S] for this step size
+                        mul(S_h, hs, out=M_h)
+                        h_M = hs
+                    for s_ in range(2, 7):  # the stages k2..k6
+                        tc = t_start + cs[s_] * hs
                         nfev += 1
-                        Z[2] = f(tc, yc + hs * R[0])
-                        R += mul(Bc[1], Z[2], out=Rt)
-                        tc = t_start + c3 * hs
-                        nfev += 1
-                        Z[3] = f(tc, yc + hs * R[1])
-                        R += mul(Bc[2], Z[3], out=Rt)
-                        tc = t_start + c4 * hs
-                        nfev += 1
-                        Z[4] = f(tc, yc + hs * R[2])
-                        R += mul(Bc[3], Z[4], out=Rt)
-                        tc = t_start + c5 * hs
-                        nfev += 1
-                        Z[5] = f(tc, yc + hs * R[3])
-                        R += mul(Bc[4], Z[5], out=Rt)
-                        tc = t_start + c6 * hs
-                        nfev += 1
-                        Z[6] = f(tc, yc + hs * R[4])
-                        R += mul(Bc[5], Z[6], out=Rt)
+                        if exact_rounding:
+                            Z[s_] = f(tc, yc + hs * R[s_ - 2])
+                            R += mul(Bc[s_ - 1], Z[s_], out=Rt)
+                        else:
+                            Z[s_] = f(tc, stage[s_](Z7))
+                    if exact_rounding:
                         y_new = yc + hs * R[5]
                         err = hs * R[6]
+                    else:
+                        YE = dYE(Z7)
+                        y_new, err = YE[0], YE[1]
                     tc = t_start + hs
                     nfev += 1
                     Z[7] = f(tc, y_new)  # dydt_out
@@ -601,10 +635,7 @@ def rkf45(
                             hs = h_new
                             continue
                         nrej += 1  # rejected, and cannot be retried
-                        fail = (
-                            f"{method}: step size underflow at t = {t_start!r}: the error tolerance "
-                            f"cannot be met (h = {h_new!r}; GSL evolve returns GSL_FAILURE)"
-                        )
+                        failed = underflow_message(method, t_start, h_new)
                         break
                     elif rmax < 0.5:
                         r = 0.9 / rmax**inv_ord1
@@ -616,7 +647,7 @@ def rkf45(
                     else:
                         h_new = hs
                     break
-                if fail is not None:
+                if failed is not None:
                     break
                 # ---- accept ---------------------------------------------------------------
                 y = y_new
@@ -628,45 +659,30 @@ def rkf45(
                     h = h_new
                 # ---- driver checks ------------------------------------------------------
                 if nmax > 0 and nint > nmax:
-                    fail = (
-                        f"{method}: exceeded max_steps = {nmax} steps between outputs "
-                        f"t = {float(T[kout - 1])!r} and t = {t1!r} (reached t = {t!r}; GSL_EMAXITER)"
-                    )
+                    failed = maxiter_message(method, nmax, float(T[kout - 1]), t1, t)
                     break
                 if nsteps >= watch_next:
                     watch_next = nsteps + WATCH_EVERY
                     stall = watch.check(t, h, nsteps, float(T[kout - 1]), t1, nint)
                     if stall is not None:
-                        fail, fail_ctx = stall
+                        failed, failed_ctx = stall
                         break
                 if abs(h) > hmax:
                     h = sign * hmax
                 if abs(h) < hmin:
-                    fail = (
-                        f"{method}: step size |h| = {abs(h)!r} fell below hmin = {hmin!r} "
-                        f"at t = {t!r} (GSL_ENOPROG)"
-                    )
+                    failed = hmin_message(method, t, h, hmin)
                     break
                 nint += 1
-            if fail is not None:
+            if failed is not None:
                 break
             Y[kout] = y
             rows = kout + 1
-    except _NonFinite as bad:
-        fail = _nonfinite_message(method, bad.t, bad.index, bad.value)
-        fail_ctx = None
-    except _ShapeError:
-        raise
-    except KeyboardInterrupt as exc:
-        _raise_failure(_interrupt_message(method, t), method, T, Y, rows, nfev, nsteps, nrej, exc, Interrupted)
-    except Exception as exc:  # noqa: BLE001 - any failure of f stops the integration
-        _raise_failure(_rhs_failure_message(method, exc, tc, t), method, T, Y, rows, nfev, nsteps, nrej, exc)
+    except BaseException as exc:  # noqa: BLE001 - any failure of f stops the integration (fail() sorts it)
+        fail(method, T, Y, rows, (nfev, nsteps, nrej), exc=exc, t_call=tc, t_last=t)
     finally:
         watch.close()
-    if fail is not None:
-        if fail_ctx is None:
-            _raise_failure(fail, method, T, Y, rows, nfev, nsteps, nrej)
-        _raise_failure(fail, method, T, Y, rows, nfev, nsteps, nrej, None, IntegrationError, **fail_ctx)
+    if failed is not None:
+        fail(method, T, Y, rows, (nfev, nsteps, nrej), message=failed, context=failed_ctx)
     return Solution(t=T, y=Y, nfev=nfev, nsteps=nsteps, nrejected=nrej, status="ok",
                     message="reached the last output time", method=method)
 
@@ -771,8 +787,8 @@ def dop853(
     rows = 1
     nsteps = nrej = 0
     t_last = t0
-    fail = None
-    fail_ctx = {}
+    failed = None
+    failed_ctx = {}
     watch = _Watch(method, t0, float(T[-1]), rtol, atol, int(max_steps) if max_steps else 0)
     try:
         if K > 1:
@@ -784,7 +800,7 @@ def dop853(
                 before = calls[0]
                 msg = solver.step()
                 if solver.status == "failed":
-                    fail = f"{method}: solver failed at t = {float(solver.t)!r}: {msg}"
+                    failed = f"{method}: solver failed at t = {float(solver.t)!r}: {msg}"
                     break
                 nsteps += 1
                 nrej += max(0, round((calls[0] - before) / stages) - 1)
@@ -792,7 +808,7 @@ def dop853(
                 if nsteps % WATCH_EVERY == 0:
                     stall = watch.check(t_new, solver.step_size or 0.0, nsteps, t0, float(T[-1]), nsteps)
                     if stall is not None:
-                        fail, fail_ctx = stall
+                        failed, failed_ctx = stall
                         rows = k
                         break
                 dense = None
@@ -807,25 +823,14 @@ def dop853(
                     rows = k
                 if solver.status == "finished":
                     break
-            if fail is None and rows < K:  # pragma: no cover - the solver ends exactly on T[-1]
-                fail = f"{method}: solver stopped at t = {float(solver.t)!r} before the last output"
-    except _NonFinite as bad:
-        fail = _nonfinite_message(method, bad.t, bad.index, bad.value)
-        fail_ctx = None
-    except _ShapeError:
-        raise
-    except KeyboardInterrupt as exc:
-        _raise_failure(_interrupt_message(method, t_last), method, T, Y, rows, calls[0], nsteps, nrej, exc,
-                       Interrupted)
-    except Exception as exc:  # noqa: BLE001
-        _raise_failure(_rhs_failure_message(method, exc, calls[1], t_last), method, T, Y, rows,
-                       calls[0], nsteps, nrej, exc)
+            if failed is None and rows < K:  # pragma: no cover - the solver ends exactly on T[-1]
+                failed = f"{method}: solver stopped at t = {float(solver.t)!r} before the last output"
+    except BaseException as exc:  # noqa: BLE001 - fail() sorts it
+        fail(method, T, Y, rows, (calls[0], nsteps, nrej), exc=exc, t_call=calls[1], t_last=t_last)
     finally:
         watch.close()
-    if fail is not None:
-        if fail_ctx is None:
-            _raise_failure(fail, method, T, Y, rows, calls[0], nsteps, nrej)
-        _raise_failure(fail, method, T, Y, rows, calls[0], nsteps, nrej, None, IntegrationError, **fail_ctx)
+    if failed is not None:
+        fail(method, T, Y, rows, (calls[0], nsteps, nrej), message=failed, context=failed_ctx)
     return Solution(t=T, y=Y, nfev=calls[0], nsteps=nsteps, nrejected=nrej, status="ok",
                     message="reached the last output time", method=method)
 
@@ -929,15 +934,8 @@ def rk4(f: RHS, t_span, y0, dt: float, t_eval=None) -> Solution:
             t = tb
             Y[kout] = y
             rows = kout + 1
-    except _NonFinite as bad:
-        _raise_failure(_nonfinite_message(method, bad.t, bad.index, bad.value), method, T, Y, rows,
-                       nfev, nsteps, 0)
-    except _ShapeError:
-        raise
-    except KeyboardInterrupt as exc:
-        _raise_failure(_interrupt_message(method, t), method, T, Y, rows, nfev, nsteps, 0, exc, Interrupted)
-    except Exception as exc:  # noqa: BLE001
-        _raise_failure(_rhs_failure_message(method, exc, tc, t), method, T, Y, rows, nfev, nsteps, 0, exc)
+    except BaseException as exc:  # noqa: BLE001 - fail() sorts it
+        fail(method, T, Y, rows, (nfev, nsteps, 0), exc=exc, t_call=tc, t_last=t)
     finally:
         tick.close()
     return Solution(t=T, y=Y, nfev=nfev, nsteps=nsteps, nrejected=0, status="ok",

@@ -13,8 +13,9 @@ from __future__ import annotations
 import numpy as np
 
 from ..codegen import driver
-from ..errors import IntegrationError, SimulationError
-from ..ode import COLLAPSE, Solution, nonfinite_message, rhs_failure_message, stop
+from ..errors import SimulationError
+from ..ode import (Solution, budget_message, collapse_message, fail, hmin_message, maxiter_message,
+                   nonfinite_message, underflow_message)
 
 METHOD = "rkf45"
 #: GSL's nmax per output interval, as :func:`pmdyn.ode.rkf45`'s default ``max_steps``
@@ -60,45 +61,35 @@ def integrate(form, y0, t_eval, *, rtol, atol, h0, max_steps=MAX_STEPS, samples=
 
 
 def _fail(form, r, T, Y, rows, counts, max_steps, rtol, atol):
+    """Raise the error of a stopped C run through :func:`pmdyn.ode.fail`, worded as the Python integrator
+    words it (the same message functions)."""
     code, status, t_last = r["code"], r["status"], r["t_last"]
+
+    def failed(message, context=None):
+        fail(METHOD, T, Y, rows, counts, message=message, context=context)
     if code == driver.NONFINITE:
-        stop(nonfinite_message(METHOD, r["t_fail"], r["index"], r["value"]), METHOD, T, Y, rows, *counts)
+        failed(nonfinite_message(METHOD, r["t_fail"], r["index"], r["value"]))
     if code > 0:                                  # the right-hand side's own code: its Python path words it
         try:
             form.rhs_unchecked(r["t_fail"], r["y_fail"])
         except Exception as exc:                  # noqa: BLE001 - the error the Python integrator would wrap
-            stop(rhs_failure_message(METHOD, exc, r["t_fail"], t_last), METHOD, T, Y, rows, *counts, exc)
-        stop(f"{METHOD}: the compiled right-hand side failed (code {code}) at t = {r['t_fail']!r} but its Python "
-             "path did not", METHOD, T, Y, rows, *counts)
+            fail(METHOD, T, Y, rows, counts, exc=exc, t_call=r["t_fail"], t_last=t_last)
+        failed(f"{METHOD}: the compiled right-hand side failed (code {code}) at t = {r['t_fail']!r} but its Python "
+               "path did not")
     if code == driver.SAMPLE_GUARD:
-        stop(f"{METHOD}: the closed form of the outputs is not valid at t = {r['t_fail']!r} (guard {r['index']})",
-             METHOD, T, Y, rows, *counts)
+        failed(f"{METHOD}: the closed form of the outputs is not valid at t = {r['t_fail']!r} (guard {r['index']})")
     if code in (driver.NO_PROGRESS_COLLAPSE, driver.NO_PROGRESS_BUDGET):      # pmdyn.ode's watch, in C
         ta, t, h = r["t_fail"], t_last, abs(r["value"])
-        span = abs(float(T[-1]) - float(T[0]))
-        tol = f"rtol = {rtol:.3g}, atol = {atol:.3g}"
+        context = dict(time=t, step=h, tolerance=(rtol, atol))
         if code == driver.NO_PROGRESS_COLLAPSE:
-            why = (f"{METHOD}: no progress: the step size collapsed to h = {h:.3g} s at t = {t!r} (below "
-                   f"{COLLAPSE:g} of the time span {span:g} s for {r['extra']} steps); the tolerance ({tol}) cannot be "
-                   "met there: the state may be at or near a singularity, or the tolerance may be too tight")
-        else:
-            tb = float(T[rows]) if rows < len(T) else float(T[-1])
-            n_int = r["index"]
-            done = abs(t - ta) / abs(tb - ta)
-            need = n_int / done if done > 0 else float("inf")
-            why = (f"{METHOD}: no progress: {n_int} steps took the solution only from t = {ta!r} to t = {t!r} "
-                   f"(h = {h:.3g} s), so reaching t = {tb!r} would take about {need:.3g} steps, far over max_steps = "
-                   f"{max_steps}; the tolerance ({tol}) cannot be met at a reasonable cost from this state")
-        stop(why, METHOD, T, Y, rows, *counts, None, IntegrationError, time=t, step=h, tolerance=(rtol, atol))
-    interval = (f"between outputs t = {float(T[rows - 1])!r} and t = {float(T[min(rows, len(T) - 1)])!r}"
-                if rows else "")
+            failed(collapse_message(METHOD, h, t, abs(float(T[-1]) - float(T[0])), r["extra"], rtol, atol), context)
+        tb = float(T[rows]) if rows < len(T) else float(T[-1])
+        failed(budget_message(METHOD, r["index"], ta, t, h, tb, max_steps, rtol, atol), context)
     if status == driver.GSL_FAILURE:
-        stop(f"{METHOD}: step size underflow at t = {t_last!r}: the error tolerance cannot be met (GSL evolve "
-             "returns GSL_FAILURE)", METHOD, T, Y, rows, *counts, None, IntegrationError, time=t_last)
+        failed(underflow_message(METHOD, t_last), dict(time=t_last))
     if status == driver.GSL_EMAXITER:
-        stop(f"{METHOD}: exceeded max_steps = {max_steps} steps {interval} (reached t = {t_last!r}; GSL_EMAXITER)",
-             METHOD, T, Y, rows, *counts, None, IntegrationError, time=t_last)
+        failed(maxiter_message(METHOD, max_steps, float(T[rows - 1]) if rows else float(T[0]),
+                               float(T[min(rows, len(T) - 1)]), t_last), dict(time=t_last))
     if status == driver.GSL_ENOPROG:
-        stop(f"{METHOD}: the step size fell below hmin at t = {t_last!r} (GSL_ENOPROG)", METHOD, T, Y, rows,
-             *counts, None, IntegrationError, time=t_last)
-    stop(f"{METHOD}: GSL's driver stopped with status {status} at t = {t_last!r}", METHOD, T, Y, rows, *counts)
+        failed(hmin_message(METHOD, t_last), dict(time=t_last))
+    failed(f"{METHOD}: GSL's driver stopped with status {status} at t = {t_last!r}")
