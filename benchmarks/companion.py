@@ -282,7 +282,7 @@ def pmdyn_call(key: str, s: dict):
     from pmdyn.formulations.six_rss import SixRSSTask
     from pmdyn.simulation import compiled
     from pmdyn.simulation.integrators import integrate
-    from pmdyn.simulation.simulate import Trajectory, _sample
+    from pmdyn.simulation.simulate import Trajectory, sample_outputs
 
     def call(coupler="companion", fast=True):
         # what simulate does for an SRSPM formulation, on the 6-RSS (simulate has no option for the companion's
@@ -301,7 +301,7 @@ def pmdyn_call(key: str, s: dict):
         sol = integrate(form.rhs, (0.0, s["t_end"]), y0, method="rkf45", t_eval=t_eval, rtol=s["epsrel"],
                         atol=s["epsabs"], h0=s["hstart"])
         seconds = time.perf_counter() - t0
-        pose, legs, energy, _ = _sample(form, sol.t, sol.y, x0, False)
+        _, pose, legs, energy, _ = sample_outputs(form, sol.t, sol.y, x0)
         return Trajectory(sol.t, pose, legs, energy, sol.y, "six-rss-task", "rkf45", "ok", sol.message, sol.nfev,
                           sol.nsteps, sol.nrejected, seconds)
     return call

@@ -17,10 +17,10 @@ import tempfile
 import time
 from pathlib import Path
 
-from .errors import InputError
+from .errors import InputError, ParameterError
 
 __all__ = ["check_output", "write_atomic", "STDOUT", "write_table", "write_provenance", "provenance_path",
-           "versions", "PROVENANCE_SUFFIX"]
+           "versions", "PROVENANCE_SUFFIX", "json_object"]
 
 #: The path that means standard output.
 STDOUT = "-"
@@ -146,3 +146,15 @@ def _jsonable(value):
     if isinstance(value, (set, frozenset, tuple)):
         return list(value)
     return repr(value)
+
+
+def json_object(text, what) -> dict:
+    """The JSON object in ``text``; raises :class:`~pmdyn.errors.ParameterError` (``what is malformed: ...``,
+    ``what must be an object, got list``) for malformed JSON or another JSON value."""
+    try:
+        doc = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ParameterError(f"{what} is malformed: {exc}") from None
+    if not isinstance(doc, dict):
+        raise ParameterError(f"{what} must be an object, got {type(doc).__name__}")
+    return doc

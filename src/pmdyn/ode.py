@@ -268,13 +268,6 @@ def _rhs_failure_message(method: str, exc: BaseException, t_call: float, t_last:
     )
 
 
-def stop(message: str, method: str, T, Y, rows: int, nfev: int, nsteps: int, nrej: int,
-         cause: BaseException | None = None, kind=SimulationError, **context):
-    """Raise ``kind`` (a :class:`~pmdyn.errors.SimulationError`) whose ``partial`` is the Solution of the first
-    ``rows`` output rows: how the integrators stop, for a compiled driver to stop the same way."""
-    _raise_failure(message, method, T, Y, rows, nfev, nsteps, nrej, cause, kind, **context)
-
-
 def fail(method: str, T, Y, rows: int, counts, *, exc: BaseException | None = None, message: str | None = None,
          context: dict | None = None, t_call: float = math.nan, t_last: float = math.nan):
     """The one failure path of every integrator (:func:`rkf45`, :func:`dop853`, :func:`rk4`) and of GSL's
@@ -302,7 +295,7 @@ def fail(method: str, T, Y, rows: int, counts, *, exc: BaseException | None = No
     _raise_failure(message, method, T, Y, rows, *counts, cause, kind, **(context or {}))
 
 
-#: The messages of the integrators' failures (:func:`stop`): a right-hand side that raised, and one that
+#: The messages of the integrators' failures (:func:`fail`): a right-hand side that raised, and one that
 #: returned a non-finite value.
 rhs_failure_message = _rhs_failure_message
 nonfinite_message = _nonfinite_message

@@ -480,12 +480,8 @@ class SRSPMParameters:
 
     @classmethod
     def _from_text(cls, text):
-        try:
-            doc = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise ParameterError(f"SRSPM parameter JSON is malformed: {exc}") from exc
-        if not isinstance(doc, dict):
-            raise ParameterError(f"SRSPM parameter JSON must be an object, got {type(doc).__name__}")
+        from ..files import json_object
+        doc = json_object(text, "SRSPM parameter JSON")
         if doc.get("format") != FORMAT_TAG:
             raise ParameterError(f"format must be {FORMAT_TAG!r}, got {doc.get('format')!r}")
         allowed = set(_FIELDS) | {"format", "units"}

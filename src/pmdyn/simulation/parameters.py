@@ -29,6 +29,7 @@ import os
 import numpy as np
 
 from ..errors import ParameterError
+from ..files import json_object
 
 __all__ = ["read_document", "load", "load_plant", "to_json", "fingerprint", "DESCRIPTIVE"]
 
@@ -49,13 +50,7 @@ def read_document(source, name="params") -> dict:
                 text = fh.read()
         except (OSError, UnicodeDecodeError) as exc:
             raise ParameterError(f"{name}: cannot read {os.fspath(source)!r}: {exc}") from None
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise ParameterError(f"{name}{where} must be a JSON object: {exc}") from None
-    if not isinstance(doc, dict):
-        raise ParameterError(f"{name}{where} must be a JSON object, got {type(doc).__name__}")
-    return doc
+    return json_object(text, f"{name}{where}: the JSON")
 
 
 def _fields(cls):
