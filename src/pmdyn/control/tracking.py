@@ -225,7 +225,7 @@ def placed(shape, centre, half, axes):
     --------
     >>> import numpy as np
     >>> ref = placed("circle", [0.05, -0.05, 0.1], [0.2, 0.2, 0.0], [0, 1])     # a planar pose (x, y, alpha)
-    >>> [round(v, 12) for v in ref(0.0)[0]]
+    >>> [round(float(v), 12) for v in ref(0.0)[0]]
     [-0.07, -0.05, 0.1]
     """
     centre, half = np.array(centre, float), np.array(half, float)
