@@ -120,9 +120,10 @@ def _common(p, model=True):
     p.add_argument("--module", action="append", default=None, metavar="NAME",
                    help="import this Python module or file first (it registers a model); repeatable")
     if model:
-        p.add_argument("--model", default="srspm",
-                       help="the mechanism, a registered model name ('pmdyn models' lists them); default srspm, "
-                       "the thesis's")
+        from .control.study import THESIS_MODEL
+        p.add_argument("--model", default=THESIS_MODEL,
+                       help="the mechanism, a registered model name ('pmdyn models' lists them); default "
+                       f"{THESIS_MODEL}, the thesis's")
 
 
 def _output(p, required=True, what="CSV"):
@@ -178,7 +179,7 @@ def parser():
     t.add_argument("--seed", type=int, default=None, help="seed of the noise generator")
     t.add_argument("--force-limit", type=_number("--force-limit", low=0.0, low_open=True), default=None,
                    help="input limit (the model's input unit); default 1.2 x the peak input of nominal computed "
-                   "torque on the model's square4 (the SRSPM's: 5583.59 N)")
+                   "torque on the model's square4 (pmdyn.control.loop.default_force_limit)")
     t.add_argument("--plant-params", default=None,
                    help="the plant's parameters: a whole set as 'pmdyn params' writes it, or its deviation from "
                    "the model as a JSON object: platform_mass_scale, payload (kg), reading, or any parameter field")
@@ -195,8 +196,8 @@ def parser():
     p = sub.add_parser("params", help="write a model's default parameters as JSON (read back by --params)")
     _common(p)
     p.add_argument("--reading", default=None,
-                   help="a reading of the parameter table, for models that have them (the SRSPM: companion, "
-                   "table-labels, steel-plate, consistent-plate)")
+                   help="a reading of the parameter table, for models whose parameter class has readings "
+                   "(its thesis(reading=...))")
     p.add_argument("--gravity", type=_number("--gravity", "m/s^2", low=0.0, low_open=True), default=None)
     _output(p, required=False, what="JSON")
     return ap

@@ -267,7 +267,7 @@ def placed(shape, centre, half, axes):
 
 def error_ode_solution(t, e0, ed0, kp=KP):
     """The critically damped error ``e(t) = (e0 + (ed0 + w e0) t) exp(-w t)``, ``w = sqrt(kp)``
-    (solution of ``e'' + 2 w e' + w^2 e = 0``); ``t`` shape (K,), ``e0, ed0`` shape (6,); returns (K, 6).
+    (solution of ``e'' + 2 w e' + w^2 e = 0``); ``t`` shape (K,), ``e0, ed0`` shape (n,); returns (K, n).
 
     Examples
     --------

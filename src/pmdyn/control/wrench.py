@@ -90,7 +90,7 @@ def conditioning(task, poses):
     for i, x in enumerate(poses):
         try:
             _, _, Jq, Jqx, _ = jacobians(task, x)
-            Jl = task.kinematics(x, np.zeros(6))[3]
+            Jl = task.kinematics(x, np.zeros(len(x)))[3]
         except Exception:          # outside the IK's domain (a leg too short, the gimbal angle): left at inf
             continue
         out["J_eta_q"][i] = np.linalg.cond(Jq)
