@@ -88,7 +88,7 @@ def test_track_any_model_and_controller(tmp_path, capsys, model, controller):
     assert data.shape == (300, 1 + 3 * n + m + 2)
     pose, desired = data[:, 1:1 + n], data[:, 1 + n:1 + 2 * n]
     assert np.array_equal(pose[0], desired[0])
-    centre = np.array(spec.home, float)
+    centre = np.zeros(n) if spec.home is None else np.array(spec.home, float)
     assert np.abs(desired - centre).max() < 0.5              # near the model's home, not the SRSPM's z = 1 m
     assert np.abs(desired[:, :2] - centre[:2]).max() > 1e-3    # and moving
     err = data[:, 1 + 2 * n + m:1 + 3 * n + m]
