@@ -165,3 +165,29 @@ def test_module_makes_a_users_model_reachable(tmp_path, capsys):
                  "ctc", "--t-end", "0.02", "--output", str(out)]) == 0
     code = main(["models", "--module", str(tmp_path / "missing.py")])
     assert code == 2 and "missing.py" in capsys.readouterr().err
+
+
+def test_a_stopped_closed_loop_exits_1_with_its_provenance(tmp_path, capsys, monkeypatch):
+    import pmdyn.control as control
+    from pmdyn.errors import SingularityError
+
+    def singular(*args, **kwargs):
+        raise SingularityError("computed torque at t = 0.1 s: the actuator Jacobian dtheta/dx is singular")
+
+    monkeypatch.setattr(control, "run_loop", singular)
+    out = tmp_path / "run.csv"
+    code = main(["track", "--model", "3rpr", "--reference", "circle", "--controller", "ctc", "--force-limit", "100",
+                 "--output", str(out)])
+    assert code == 1 and "closed loop stopped" in capsys.readouterr().err
+    record = json.loads((tmp_path / "run.csv.json").read_text())
+    assert record["status"] == "stopped" and "singular" in record["stop_reason"] and not out.exists()
+
+
+def test_dash_output_writes_the_provenance_only_where_asked(tmp_path, capsys):
+    args = ["simulate", "--model", "3rpr", "--x0", "0.05", "-0.05", "0.1", "--t-end", "0.02", "--samples", "2",
+            "--output", "-"]
+    assert main(args) == 0
+    assert capsys.readouterr().out.splitlines()[0] == "t,x,y,alpha,rho_1,rho_2,rho_3,energy"
+    assert main(args + ["--provenance", str(tmp_path / "run.json")]) == 0
+    record = json.loads((tmp_path / "run.json").read_text())
+    assert record["status"] == "ok" and record["rows"] == 3 and record["command"][-1] == str(tmp_path / "run.json")

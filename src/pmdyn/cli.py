@@ -34,7 +34,8 @@ import time
 import warnings
 from pathlib import Path
 
-from .errors import InputError, Interrupted, PmdynError, PmdynWarning, SimulationError
+from .errors import (InputError, Interrupted, KinematicsError, PmdynError, PmdynWarning, SimulationError,
+                     SingularityError)
 from .files import STDOUT, check_output, provenance_path, write_atomic, write_provenance, write_table
 
 EXIT_OK, EXIT_STOPPED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -327,25 +328,39 @@ def _track(args, argv):
     ref = reference(args.reference, model)
     limit = args.force_limit if args.force_limit is not None else default_force_limit(model)
     ctl = controller(args.controller, model, ref, limit)
-    start = time.perf_counter()
-    res = run_loop(ctl, plant=plant, rate=args.rate, delay=args.delay_samples, noise=args.noise, seed=args.seed,
-                   force_limit=limit, t_end=args.t_end)
-    wall = time.perf_counter() - start
     header = track_columns(spec)
-    rows = np.column_stack([res.t, res.pose, res.desired, res.forces, res.errors, res.error, res.solve_s])
-    s = summary(res, settle=min(0.2, res.t[-1] / 2))
-    u = units(spec)
+    settings = {"reference": args.reference, "controller": args.controller, "rate": args.rate,
+                "delay_samples": args.delay_samples, "noise": args.noise, "seed": args.seed, "force_limit": limit,
+                "t_end": args.t_end}
     record = {"kind": "closed-loop tracking", "command": _command(argv), "model": spec.name,
               "parameters": {"class": type(params).__name__, "sha256": fingerprint(spec, params)},
               "plant_parameters": None if plant is None else {"sha256": fingerprint(spec, plant.params)},
-              "settings": {"reference": args.reference, "controller": args.controller, "rate": args.rate,
-                           "delay_samples": args.delay_samples, "noise": args.noise, "seed": args.seed,
-                           "force_limit": limit, "t_end": float(res.t[-1] + 1.0 / args.rate)},
-              "status": "ok", "stop_reason": None, "rows": len(res.t),
-              "timings": {"wall_s": wall, "loop_s": res.wall_time, "step_median_s": s["solve_median"],
-                          "step_p99_s": s["solve_p99"]},
-              "summary": s, "columns": header,
-              "units": {"task": dict(zip(spec.task_columns, u["task"])), "inputs": spec.input_unit}}
+              "settings": settings, "columns": header}
+    start = time.perf_counter()
+    try:
+        res = run_loop(ctl, plant=plant, rate=args.rate, delay=args.delay_samples, noise=args.noise, seed=args.seed,
+                       force_limit=limit, t_end=args.t_end)
+    except (KeyboardInterrupt, SimulationError, SingularityError, KinematicsError) as exc:
+        if isinstance(exc, InputError):
+            raise
+        # the loop keeps no rows of a stopped run: the provenance says why, no CSV is written
+        status = "interrupted" if isinstance(exc, KeyboardInterrupt) else "stopped"
+        record.update(status=status, stop_reason=" ".join(str(exc).split()) or type(exc).__name__, rows=0,
+                      timings={"wall_s": time.perf_counter() - start})
+        target = args.provenance or (None if args.output == STDOUT else provenance_path(args.output))
+        if target is not None:
+            write_provenance(target, record)
+        _say(f"closed loop {status}: {exc}" + ("" if target is None else f" (provenance: {target}; no CSV)"))
+        return EXIT_INTERRUPTED if status == "interrupted" else EXIT_STOPPED
+    wall = time.perf_counter() - start
+    rows = np.column_stack([res.t, res.pose, res.desired, res.forces, res.errors, res.error, res.solve_s])
+    s = summary(res, settle=min(0.2, res.t[-1] / 2))
+    u = units(spec)
+    settings["t_end"] = float(res.t[-1] + 1.0 / args.rate)
+    record.update(status="ok", stop_reason=None, rows=len(res.t),
+                  timings={"wall_s": wall, "loop_s": res.wall_time, "step_median_s": s["solve_median"],
+                           "step_p99_s": s["solve_p99"]},
+                  summary=s, units={"task": dict(zip(spec.task_columns, u["task"])), "inputs": spec.input_unit})
     _write(args, lambda fh: write_table(fh, header, rows), record)
     extra = f", max limit violation {max(ctl.violations):.1e} (relative)" if hasattr(ctl, "violations") else ""
     per = ", ".join(f"{c} {np.abs(res.errors[res.after(min(0.2, res.t[-1] / 2)), i]).max():.3g}"
