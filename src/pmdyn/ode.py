@@ -718,12 +718,9 @@ def dop853(
 
     Parameters
     ----------
-    f : callable
-        ``f(t, y) -> ydot`` (``t`` in s, arrays of shape ``(n,)``).
-    t_span : (float, float)
-        Initial and final time (s).
-    y0 : array_like, shape (n,)
-        Initial state.
+    f, t_span, y0
+        The right-hand side ``f(t, y) -> ydot``, the initial and final time (s) and the initial state, as
+        :func:`rkf45` takes them.
     t_eval : array_like, optional
         Output times (s); default and initial-row convention as :func:`rkf45`.
     rtol, atol : float
@@ -842,12 +839,9 @@ def rk4(f: RHS, t_span, y0, dt: float, t_eval=None) -> Solution:
 
     Parameters
     ----------
-    f : callable
-        ``f(t, y) -> ydot`` (``t`` in s, arrays of shape ``(n,)``).
-    t_span : (float, float)
-        Initial and final time (s).
-    y0 : array_like, shape (n,)
-        Initial state.
+    f, t_span, y0
+        The right-hand side ``f(t, y) -> ydot``, the initial and final time (s) and the initial state, as
+        :func:`rkf45` takes them.
     dt : float
         Step size (s, > 0; the sign follows the direction of integration).
     t_eval : array_like, optional
