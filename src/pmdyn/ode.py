@@ -697,18 +697,9 @@ def _stage_nonfinite(Z: np.ndarray, t: float, h: float):
 # --------------------------------------------------------------------------------------
 # DOP853 (scipy)
 # --------------------------------------------------------------------------------------
-def dop853(
-    f: RHS,
-    t_span,
-    y0,
-    t_eval=None,
-    *,
-    rtol: float = 1e-12,
-    atol: float = 1e-12,
-    first_step: float | None = None,
-    max_step: float = math.inf,
-    max_steps: int | None = 10**6,
-) -> Solution:
+def dop853(f: RHS, t_span, y0, t_eval=None, *, rtol: float = 1e-12, atol: float = 1e-12,
+           first_step: float | None = None, max_step: float = math.inf,
+           max_steps: int | None = 10**6) -> Solution:
     """High-accuracy integration with scipy's Dormand–Prince 8(5,3) (``method="DOP853"``).
 
     Uses :class:`scipy.integrate.DOP853` step by step (the same solver and dense output
