@@ -177,7 +177,7 @@ def parser():
                    help="measurement delay (samples), default 0")
     t.add_argument("--noise", type=_number("--noise", low=0.0), default=0.0,
                    help="std. dev. of the measurement noise on the actuated coordinates (their unit)")
-    t.add_argument("--seed", type=int, default=None, help="seed of the noise generator")
+    t.add_argument("--seed", type=_count("--seed", 0), default=None, help="seed of the noise generator")
     t.add_argument("--force-limit", type=_number("--force-limit", low=0.0, low_open=True), default=None,
                    help="input limit (the model's input unit); default 1.2 x the peak input of nominal computed "
                    "torque on the model's square4 (pmdyn.control.loop.default_force_limit)")
