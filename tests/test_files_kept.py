@@ -69,3 +69,12 @@ def test_units_and_workspaces_come_from_the_description():
     assert centre.tolist() == list(task.spec.home) and (half[:3] > 0.05).all() and (half[3:] == 0).all()
     for sign in (1, -1):                            # the box's corners are valid poses of the 6-RSS
         task.kinematics(centre + sign * half, np.zeros(6))
+
+
+def test_a_case_of_another_model_runs_in_its_own_workspace_and_units():
+    from pmdyn.control.study import perturbed_cases, run_case
+    case = perturbed_cases(1, model="3rpr", t_end=0.1)[0]
+    assert case["model"] == "3rpr" and case["force_limit"] < 1000.0       # its own limit (N), not the SRSPM's
+    row = run_case({**case, "arrays": True})
+    assert row["desired"].shape == (100, 3) and row["max_error"] < 5e-3
+    assert "model" not in perturbed_cases(1)[0]                          # the thesis's cases are as they were

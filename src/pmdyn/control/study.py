@@ -98,6 +98,15 @@ def _model(params_key=None, model=THESIS_MODEL):
     return _MODELS[key]
 
 
+def _limit(model, task):
+    """The default input limit of a case: the thesis's :data:`FORCE_LIMIT` for its model, else the same rule
+    computed for the model (:func:`~pmdyn.control.loop.default_force_limit`)."""
+    if model == THESIS_MODEL:
+        return FORCE_LIMIT
+    from .loop import default_force_limit
+    return default_force_limit(task)
+
+
 def run_case(case, arrays=False):
     """Run one case (see the module docstring); returns the summary dict with the case's fields (and ``t``,
     ``pose``, ``desired``, ``forces``, ``demand``, ``error`` arrays with ``arrays=True`` or a true ``arrays``
@@ -107,7 +116,7 @@ def run_case(case, arrays=False):
     model = case.get("model", THESIS_MODEL)
     task = _model(None, model)
     ref = reference(case.get("reference", "circle"), task)
-    limit = case.get("force_limit", FORCE_LIMIT)
+    limit = case.get("force_limit", _limit(model, task))
     ctl = controller(case.get("controller", "ctc"), task, ref, limit)
     plant = case.get("plant")
     res = run_loop(ctl, plant=None if plant is None else _model(plant, model), rate=case.get("rate", 1000.0),
@@ -127,14 +136,17 @@ def run_case(case, arrays=False):
 
 
 def perturbed_cases(n, seed=0, reference="circle", controller="osc", t_end=None, mass_spread=0.2, payload=(0, 5),
-                    noise=1e-5, delay=1):
-    """``n`` robustness cases: platform mass scale uniform in ``1 +- mass_spread``, a payload uniform in
-    ``payload`` (kg), the noise seeded per case; the numbers drawn from ``numpy.random.default_rng(seed)``."""
+                    noise=1e-5, delay=1, model=THESIS_MODEL):
+    """``n`` robustness cases of ``model``: platform mass scale uniform in ``1 +- mass_spread``, a payload uniform
+    in ``payload`` (kg), the noise (in the actuated coordinates' unit) seeded per case; the numbers drawn from
+    ``numpy.random.default_rng(seed)``; the input limit that of :func:`run_case`'s default."""
     rng = np.random.default_rng(seed)
+    limit = _limit(model, None if model == THESIS_MODEL else _model(None, model))
     cases = []
     for i in range(int(n)):
-        cases.append({"reference": reference, "controller": controller, "t_end": t_end, "delay": delay,
-                      "noise": noise, "seed": int(rng.integers(2 ** 31)), "force_limit": FORCE_LIMIT,
+        cases.append({**({} if model == THESIS_MODEL else {"model": model}),
+                      "reference": reference, "controller": controller, "t_end": t_end, "delay": delay,
+                      "noise": noise, "seed": int(rng.integers(2 ** 31)), "force_limit": limit,
                       "plant": {"platform_mass_scale": float(rng.uniform(1 - mass_spread, 1 + mass_spread)),
                                 "payload": float(rng.uniform(*payload))}})
     return cases
