@@ -116,7 +116,7 @@ def run_case(case, arrays=False):
     model = case.get("model", THESIS_MODEL)
     task = _model(None, model)
     ref = reference(case.get("reference", "circle"), task)
-    limit = case.get("force_limit", _limit(model, task))
+    limit = case["force_limit"] if "force_limit" in case else _limit(model, task)
     ctl = controller(case.get("controller", "ctc"), task, ref, limit)
     plant = case.get("plant")
     res = run_loop(ctl, plant=None if plant is None else _model(plant, model), rate=case.get("rate", 1000.0),
