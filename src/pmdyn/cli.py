@@ -180,7 +180,7 @@ def parser():
     t.add_argument("--seed", type=_count("--seed", 0), default=None, help="seed of the noise generator")
     t.add_argument("--force-limit", type=_number("--force-limit", low=0.0, low_open=True), default=None,
                    help="input limit (the model's input unit); default 1.2 x the peak input of nominal computed "
-                   "torque on the model's square4 (pmdyn.control.loop.default_force_limit)")
+                   "torque on the model's square4 (pmdyn.control.study.default_limit)")
     t.add_argument("--plant-params", default=None,
                    help="the plant's parameters: a whole set as 'pmdyn params' writes it, or its deviation from "
                    "the model as a JSON object: platform_mass_scale, payload (kg), reading, or any parameter field")
@@ -312,8 +312,7 @@ def _track(args, argv):
     import numpy as np
 
     from .control import run_loop, summary
-    from .control.loop import default_force_limit
-    from .control.study import controller, reference
+    from .control.study import controller, default_limit, reference
     from .control.workspace import units
     from .simulation.parameters import fingerprint, load_plant
     from .simulation.simulate import make_formulation
@@ -326,7 +325,7 @@ def _track(args, argv):
     if args.plant_params:
         plant = make_formulation("ecs-task", load_plant(spec, args.plant_params, params), model=spec)
     ref = reference(args.reference, model)
-    limit = args.force_limit if args.force_limit is not None else default_force_limit(model)
+    limit = args.force_limit if args.force_limit is not None else default_limit(spec.name, model)
     ctl = controller(args.controller, model, ref, limit)
     header = track_columns(spec)
     settings = {"reference": args.reference, "controller": args.controller, "rate": args.rate,

@@ -30,7 +30,7 @@ import numpy as np
 from .loop import FORCE_LIMIT, run_loop, summary
 
 __all__ = ["CONDITIONS", "run_case", "sweep", "perturbed_cases", "REFERENCES", "CONTROLLERS", "reference",
-           "controller", "THESIS_MODEL"]
+           "controller", "THESIS_MODEL", "default_limit"]
 
 REFERENCES = ("circle", "lissajous", "square4", "square2")
 CONTROLLERS = ("ctc", "osc", "mpc")
@@ -98,7 +98,7 @@ def _model(params_key=None, model=THESIS_MODEL):
     return _MODELS[key]
 
 
-def _limit(model, task):
+def default_limit(model, task):
     """The default input limit of a case: the thesis's :data:`FORCE_LIMIT` for its model, else the same rule
     computed for the model (:func:`~pmdyn.control.loop.default_force_limit`)."""
     if model == THESIS_MODEL:
@@ -116,7 +116,7 @@ def run_case(case, arrays=False):
     model = case.get("model", THESIS_MODEL)
     task = _model(None, model)
     ref = reference(case.get("reference", "circle"), task)
-    limit = case["force_limit"] if "force_limit" in case else _limit(model, task)
+    limit = case["force_limit"] if "force_limit" in case else default_limit(model, task)
     ctl = controller(case.get("controller", "ctc"), task, ref, limit)
     plant = case.get("plant")
     res = run_loop(ctl, plant=None if plant is None else _model(plant, model), rate=case.get("rate", 1000.0),
@@ -141,7 +141,7 @@ def perturbed_cases(n, seed=0, reference="circle", controller="osc", t_end=None,
     in ``payload`` (kg), the noise (in the actuated coordinates' unit) seeded per case; the numbers drawn from
     ``numpy.random.default_rng(seed)``; the input limit that of :func:`run_case`'s default."""
     rng = np.random.default_rng(seed)
-    limit = _limit(model, None if model == THESIS_MODEL else _model(None, model))
+    limit = default_limit(model, None if model == THESIS_MODEL else _model(None, model))
     cases = []
     for i in range(int(n)):
         cases.append({**({} if model == THESIS_MODEL else {"model": model}),
