@@ -406,8 +406,8 @@ def _params(args, argv):
         accepts = inspect.signature(thesis).parameters if thesis is not None else {}
         options = {k: v for k, v in (("reading", args.reading), ("gravity", args.gravity)) if v is not None}
         if not set(options) <= set(accepts):
-            raise InputError(f"model {spec.name!r}: its parameters take no {' or '.join(sorted(set(options) - set(accepts)))} "
-                             "option", argument="--reading")
+            other = " or ".join(sorted(set(options) - set(accepts)))
+            raise InputError(f"model {spec.name!r}: its parameters take no {other} option", argument="--reading")
         params = thesis(**options)
     else:
         params = spec.default_parameters()

@@ -305,8 +305,8 @@ def collapse_message(method, h, t, span, steps, rtol, atol) -> str:
     """A step size that stayed collapsed (:data:`COLLAPSE`) for ``steps`` steps (the :class:`_Watch`, in
     Python or C)."""
     return (f"{method}: no progress: the step size collapsed to h = {abs(h):.3g} s at t = {t!r} (below "
-            f"{COLLAPSE:g} of the time span {span:g} s for {steps} steps); the tolerance ({_tolerance_text(rtol, atol)}) "
-            "cannot be met there: the state may be at or near a singularity, or the tolerance may be too tight")
+            f"{COLLAPSE:g} of the time span {span:g} s for {steps} steps); the tolerance "
+            f"({_tolerance_text(rtol, atol)}) cannot be met there: the state may be at or near a singularity, or the tolerance may be too tight")
 
 
 def budget_message(method, n, ta, t, h, tb, max_steps, rtol, atol) -> str:
@@ -315,7 +315,8 @@ def budget_message(method, n, ta, t, h, tb, max_steps, rtol, atol) -> str:
     need = n / done if done > 0 else math.inf
     return (f"{method}: no progress: {n} steps took the solution only from t = {ta!r} to t = {t!r} "
             f"(h = {abs(h):.3g} s), so reaching t = {tb!r} would take about {need:.3g} steps, far over max_steps = "
-            f"{max_steps}; the tolerance ({_tolerance_text(rtol, atol)}) cannot be met at a reasonable cost from this state")
+            f"{max_steps}; the tolerance ({_tolerance_text(rtol, atol)}) cannot be met at a reasonable cost from "
+            "this state")
 
 
 def underflow_message(method, t, h=None) -> str:

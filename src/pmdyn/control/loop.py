@@ -8,7 +8,8 @@ closes the loop the way a controller board does:
 * an optional **measurement delay** of ``delay`` samples (the controller at ``t_k`` sees the measurement of
   ``t_{k-delay}``; before that, the first one);
 * **Gaussian noise** of standard deviation ``noise`` (in the actuated coordinates' unit: m for leg lengths, rad
-  for crank angles) on the measured actuated coordinates; the controller recovers the pose from them by Newton's forward kinematics on its model, warm-started
+  for crank angles) on the measured actuated coordinates; the controller recovers the pose from them by
+  Newton's forward kinematics on its model, warm-started
   at its previous estimate, and the pose rate from the actuated rates (exact: a tachometer) through ``J^-1``;
 * **input saturation** at ``force_limit`` (each input, symmetric, in the model's input unit: N or N m): the
   plant receives ``clip(u, -F, F)``;

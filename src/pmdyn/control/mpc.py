@@ -2,8 +2,9 @@
 
 The problem solved at every control step (time t, measured state (x, xd)), a condensed linear MPC:
 
-* **Prediction model.** The task accelerations ``v_i`` (vectors of the task dimension n) are the decision variables, each held over one
-  prediction interval ``delta`` (default 5 ms) of a horizon of ``N`` intervals (default 10: 50 ms). The pose is
+* **Prediction model.** The task accelerations ``v_i`` (vectors of the task dimension n) are the decision
+  variables, each held over one prediction interval ``delta`` (default 5 ms) of a horizon of ``N`` intervals
+  (default 10: 50 ms). The pose is
   then an exact double integrator, ``x_{i+1} = x_i + delta xd_i + delta^2/2 v_i``, ``xd_{i+1} = xd_i + delta v_i``:
   the nonlinearity of the mechanism sits entirely in the inputs that produce ``v``.
 * **Inputs.** The ECS->task model gives the inputs affinely in the acceleration, ``u = G v + g`` with
@@ -16,8 +17,8 @@ The problem solved at every control step (time t, measured state (x, xd)), a con
   infinite-horizon LQR whose continuous-time gains are the computed-torque ``Kp, Kv`` ("same gains"). The
   reference is previewed over the horizon (``t_i = t + i delta``), so the corners of a square are seen coming.
 
-The QP (n N variables, m N constraints for m inputs) is solved by OSQP, warm-started from the previous step; its Hessian is
-constant, the constraint matrix (``kron(I_N, G)``), the linear term and the bounds are updated per step.
+The QP (n N variables, m N constraints for m inputs) is solved by OSQP, warm-started from the previous step;
+its Hessian is constant, the constraint matrix (``kron(I_N, G)``), the linear term and the bounds are updated per step.
 
 Example
 -------

@@ -216,10 +216,10 @@ SHAPES = ("circle", "lissajous", "square4", "square2")
 
 
 def placed(shape, centre, half, axes):
-    """The reference ``shape`` (:data:`~pmdyn.control.tracking.SHAPES`) in a box of task coordinates: ``centre`` (n,) and half-widths
-    ``half`` (n,), moving the task coordinates ``axes`` (indices of lengths, in m: the first two for a plane
-    curve, a third for the Lissajous curve's height); the other coordinates stay at the centre. Returns a
-    :class:`ReferenceTrajectory` of the task dimension n.
+    """The reference ``shape`` (:data:`~pmdyn.control.tracking.SHAPES`) in a box of task coordinates:
+    ``centre`` (n,) and half-widths ``half`` (n,), moving the task coordinates ``axes`` (indices of lengths, in
+    m: the first two for a plane curve, a third for the Lissajous curve's height); the other coordinates stay
+    at the centre. Returns a :class:`ReferenceTrajectory` of the task dimension n.
 
     Examples
     --------
