@@ -32,9 +32,7 @@ True
 from __future__ import annotations
 
 import ctypes
-import hashlib
 import importlib
-import json
 import weakref
 from dataclasses import dataclass, field
 from typing import Callable
@@ -43,6 +41,7 @@ import numpy as np
 import sympy as sp
 
 from .. import validation as check
+from ..codegen import keys
 from ..codegen.driver import actuated, sample_kernel, tracked
 from ..codegen.kernel import generate
 from ..codegen.model import Model
@@ -50,15 +49,11 @@ from ..codegen.reduced import BLOCK_SINGULAR, FORCE_MAP_SINGULAR, GUARD, NOT_SPD
 from ..description.mechanism import Mechanism
 from ..errors import KinematicsError, ParameterError, SingularityError
 from ..kinematics.tracking import newton
-from ..symbolic.inverse import INVERSE_VERSION, inverse_dynamics_system, jets
+from ..symbolic.inverse import inverse_dynamics_system, jets
 from .constrained import COND_LIMIT, Formulation, Projection, consistency, solve_spd
 
 __all__ = ["Specification", "register", "specification", "models", "extended_model", "task_inverse_system",
            "task_kernel", "TaskSpace", "ActuatorSpace", "ActuatorKinematics", "FORMULATIONS"]
-
-#: part of the cache key of the generated actuator kinematics: bump when its output changes
-KINEMATICS_VERSION = "pmdyn-actuator-kinematics-2"
-
 
 def _no_limits():
     return ()
@@ -265,7 +260,7 @@ def models() -> dict:
     return dict(sorted(_REGISTRY.items()))
 
 
-_MODELS = {}
+_MODELS = {}      # (the description's fingerprint, backend) -> its Model
 
 
 def extended_model(spec, backend=None, **options) -> Model:
@@ -279,9 +274,15 @@ def extended_model(spec, backend=None, **options) -> Model:
     (9, 6)
     """
     spec = specification(spec)
-    key = (spec.name, backend or "default", tuple(sorted(options.items())))
+    built = []
+
+    def fingerprint():
+        built.append(spec.mechanism(**options))
+        return built[0].fingerprint()
+    # the description's content, not the model's name (fingerprinted once per builder and options)
+    key = (keys.once_per_callable(spec.mechanism, sorted(options.items()), fingerprint), backend or "default")
     if key not in _MODELS:
-        _MODELS[key] = Model(spec.mechanism(**options), backend=backend)
+        _MODELS[key] = Model(built[0] if built else spec.mechanism(**options), backend=backend)
     return _MODELS[key]
 
 
@@ -310,7 +311,7 @@ def task_inverse_system(model: Model, projection: Projection, inverse_kinematics
     return prologue, H, r, dets, tau, [speeds[i] for i in indep], [qdd[i] for i in indep]
 
 
-_REDUCED = {}
+_REDUCED = {}      # content key of the inputs (keys.key) -> the loaded ReducedKernel (or None)
 
 
 def task_kernel(model: Model, projection: Projection, inverse_kinematics, limits=(), cond_limit=COND_LIMIT):
@@ -318,37 +319,42 @@ def task_kernel(model: Model, projection: Projection, inverse_kinematics, limits
     (:mod:`pmdyn.codegen.reduced`): the symbolic closed-form IK, the model's constraint Jacobian and dynamics
     and the per-leg block reduction in one C function, with the inverse dynamics of
     :func:`task_inverse_system`. ``limits``: the run-time symbols of the IK's guards. None without a C backend.
-    Each call returns its own buffers (parameters, inputs) on the one loaded library."""
+    Each call returns its own buffers (parameters, inputs) on the one loaded library, which is kept per process
+    under its content key (every IK value and guard, the projection, the limits, ``cond_limit``, the model:
+    :func:`pmdyn.codegen.reduced.generate_reduced`)."""
     limits = tuple(limits)
-    key = (model.key, model.kernel.kind, cond_limit)
-    if key not in _REDUCED:
-        mech = model.mechanism
-        values, guards = inverse_kinematics()
-        index = {c: i for i, c in enumerate(mech.coordinates)}
-        mapping = [(index[c], e) for c, e in values.items()]
-        solver = projection.solver
-        indep = list(map(int, projection.indep))
-        if not solver.batched:
-            raise ValueError(f"{mech.name}: the compiled path needs equal square blocks of J_y (one per leg)")
+    solver = projection.solver
+    content = keys.key("task-kernel", [model.key, model.kernel.kind, keys.ik_fingerprint(inverse_kinematics),
+                                       list(map(int, projection.indep)), list(map(int, projection.dep)),
+                                       solver.block_rows.tolist() if solver.batched else None, list(limits),
+                                       float(cond_limit)])
+    if content in _REDUCED:
+        kern = _REDUCED[content]
+        return None if kern is None else ReducedKernel(kern.entry, kern.meta)
+    mech = model.mechanism
+    values, guards = inverse_kinematics()
+    index = {c: i for i, c in enumerate(mech.coordinates)}
+    mapping = [(index[c], e) for c, e in values.items()]
+    solver = projection.solver
+    indep = list(map(int, projection.indep))
+    if not solver.batched:
+        raise ValueError(f"{mech.name}: the compiled path needs equal square blocks of J_y (one per leg)")
 
-        def inverse():
-            prologue, H, r, dets, _, xd, xdd = task_inverse_system(model, projection, inverse_kinematics)
-            return prologue, H, r, dets, xd, xdd
+    def inverse():
+        prologue, H, r, dets, _, xd, xdd = task_inverse_system(model, projection, inverse_kinematics)
+        return prologue, H, r, dets, xd, xdd
 
-        _REDUCED[key] = generate_reduced(
-            f"{mech.name}-task-rhs", model.key, mapping, [(f"leg {i} {why}", e) for i, why, e in guards],
-            [mech.coordinates[i] for i in indep], mech.parameters, limits, q_symbols=mech.coordinates,
-            qd_symbols=mech.speeds(), u_symbols=mech.inputs, jacobian=lambda: model.dynamics.J,
-            dynamics=model.dynamics_outputs, n=mech.n, indep=indep, backend=model.kernel.kind,
-            block_rows=solver.block_rows, block_cols=projection.dep[solver.block_cols], inverse=inverse,
-            inverse_version=INVERSE_VERSION, cond_limit=cond_limit)
-    kern = _REDUCED[key]
-    return None if kern is None else ReducedKernel(kern.entry, kern.meta)
+    kern = _REDUCED[content] = generate_reduced(
+        f"{mech.name}-task-rhs", model.key, mapping, [(f"leg {i} {why}", e) for i, why, e in guards],
+        [mech.coordinates[i] for i in indep], mech.parameters, limits, q_symbols=mech.coordinates,
+        qd_symbols=mech.speeds(), u_symbols=mech.inputs, jacobian=lambda: model.dynamics.J,
+        dynamics=model.dynamics_outputs, n=mech.n, indep=indep, backend=model.kernel.kind,
+        block_rows=solver.block_rows, block_cols=projection.dep[solver.block_cols], inverse=inverse,
+        inverse_key=keys.sources(__name__, "pmdyn.symbolic.inverse"), cond_limit=cond_limit)
+    return kern
 
 
-#: part of the cache key of the generated per-output samples of the C driver: bump when their outputs change
-SAMPLE_VERSION = "pmdyn-task-sample-2"
-_SAMPLERS = {}
+_SAMPLERS = {}     # content key of the sampler (keys.key) -> its Sampler
 
 
 def closed_form_rates(values, x, xd, prefix="_cfr"):
@@ -376,11 +382,11 @@ def task_sampler(model: Model, projection: Projection, inverse_kinematics, task_
     coordinate and its rate at (x, xdot) from the closed-form IK (:func:`closed_form_rates`), then the model's
     energy kernel; the task and actuated coordinates are picked from q. None without a C backend."""
     limits = tuple(limits)
-    key = (model.key, model.kernel.kind, tuple(map(int, projection.indep)), tuple(map(int, task_index)),
-           tuple(map(int, actuated_index)), limits)
+    indep, task_index, actuated_index = (list(map(int, a)) for a in (projection.indep, task_index, actuated_index))
+    content = keys.key("task-sample", [model.key, keys.ik_fingerprint(inverse_kinematics), indep, task_index,
+                                       actuated_index, list(limits)], generators=(__name__, "pmdyn.codegen.driver"))
+    key = (content, model.kernel.kind)
     if key not in _SAMPLERS:
-        indep = list(key[2])
-        layout = json.dumps([SAMPLE_VERSION, indep, list(key[3]), list(key[4]), [str(s) for s in limits]])
         mech = model.mechanism
         q, qd = list(mech.coordinates), list(mech.speeds())
         x, xd = [q[i] for i in indep], [qd[i] for i in indep]
@@ -395,8 +401,9 @@ def task_sampler(model: Model, projection: Projection, inverse_kinematics, task_
                     ("guard", sp.Matrix([e for _, _, e in guards]), False)]
 
         _SAMPLERS[key] = sample_kernel(
-            hashlib.sha256(f"{model.key}|{layout}".encode()).hexdigest(), f"{mech.name}-task-sample", x, xd,
-            mech.parameters, limits, outputs, lambda: memo["defs"], model.energy_kernel, mech.n, key[3], key[4],
+            content, f"{mech.name}-task-sample", x, xd,
+            mech.parameters, limits, outputs, lambda: memo["defs"], model.energy_kernel, mech.n, task_index,
+            actuated_index,
             backend=model.kernel.kind)
     return _SAMPLERS[key]
 
@@ -468,7 +475,11 @@ class ActuatorKinematics:
             full = sp.Matrix([values.get(c, c) for c in q])
             return [("q", full, False), ("guards", sp.Matrix([e for _, _, e in guards]), False)]
 
-        key = hashlib.sha256(f"{KINEMATICS_VERSION}|{self.model.key}|{spec.task}|{spec.actuated}".encode()).hexdigest()
+        #: the content key of the generated kinematics (:mod:`pmdyn.codegen.keys`): the model, the closed-form IK's
+        #: values and guards, the task and actuated coordinates, the limit symbols, the generating source
+        self.key = key = keys.key("actuator-kinematics", [
+            self.model.key, keys.ik_fingerprint(spec.inverse_kinematics), list(map(int, self.task_index)),
+            list(map(int, self.actuated_index)), list(lim)], generators=(__name__, "pmdyn.symbolic.inverse"))
         kind = self.model.kernel.kind
         inputs = [("x", x), ("xd", xd), ("xdd", xdd), ("lim", lim), ("p", mech.parameters)]
         self._kin = generate(key, f"{mech.name}-actuator-kinematics", inputs, lambda: derivation()["outputs"], kind,
@@ -477,7 +488,7 @@ class ActuatorKinematics:
 
         def part(names):
             # the same derivation with some outputs only: the definitions they do not use are dropped
-            return generate(hashlib.sha256(f"{key}|{'|'.join(names)}".encode()).hexdigest(),
+            return generate(keys.fingerprint(key, list(names)),
                             f"{mech.name}-actuator-kinematics-{'-'.join(names)}", inputs,
                             lambda: [o for o in derivation()["outputs"] if o[0] in names], kind,
                             prologue=lambda: derivation()["prologue"])
@@ -517,12 +528,19 @@ class ActuatorKinematics:
 
     def _check(self, g, x):
         if not (g > 0).all():
-            k = int(np.argmax(~(g > 0)))
-            leg, why = self._guard_labels()[k]
-            if self.spec.configuration is not None:
-                self.spec.configuration(self.params, np.asarray(x, float))   # the mechanism's own wording
-            raise KinematicsError(f"{self.spec.name}: closed-form inverse kinematics fails at leg {leg} ({why}) "
-                                  f"at x = {np.array2string(np.asarray(x, float), precision=6)}")
+            raise self.guard_error(int(np.argmax(~(g > 0))), x)
+
+    def guard_error(self, k, x, t=None):
+        """The :func:`workspace_error` of guard ``k`` of the closed-form IK failing at x (and time t), with the
+        mechanism's own words where its numeric IK (``Specification.configuration``) refuses x too."""
+        leg, why = self._guard_labels()[k]
+        detail = ""
+        if self.spec.configuration is not None:
+            try:
+                self.spec.configuration(self.params, np.asarray(x, float))
+            except KinematicsError as exc:
+                detail = str(exc)
+        return workspace_error(self.spec, leg, why, x, t, detail)
 
     def __call__(self, x, xdot, xddot=None):
         flat = self._kin(x, xdot, self._zero if xddot is None else xddot, self.lim, self.p)
@@ -539,6 +557,32 @@ class ActuatorKinematics:
         q, g = (blk.dense(flat) for blk in self._cb)
         self._check(g[:, 0], x)
         return q[:, 0]
+
+
+def workspace_error(spec, leg, why, x, t=None, detail=""):
+    """The error of a pose outside a model's workspace, worded the same on every path (the numeric IK, the
+    generated closed form, the compiled right-hand side and inverse dynamics, GSL's driver): the model, the leg and
+    the guard of the closed-form IK that fails (its label in ``Specification.inverse_kinematics``), the time
+    and the pose; ``detail``: the mechanism's own words, if it has any.
+
+    Examples
+    --------
+    >>> print(workspace_error(specification("3rpr"), 1, "length", [0.0, 0.0, 0.0]))
+    3rpr: the pose is outside the workspace: leg 1 (length) fails at x = [0. 0. 0.]
+    """
+    at = f" at t = {t:.6g} s" if t is not None else ""
+    pose = np.array2string(np.asarray(x, dtype=float), precision=6)
+    return KinematicsError(f"{spec.name}: the pose is outside the workspace: leg {leg} ({why}) fails{at} at x = "
+                           f"{pose}" + (f" ({detail})" if detail else ""))
+
+
+def block_singular_error(where, block, cond, det, cond_limit):
+    """The error of a singular block of J_y (one per leg), worded as the numpy path's
+    (:class:`~pmdyn.formulations.constrained.BlockSolver`): which block, its condition number and determinant,
+    the time and the pose (``where``)."""
+    return SingularityError(f"J_y is singular{where}: block {block + 1} has condition number {cond:.3g} > "
+                            f"{cond_limit:.1g}, det = {det:.3g}", matrix="J_y", cond=float(cond), det=float(det),
+                            time=getattr(where, "t", None))
 
 
 # ---- the formulations -----------------------------------------------------------------------------------
@@ -689,9 +733,19 @@ class Extended(Formulation):
     input_matrix = _input_matrix
 
     def _closed_form(self, x):
-        """Every coordinate at the task coordinates x: the specification's numeric IK, else the generated one."""
+        """Every coordinate at the task coordinates x: the specification's numeric IK, else the generated one. A
+        pose outside the workspace raises :func:`workspace_error` (the leg and the guard) on either."""
         if self.spec.configuration is not None:
-            return self.spec.configuration(self.params, x)
+            try:
+                return self.spec.configuration(self.params, x)
+            except KinematicsError:
+                try:
+                    self.kinematics.coordinates(x)        # the guards: the same words as every other path
+                except KinematicsError as worded:
+                    raise worded from None
+                except Exception:                         # noqa: BLE001 - keep the numeric IK's own error
+                    pass
+                raise
         return self.kinematics.coordinates(x)
 
 
@@ -733,13 +787,24 @@ class TaskSpace(Extended):
         return self.reduced is not None
 
     def _fail(self, code, t, y):
-        """Word the failure of the compiled path: the numpy path raises the precise error at the same state."""
+        """Word the failure of the compiled path: the numpy path raises the precise error at the same state; where
+        it does not (round-off at the edge of a guard or of the condition limit), the compiled path's own finding
+        is worded the same way (:func:`workspace_error`, :func:`block_singular_error`)."""
         self._accelerations(t, y)
-        what = {GUARD: "closed-form IK guard", BLOCK_SINGULAR: "J_y block singular", NOT_SPD: "M_x not SPD",
-                FORCE_MAP_SINGULAR: "actuator map singular"}.get(code, f"code {code}")
-        err = KinematicsError if code == GUARD else SingularityError
-        raise err(f"compiled ECS->task right-hand side failed ({what}){_Where(t, y, slice(0, self.n_indep))}, but the "
-                  f"numpy path did not: info = {self.reduced.info.tolist()}")
+        info = self.reduced.info
+        where = _Where(t, y, slice(0, self.n_indep))
+        if code == GUARD:
+            raise self.kinematics.guard_error(int(info[0]), y[:self.n_indep], t)
+        if code == BLOCK_SINGULAR:
+            raise block_singular_error(where, int(info[0]), info[1], info[2], self.cond_limit)
+        if code == NOT_SPD:
+            raise SingularityError(f"reduced mass matrix is not positive definite{where} (pivot {int(info[0]) + 1} "
+                                   f"of its Cholesky factor is {info[1]:.3g})", matrix="M_x", time=t)
+        if code == FORCE_MAP_SINGULAR:
+            raise SingularityError(f"the actuator force map of the inverse dynamics is singular{where}: condition "
+                                   f"number {info[1]:.3g} > {self.cond_limit:.1g}, det = {info[2]:.3g}",
+                                   matrix="H", cond=float(info[1]), det=float(info[2]), time=t)
+        raise SingularityError(f"the compiled ECS->task right-hand side failed with code {code}{where}", time=t)
 
     def driver_rhs(self):
         """(address, context) of the compiled right-hand side for :mod:`pmdyn.codegen.driver`, or None: the C
@@ -814,8 +879,10 @@ class TaskSpace(Extended):
         return self._closed_form(x)
 
     def initial_state(self, x0, xdot0=None):
-        """The state (x0, xdot0) (xdot0 = 0 by default), checked."""
+        """The state (x0, xdot0) (xdot0 = 0 by default), checked: a pose outside the workspace is refused here
+        (:func:`workspace_error`)."""
         x0, xdot0 = self._initial_arguments(x0, xdot0)
+        self.configuration(x0)              # the closed-form IK's guards: refused where it is given
         return np.concatenate([x0, np.zeros(self.n_indep) if xdot0 is None else xdot0])
 
     def actuator_rates(self, x, xdot):
@@ -963,11 +1030,11 @@ class ActuatorSpace(Extended):
             if not task.solver.batched or parts is None:
                 return None
             lim = np.asarray(self.spec.limit_values(self.params), dtype=float)
-            key = (self.model.key, self.model.kernel.kind, self.cond_limit, tuple(self.task_index))
-            if key not in _TASK_RHS:             # one loaded kernel; each right-hand side has its own context
-                _TASK_RHS[key] = task_kernel(self.model, task, self.spec.inverse_kinematics, self.spec.limits(),
-                                             self.cond_limit)
-            fast = _TASK_RHS[key]
+            # one ReducedKernel per content key (its on-disk key, the entry's name); each right-hand side has its
+            # own context block of it
+            fast = task_kernel(self.model, task, self.spec.inverse_kinematics, self.spec.limits(), self.cond_limit)
+            if fast is not None:
+                fast = _TASK_RHS.setdefault(fast.entry.name, fast)
             if fast is None:
                 return None
             samples = task_sampler(self.model, task, self.spec.inverse_kinematics, self.task_index,
@@ -1002,9 +1069,9 @@ def actuator_parts(form: Extended):
     """The part (a, J, guards) of the generated actuator kinematics of a formulation's model, Newton's kernel on
     the pose (:meth:`ActuatorKinematics.part`; loaded once per process and model), or None without compiled C
     kernels or with unequal numbers of task and actuated coordinates."""
-    key = (form.model.key, form.model.kernel.kind, form.spec.task, form.spec.actuated)
+    kin = form.kinematics
+    key = (kin.key, form.model.kernel.kind)            # the content key of the kinematics (ActuatorKinematics.key)
     if key not in _PARTS:
-        kin = form.kinematics
         newton = kin.part("a", "J", "guards")
         _PARTS[key] = newton if kin.n_task == kin.n_act and newton.address is not None else None
     return _PARTS[key]
