@@ -258,7 +258,7 @@ def _three_readers(path):
     table = np.genfromtxt(path, delimiter=",", names=True)
     try:
         import pandas
-    except ImportError:                                   # pragma: no cover - pandas is in the venv
+    except ImportError:                                   # pragma: no cover - pandas is pinned in requirements.txt
         frame = None
     else:
         frame = pandas.read_csv(path)
