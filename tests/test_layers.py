@@ -22,7 +22,7 @@ LAYERS = [
     {"formulations"},
     {"simulation", "control"},
     {"viz", "peers", "ledger"},
-    {"cli", "tracking_cli"},
+    {"cli", "__main__"},
     {"mechanisms"},
 ]
 RANK = {name: k for k, layer in enumerate(LAYERS) for name in layer}

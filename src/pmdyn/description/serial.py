@@ -1,10 +1,10 @@
-"""The JSON form of a mechanism's parameter class (a frozen dataclass of numbers, arrays and plain dicts).
+"""The JSON form of a mechanism's parameter class (a frozen dataclass of numbers, arrays and plain dicts) that has a format of its own (the SRSPM's: a ``format``
+tag, a ``units`` table, every field required; the other mechanisms' parameters are read and written field by
+field by :mod:`pmdyn.simulation.parameters`).
 
 :func:`to_json` writes every field, arrays as nested lists and floats at repr precision (the round trip is
 exact), tagged with the class's ``format``; :func:`from_json` reads that text, or a file holding it, back and
-refuses another format, unknown or missing fields. A mechanism package's parameter class calls them from its
-``to_json`` and ``from_json`` (:class:`~pmdyn.formulations.registry.Specification` says what a parameter class
-provides).
+refuses another format, unknown or missing fields. A parameter class calls them from its ``to_json`` and ``from_json``.
 
 Examples
 --------
@@ -27,8 +27,9 @@ import os
 import numpy as np
 
 from ..errors import ParameterError
+from ..files import json_object
 
-__all__ = ["to_json", "from_json", "JSONForm"]
+__all__ = ["to_json", "from_json"]
 
 
 def _plain(value):
@@ -82,12 +83,7 @@ def from_json(cls, source, tag, what=None, fields=None):
 
 def _from_text(cls, text, tag, what, names):
     what = what or f"{cls.__name__} JSON"
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise ParameterError(f"{what} is malformed: {exc}") from None
-    if not isinstance(doc, dict):
-        raise ParameterError(f"{what} must be an object, got {type(doc).__name__}")
+    doc = json_object(text, what)
     if doc.get("format") != tag:
         raise ParameterError(f"format must be {tag!r}, got {doc.get('format')!r}")
     fields = {f.name: f for f in dataclasses.fields(cls)}
@@ -107,26 +103,3 @@ def _from_text(cls, text, tag, what, names):
     except (TypeError, ValueError) as exc:
         raise ParameterError(f"invalid value in {what}: {exc}") from None
 
-
-class JSONForm:
-    """The JSON form as methods of a parameter dataclass: ``to_json(path=None)`` and the class method
-    ``from_json(source)`` by :func:`to_json` and :func:`from_json`. The class sets ``json_format`` (its tag) and
-    may set ``json_units`` (a units table written with it), ``json_fields`` (the keys and their order; default
-    the dataclass's fields) and ``json_what`` (its name in error messages)."""
-
-    json_format = None
-    json_units = None
-    json_fields = None
-    json_what = None
-
-    def to_json(self, path=None):
-        """The JSON text (``"format"``: the class's tag; floats at repr precision, so the round trip is exact);
-        also written to ``path`` if given."""
-        return to_json(self, self.json_format, self.json_units, path, fields=self.json_fields)
-
-    @classmethod
-    def from_json(cls, source):
-        """Parameters written by :meth:`to_json`: JSON text (first non-blank character ``{``) or a file path.
-        Raises :class:`~pmdyn.errors.ParameterError` for malformed JSON, another format, unknown or missing
-        keys and invalid values."""
-        return from_json(cls, source, cls.json_format, what=cls.json_what, fields=cls.json_fields)

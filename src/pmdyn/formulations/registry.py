@@ -105,7 +105,14 @@ class Specification:
         Extra formulations by name (e.g. the SRSPM's classical ones); default the generic ``ecs-task`` and
         ``ecs-actuator`` (:data:`pmdyn.formulations.extended.FORMULATIONS`).
     home : sequence of float, optional
-        A pose (task coordinates) inside the workspace, where the mechanism's scene is drawn by default.
+        A valid pose of the task coordinates, away from singularities (where scenes are drawn and the
+        references of :func:`pmdyn.control.study.reference` are centred); default zeros.
+    workspace : tuple, optional
+        ``(centre, half-widths)`` of the task-coordinate box that those references fill; default derived from
+        ``home`` and the reach of the inverse kinematics (:func:`pmdyn.control.workspace.workspace`).
+    units : tuple of str, optional
+        The unit of each task and actuated coordinate (``"m"``, ``"rad"``, ``"1"``); default derived from the
+        description (:func:`pmdyn.control.workspace.units`).
     visuals : callable, optional
         ``visuals(params) -> ({body: [(geometry, transform in the body frame, colour, opacity), ...]},
         [fixed SceneObject, ...])``: what the bodies look like in :func:`pmdyn.viz.mechanism.mechanism_scene`
@@ -142,6 +149,8 @@ class Specification:
     defaults: Callable | None = None
     formulations: dict = field(default_factory=dict)
     home: tuple | None = None
+    workspace: tuple | None = None
+    units: tuple | None = None
     visuals: Callable | None = None
 
     def __post_init__(self):

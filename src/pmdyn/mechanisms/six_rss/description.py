@@ -35,7 +35,6 @@ import sympy as sp
 from ...description import (Body, Mechanism, inertia_symbols, inertia_values, platform_frame, point_symbols,
                              rot_x, rot_y, rot_z)
 from ...errors import ParameterError
-from ...description import serial
 from ...description.geometry import semi_regular_vertices, solid_cylinder
 # the thesis's 6-RSS carries the SRSPM's platform (the companion's CAD values)
 from ...data import CAD_PLATFORM_INERTIA, CAD_PLATFORM_MASS
@@ -44,9 +43,6 @@ LEGS = range(1, 7)
 POSE = ("x", "y", "z", "c1", "c2", "c3")
 
 # companion-code data of the 6-RSS (conventions §6), SI
-#: the ``format`` tag of the JSON form (``SixRSSParameters.to_json``, :class:`pmdyn.description.serial.JSONForm`)
-FORMAT_TAG = "pmdyn.six-rss-parameters/1"
-_UNITS = {"points": "m", "lengths": "m", "masses": "kg", "inertias": "kg m^2", "gravity": "m/s^2"}
 _STEEL_RHO = 7858.0          # kg/m^3
 _ROD_RADIUS = 0.005          # m, solid rods (r_o = 0.005, r_i = 0)
 _PAYLOAD = 200.0             # kg added to the CAD platform mass; the platform inertia is left unchanged
@@ -54,7 +50,7 @@ _THESIS_GEOMETRY = dict(r_b=1.0, r_t=0.6, gamma_t=0.4040437218)
 
 
 @dataclass(frozen=True, eq=False)
-class SixRSSParameters(serial.JSONForm):
+class SixRSSParameters:
     """Mechanical parameters of the 6-RSS manipulator (SI units), immutable.
 
     ``base_points`` (6, 3) world coordinates of the R-joint centres ``b_i`` (m); ``platform_points`` (6, 3)
@@ -69,12 +65,7 @@ class SixRSSParameters(serial.JSONForm):
     >>> P = SixRSSParameters.thesis()
     >>> P.base_points.shape, P.platform_points.shape, P.gravity
     ((6, 3), (6, 3), 9.8)
-    >>> Q = SixRSSParameters.from_json(P.to_json())           # the JSON form: an exact round trip
-    >>> bool((Q.base_points == P.base_points).all()), Q.platform_mass == P.platform_mass
-    (True, True)
     """
-
-    json_format, json_units = FORMAT_TAG, _UNITS
 
     base_points: np.ndarray
     platform_points: np.ndarray

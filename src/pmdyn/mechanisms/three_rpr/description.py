@@ -27,7 +27,7 @@ from dataclasses import dataclass, field, fields, replace
 import numpy as np
 import sympy as sp
 
-from ...description import Body, Mechanism, rot_z, serial
+from ...description import Body, Mechanism, rot_z
 from ...errors import KinematicsError, ParameterError
 
 LEGS = range(1, 4)
@@ -35,13 +35,8 @@ POSE = ("x", "y", "alpha")
 MIN_LENGTH = 1e-9     # m: below it the leg direction phi_i is undefined (the guard of the IK)
 
 
-#: the ``format`` tag of the JSON form (``ThreeRPRParameters.to_json``, :class:`pmdyn.description.serial.JSONForm`)
-FORMAT_TAG = "pmdyn.3rpr-parameters/1"
-_UNITS = {"points": "m", "masses": "kg", "inertias": "kg m^2", "com distances": "m", "gravity": "m/s^2"}
-
-
 @dataclass(frozen=True, eq=False)
-class ThreeRPRParameters(serial.JSONForm):
+class ThreeRPRParameters:
     """Mechanical parameters of the planar 3-RPR (SI units), immutable.
 
     ``base_points`` (3, 2) world coordinates of the base pivots ``A_i`` (m); ``platform_points`` (3, 2)
@@ -52,11 +47,9 @@ class ThreeRPRParameters(serial.JSONForm):
     Examples
     --------
     >>> P = ThreeRPRParameters.example()
-    >>> P.base_points.shape, ThreeRPRParameters.from_json(P.to_json()).rod_com == P.rod_com
-    ((3, 2), True)
+    >>> P.base_points.shape, P.rod_com
+    ((3, 2), 0.3)
     """
-
-    json_format, json_units = FORMAT_TAG, _UNITS
 
     base_points: np.ndarray
     platform_points: np.ndarray
