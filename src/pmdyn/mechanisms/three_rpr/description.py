@@ -27,8 +27,8 @@ from dataclasses import dataclass, field, fields, replace
 import numpy as np
 import sympy as sp
 
-from ..description import Body, Mechanism, rot_z
-from ..errors import KinematicsError, ParameterError
+from ...description import Body, Mechanism, rot_z
+from ...errors import KinematicsError, ParameterError
 
 LEGS = range(1, 4)
 POSE = ("x", "y", "alpha")
@@ -43,6 +43,12 @@ class ThreeRPRParameters:
     platform-frame coordinates of the platform pivots ``B_i`` (m); masses (kg); moments of inertia about
     the COM and the z axis (kg m^2); ``cylinder_com`` the cylinder's COM distance from ``A_i``,
     ``rod_com`` the rod's COM distance from ``B_i`` (m); ``gravity`` (m/s^2, along ``-y``).
+
+    Examples
+    --------
+    >>> P = ThreeRPRParameters.example()
+    >>> P.base_points.shape, P.rod_com
+    ((3, 2), 0.3)
     """
 
     base_points: np.ndarray
