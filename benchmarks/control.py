@@ -99,7 +99,8 @@ def circle_runs(task, quick):
 
 
 def mpc(task):
-    from pmdyn.control import FORCE_LIMIT, ModelPredictive, rectangle, run_loop
+    from pmdyn.control import ModelPredictive, rectangle, run_loop
+    from pmdyn.mechanisms.srspm.control import FORCE_LIMIT
     ctl = ModelPredictive(task, rectangle(0.5), FORCE_LIMIT)
     res = run_loop(ctl)
     osqp = np.array(ctl.solve_times)

@@ -5,7 +5,8 @@ import pytest
 
 from pmdyn.control import (ComputedTorque, ModelPredictive, OperationalSpace, circle, error_ode_solution, perturb,
                            rectangle, run_loop, simulate_tracking, summary, task_model)
-from pmdyn.control.loop import FORCE_LIMIT, NOMINAL_PEAK, nominal_peak
+from pmdyn.control.loop import nominal_peak
+from pmdyn.mechanisms.srspm.control import FORCE_LIMIT, NOMINAL_PEAK
 from pmdyn.errors import ParameterError
 from pmdyn.mechanisms.srspm.specification import ExtendedTask
 from pmdyn.mechanisms.srspm.parameters import SRSPMParameters

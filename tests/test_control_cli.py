@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from pmdyn.cli import main
-from pmdyn.control.loop import FORCE_LIMIT
+from pmdyn.mechanisms.srspm.control import FORCE_LIMIT
 from pmdyn.cli import track_columns
 from pmdyn.formulations.extended import specification
 

@@ -6,12 +6,13 @@ import numpy as np
 import pytest
 
 from pmdyn.codegen.kernel import compiler
-from pmdyn.control import (FORCE_LIMIT, ComputedTorque, ModelPredictive, OperationalSpace, circle, perturb, rectangle,
+from pmdyn.control import (ComputedTorque, ModelPredictive, OperationalSpace, circle, perturb, rectangle,
                            run_loop)
 from pmdyn.control.compiled import compile_law, model_side
 from pmdyn.control.tracking import task_trajectory
 from pmdyn.errors import KinematicsError, ParameterError, SingularityError
 from pmdyn.formulations.extended import TaskSpace
+from pmdyn.mechanisms.srspm.control import FORCE_LIMIT
 from pmdyn.mechanisms.six_rss.specification import SixRSSTask
 from pmdyn.mechanisms.srspm.specification import ExtendedTask
 

@@ -120,9 +120,9 @@ def test_six_rss_through_simulate_csv_and_the_cli(tmp_path, capsys):
 
 
 def test_srspm_csv_columns_are_unchanged():
-    from pmdyn.simulation import CSV_HEADER
+    from pmdyn.simulation import csv_header
     traj = simulate([0, 0, 1.1, 0, 0, 0], t_end=0.01, samples=1)
-    assert traj.header == CSV_HEADER and traj.model == "srspm"
+    assert traj.header == csv_header("srspm") == csv_header() and traj.model == "srspm"
     assert make_formulation("ecs-task", model="six-rss").spec.name == "six-rss"
 
 

@@ -40,7 +40,7 @@ from pmdyn.mechanisms.srspm.specification import ExtendedTask
 from pmdyn.mechanisms.srspm.kinematics import ik, ik_acceleration, ik_velocity, leg_jacobian
 from pmdyn.simulation import integrators
 from pmdyn.simulation.integrators import dop853, integrate, rkf45
-from pmdyn.simulation.simulate import CSV_HEADER, Trajectory, make_formulation, read_csv
+from pmdyn.simulation.simulate import Trajectory, csv_header, make_formulation, read_csv
 
 X0 = [0.0, 0.0, 1.1, 0.0, 0.0, 0.0]
 TOP = Path(__file__).resolve().parents[1]
@@ -284,7 +284,7 @@ def test_partial_csv_is_plain_and_its_provenance_says_why(tmp_path):
     record = json.loads((tmp_path / "p.csv.json").read_text())
     assert record["status"] == "interrupted" and record["stop_reason"] == "rkf45: interrupted at t = 0.1"
     assert record["rows"] == 3 and record["rows_requested"] == 5 and record["versions"]["numpy"]
-    _check_plain(out, 3, CSV_HEADER)
+    _check_plain(out, 3, csv_header("srspm"))
 
 
 def test_the_readme_stopped_run_reads_in_every_reader(tmp_path, capsys, monkeypatch):

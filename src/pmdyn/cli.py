@@ -105,6 +105,8 @@ def _spec(args):
     for name in args.module or ():
         load_module(name)
     known = models()
+    if args.model is None:
+        return specification(None)
     if args.model not in known:
         raise InputError(f"unknown --model {args.model!r}; the registered models are {', '.join(sorted(known))} "
                          "('pmdyn models'; --module NAME imports your own)", argument="--model")
@@ -121,10 +123,9 @@ def _common(p, model=True):
     p.add_argument("--module", action="append", default=None, metavar="NAME",
                    help="import this Python module or file first (it registers a model); repeatable")
     if model:
-        from .control.study import THESIS_MODEL
-        p.add_argument("--model", default=THESIS_MODEL,
-                       help="the mechanism, a registered model name ('pmdyn models' lists them); default "
-                       f"{THESIS_MODEL}, the thesis's")
+        p.add_argument("--model", default=None,
+                       help="the mechanism, a registered model name ('pmdyn models' lists them); default the "
+                       "one its package declares the default (the thesis's SRSPM)")
 
 
 def _output(p, required=True, what="CSV"):
@@ -179,8 +180,8 @@ def parser():
                    help="std. dev. of the measurement noise on the actuated coordinates (their unit)")
     t.add_argument("--seed", type=_count("--seed", 0), default=None, help="seed of the noise generator")
     t.add_argument("--force-limit", type=_number("--force-limit", low=0.0, low_open=True), default=None,
-                   help="input limit (the model's input unit); default 1.2 x the peak input of nominal computed "
-                   "torque on the model's square4 (pmdyn.control.study.default_limit)")
+                   help="input limit (the model's input unit); default the model's own (the thesis's for the "
+                   "SRSPM), else 1.2 x the peak input of nominal computed torque on the model's square4")
     t.add_argument("--plant-params", default=None,
                    help="the plant's parameters: a whole set as 'pmdyn params' writes it, or its deviation from "
                    "the model as a JSON object: platform_mass_scale, payload (kg), reading, or any parameter field")
@@ -312,7 +313,8 @@ def _track(args, argv):
     import numpy as np
 
     from .control import run_loop, summary
-    from .control.study import controller, default_limit, reference
+    from .control import input_limit
+    from .control.study import controller, reference
     from .control.workspace import units
     from .simulation.parameters import fingerprint, load_plant
     from .simulation.simulate import make_formulation
@@ -325,7 +327,7 @@ def _track(args, argv):
     if args.plant_params:
         plant = make_formulation("ecs-task", load_plant(spec, args.plant_params, params), model=spec)
     ref = reference(args.reference, model)
-    limit = args.force_limit if args.force_limit is not None else default_limit(spec.name, model)
+    limit = args.force_limit if args.force_limit is not None else input_limit(model)
     ctl = controller(args.controller, model, ref, limit)
     header = track_columns(spec)
     settings = {"reference": args.reference, "controller": args.controller, "rate": args.rate,

@@ -23,10 +23,10 @@ from .tracking import (KP, KV, ComputedTorque, ReferenceTrajectory, TrackingResu
 __all__ = ["ReferenceTrajectory", "task_trajectory", "circle", "lissajous", "rectangle", "placed", "ComputedTorque",
            "TrackingResult", "simulate_tracking", "error_ode_solution", "KP", "KV"]
 
-# ---- beyond the thesis (issue 15) ----
+# ---- beyond the thesis ----
 from .operational import OperationalSpace, input_map, task_model  # noqa: E402
-from .loop import FORCE_LIMIT, LoopResult, perturb, run_loop, summary  # noqa: E402
+from .loop import LoopResult, input_limit, perturb, run_loop, summary  # noqa: E402
 from .mpc import ModelPredictive  # noqa: E402
 
-__all__ += ["OperationalSpace", "input_map", "task_model", "FORCE_LIMIT", "LoopResult", "perturb", "run_loop",
+__all__ += ["OperationalSpace", "input_map", "task_model", "input_limit", "LoopResult", "perturb", "run_loop",
             "summary", "ModelPredictive"]

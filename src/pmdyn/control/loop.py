@@ -45,20 +45,12 @@ from ..formulations.extended import TaskSpace
 from ..ode import rk4_step
 from .tracking import ComputedTorque, position_error
 
-__all__ = ["perturb", "run_loop", "LoopResult", "SETTLE", "summary", "NOMINAL_PEAK", "FORCE_LIMIT",
-           "nominal_peak", "default_force_limit"]
+__all__ = ["perturb", "run_loop", "LoopResult", "SETTLE", "summary", "nominal_peak", "default_force_limit",
+           "input_limit"]
 
 #: s, the settling time after which the tracking errors are reported (about 9 time constants 1/sqrt(Kp))
 SETTLE = 0.2
 
-#: N, the thesis's case (the SRSPM with its default parameters): the peak |leg force| of nominal actuator-space
-#: computed torque on the 4 s square (the companion code's rectangle, 1 s per side) in this loop at 1 kHz with an
-#: exact plant, no delay, noise or limit, rounded to 0.01 N (:func:`nominal_peak` computes it for any model; a
-#: test checks the two agree)
-NOMINAL_PEAK = 4652.99
-#: N, the thesis's default leg-force limit: 1.2 x :data:`NOMINAL_PEAK`, so that the 2 s square saturates
-#: (:func:`default_force_limit` is the same rule for any model)
-FORCE_LIMIT = 1.2 * NOMINAL_PEAK
 
 
 def nominal_peak(task, reference=None):
@@ -71,8 +63,24 @@ def nominal_peak(task, reference=None):
 
 
 def default_force_limit(task):
-    """1.2 x :func:`nominal_peak` rounded to 0.01 (the rule of :data:`FORCE_LIMIT`, for any model)."""
+    """1.2 x :func:`nominal_peak` rounded to 0.01: an input limit at which the 2 s square saturates (the rule of
+    the thesis's leg-force limit, :data:`pmdyn.mechanisms.srspm.control.FORCE_LIMIT`, for any model)."""
     return 1.2 * round(nominal_peak(task), 2)
+
+
+def input_limit(task):
+    """The default input limit of a closed loop on ``task``'s model: its specification's ``input_limit``, else
+    :func:`default_force_limit`.
+
+    Examples
+    --------
+    >>> from pmdyn.control import input_limit
+    >>> from pmdyn.mechanisms.srspm.specification import ExtendedTask
+    >>> round(input_limit(ExtendedTask()), 1)        # the thesis's leg-force limit, N
+    5583.6
+    """
+    spec = task.spec
+    return spec.input_limit if spec.input_limit is not None else default_force_limit(task)
 
 
 def perturb(params, platform_mass_scale=1.0, payload=0.0, reading=None, **fields):

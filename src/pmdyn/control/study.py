@@ -1,11 +1,11 @@
-"""Runs of the three controllers under stated conditions, one at a time or as a sweep on any executor (issue 15).
+"""Runs of the three controllers under stated conditions, one at a time or as a sweep on any executor .
 
 A *case* is a plain dict (picklable, so that it can be sent to another process or a cluster): ``model`` (a
-registered model's name; default :data:`THESIS_MODEL`, the thesis's mechanism), ``reference`` (``circle``,
+registered model's name; default :func:`~pmdyn.formulations.registry.default_model`), ``reference`` (``circle``,
 ``lissajous``, ``square4``, ``square2``, placed in the model's workspace), ``controller`` (``ctc``, ``osc``,
 ``mpc``) and the
-keywords of a condition (:data:`CONDITIONS`): ``rate`` (Hz), ``delay`` (samples), ``noise`` (m), ``seed``,
-``force_limit`` (N) and ``plant`` (the keywords of :func:`~pmdyn.control.loop.perturb`). :func:`run_case` runs
+keywords of a condition (e.g. :data:`pmdyn.mechanisms.srspm.control.CONDITIONS`): ``rate`` (Hz), ``delay``
+(samples), ``noise`` (the actuated coordinates' unit), ``seed``, ``force_limit`` (the input unit) and ``plant`` (the keywords of :func:`~pmdyn.control.loop.perturb`). :func:`run_case` runs
 one and returns its :func:`~pmdyn.control.loop.summary` (and the arrays with ``arrays=True``); :func:`sweep`
 maps it over many cases with a ``concurrent.futures`` executor (a process pool by default, or a
 ``dask.distributed`` client's executor), with a progress bar.
@@ -27,17 +27,13 @@ import threading
 
 import numpy as np
 
-from .loop import FORCE_LIMIT, run_loop, summary
+from ..formulations.registry import default_model
+from .loop import input_limit, run_loop, summary
 
-__all__ = ["CONDITIONS", "run_case", "sweep", "perturbed_cases", "REFERENCES", "CONTROLLERS", "reference",
-           "controller", "THESIS_MODEL", "default_limit"]
+__all__ = ["run_case", "sweep", "perturbed_cases", "REFERENCES", "CONTROLLERS", "reference", "controller"]
 
 REFERENCES = ("circle", "lissajous", "square4", "square2")
 CONTROLLERS = ("ctc", "osc", "mpc")
-#: the model of a case that names none: the mechanism of the thesis's Chapter 7 (and of :data:`CONDITIONS`)
-THESIS_MODEL = "srspm"
-
-
 def reference(name, task=None):
     """The reference called ``name`` (:data:`REFERENCES`) placed in the workspace of ``task``'s model
     (:func:`pmdyn.control.tracking.placed` in :func:`pmdyn.control.workspace.workspace`); ``task`` None: the
@@ -75,20 +71,14 @@ def controller(name, task, ref, force_limit):
     raise ParameterError(f"controller must be one of {', '.join(CONTROLLERS)}, got {name!r}")
 
 
-#: the two conditions of the chapter's table
-CONDITIONS = {
-    "ideal": {"rate": 1000.0, "delay": 0, "noise": 0.0, "seed": 0, "force_limit": FORCE_LIMIT, "plant": None},
-    "realistic": {"rate": 1000.0, "delay": 1, "noise": 1e-5, "seed": 0, "force_limit": FORCE_LIMIT,
-                  "plant": {"reading": "table-labels", "platform_mass_scale": 1.2, "payload": 3.0}},
-}
-
 _LOCAL = threading.local()        # one set of models per thread: a model's compiled buffers are not shared
 
 
-def _model(params_key=None, model=THESIS_MODEL):
+def _model(params_key=None, model=None):
     from ..formulations.extended import specification
     from ..simulation.simulate import make_formulation
     from .loop import perturb
+    model = default_model() if model is None else model
     key = (model, repr(params_key))
     _MODELS = _LOCAL.__dict__.setdefault("models", {})
     if key not in _MODELS:
@@ -98,25 +88,16 @@ def _model(params_key=None, model=THESIS_MODEL):
     return _MODELS[key]
 
 
-def default_limit(model, task):
-    """The default input limit of a case: the thesis's :data:`FORCE_LIMIT` for its model, else the same rule
-    computed for the model (:func:`~pmdyn.control.loop.default_force_limit`)."""
-    if model == THESIS_MODEL:
-        return FORCE_LIMIT
-    from .loop import default_force_limit
-    return default_force_limit(task)
-
-
 def run_case(case, arrays=False):
     """Run one case (see the module docstring); returns the summary dict with the case's fields (and ``t``,
     ``pose``, ``desired``, ``forces``, ``demand``, ``error`` arrays with ``arrays=True`` or a true ``arrays``
     entry in the case)."""
     case = dict(case)
     arrays = bool(case.pop("arrays", arrays))
-    model = case.get("model", THESIS_MODEL)
+    model = case.get("model") or default_model()
     task = _model(None, model)
     ref = reference(case.get("reference", "circle"), task)
-    limit = case["force_limit"] if "force_limit" in case else default_limit(model, task)
+    limit = case["force_limit"] if "force_limit" in case else input_limit(task)
     ctl = controller(case.get("controller", "ctc"), task, ref, limit)
     plant = case.get("plant")
     res = run_loop(ctl, plant=None if plant is None else _model(plant, model), rate=case.get("rate", 1000.0),
@@ -136,15 +117,17 @@ def run_case(case, arrays=False):
 
 
 def perturbed_cases(n, seed=0, reference="circle", controller="osc", t_end=None, mass_spread=0.2, payload=(0, 5),
-                    noise=1e-5, delay=1, model=THESIS_MODEL):
+                    noise=1e-5, delay=1, model=None):
     """``n`` robustness cases of ``model``: platform mass scale uniform in ``1 +- mass_spread``, a payload uniform
     in ``payload`` (kg), the noise (in the actuated coordinates' unit) seeded per case; the numbers drawn from
     ``numpy.random.default_rng(seed)``; the input limit that of :func:`run_case`'s default."""
     rng = np.random.default_rng(seed)
-    limit = default_limit(model, None if model == THESIS_MODEL else _model(None, model))
+    named = model is not None
+    model = default_model() if model is None else model
+    limit = input_limit(_model(None, model))
     cases = []
     for i in range(int(n)):
-        cases.append({**({} if model == THESIS_MODEL else {"model": model}),
+        cases.append({**({"model": model} if named else {}),
                       "reference": reference, "controller": controller, "t_end": t_end, "delay": delay,
                       "noise": noise, "seed": int(rng.integers(2 ** 31)), "force_limit": limit,
                       "plant": {"platform_mass_scale": float(rng.uniform(1 - mass_spread, 1 + mass_spread)),

@@ -43,7 +43,7 @@ from .. import validation as check
 from ..errors import ParameterError
 
 __all__ = ["Specification", "register", "unregister", "specification", "models", "model_names", "discover",
-           "ENTRY_POINTS"]
+           "default_model", "ENTRY_POINTS"]
 
 #: the entry-point group of installed mechanism packages
 ENTRY_POINTS = "pmdyn.mechanisms"
@@ -113,6 +113,9 @@ class Specification:
     units : tuple of str, optional
         The unit of each task and actuated coordinate (``"m"``, ``"rad"``, ``"1"``); default derived from the
         description (:func:`pmdyn.control.workspace.units`).
+    input_limit : float, optional
+        The default symmetric limit of each input in a closed loop (``input_unit``), e.g. the thesis's leg-force
+        limit for the SRSPM; default derived from the model (:func:`pmdyn.control.loop.default_force_limit`).
     visuals : callable, optional
         ``visuals(params) -> ({body: [(geometry, transform in the body frame, colour, opacity), ...]},
         [fixed SceneObject, ...])``: what the bodies look like in :func:`pmdyn.viz.mechanism.mechanism_scene`
@@ -151,6 +154,7 @@ class Specification:
     home: tuple | None = None
     workspace: tuple | None = None
     units: tuple | None = None
+    input_limit: float | None = None
     visuals: Callable | None = None
 
     def __post_init__(self):
@@ -205,6 +209,7 @@ class Specification:
 
 _REGISTRY: dict = {}       # name -> Specification (loaded or registered)
 _DECLARED: dict | None = None    # name -> (module, attribute) of the declared, not yet loaded, models
+_DEFAULT_MODEL: dict = {}       # model name -> the package that declares it the default (DEFAULT_MODEL)
 
 
 def _declarations(module, origin):
@@ -214,6 +219,12 @@ def _declarations(module, origin):
         path, _, attr = str(where).partition(":")
         path = importlib.util.resolve_name(path, module.__name__) if path.startswith(".") else path
         found[name] = (path, attr or "SPEC", origin)
+    default = getattr(module, "DEFAULT_MODEL", None)
+    if default is not None:
+        if default not in found:
+            raise ParameterError(f"{origin} declares DEFAULT_MODEL = {default!r}, which is not one of its MODELS "
+                                 f"({', '.join(found) or 'none'})")
+        _DEFAULT_MODEL[default] = origin
     return found
 
 
@@ -225,6 +236,7 @@ def discover(refresh=False) -> dict:
     if _DECLARED is not None and not refresh:
         return _DECLARED
     found = {}
+    _DEFAULT_MODEL.clear()
     package = importlib.import_module(PACKAGE)
     for info in sorted(pkgutil.iter_modules(package.__path__, PACKAGE + "."), key=lambda i: i.name):
         if info.ispkg:
@@ -276,13 +288,35 @@ def _load(name):
     return _REGISTRY[name]
 
 
+def default_model() -> str:
+    """The model used where none is named (``simulate``, the ``pmdyn`` command): the one a mechanism package
+    declares with ``DEFAULT_MODEL = "name"`` (the thesis's SRSPM), or the only model there is.
+
+    Examples
+    --------
+    >>> from pmdyn.formulations.registry import default_model
+    >>> default_model()
+    'srspm'
+    """
+    discover()
+    if len(_DEFAULT_MODEL) == 1:
+        return next(iter(_DEFAULT_MODEL))
+    names = model_names()
+    if not _DEFAULT_MODEL and len(names) == 1:
+        return names[0]
+    said = (f"{len(_DEFAULT_MODEL)} packages declare one ({', '.join(f'{m!r} by {o}' for m, o in _DEFAULT_MODEL.items())})"
+            if _DEFAULT_MODEL else "no package declares one (DEFAULT_MODEL)")
+    raise ParameterError(f"no default model: {said}; name the model, one of {', '.join(names)}")
+
+
 def model_names() -> list:
     """The names of every model, declared or registered, without loading any (sorted)."""
     return sorted(set(discover()) | set(_REGISTRY))
 
 
 def specification(model) -> Specification:
-    """The :class:`Specification` of a model name (see :func:`models`), or ``model`` itself if it is one.
+    """The :class:`Specification` of a model name (see :func:`models`), or ``model`` itself if it is one;
+    None: the :func:`default_model`.
 
     Examples
     --------
@@ -292,6 +326,8 @@ def specification(model) -> Specification:
     """
     if isinstance(model, Specification):
         return model
+    if model is None:
+        model = default_model()
     if model in _REGISTRY:
         return _REGISTRY[model]
     if isinstance(model, str) and model in discover():

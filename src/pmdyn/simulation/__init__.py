@@ -3,7 +3,7 @@
 
 from . import integrators  # noqa: F401  (the older path of pmdyn.ode)
 from ..ode import Solution, dop853, integrate, rk4, rkf45
-from .simulate import CSV_HEADER, Trajectory, formulations, make_formulation, read_csv, simulate
+from .simulate import Trajectory, csv_header, formulations, make_formulation, read_csv, simulate
 
-__all__ = ["CSV_HEADER", "Solution", "Trajectory", "dop853", "integrate", "formulations", "make_formulation", "read_csv", "rk4",
+__all__ = ["csv_header", "Solution", "Trajectory", "dop853", "integrate", "formulations", "make_formulation", "read_csv", "rk4",
            "rkf45", "simulate"]

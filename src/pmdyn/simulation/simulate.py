@@ -28,8 +28,6 @@ from ..ode import integrate
 from .compiled import available as in_gsl
 from .compiled import integrate as integrate_in_gsl
 
-#: The SRSPM's CSV columns; another model's are ``["t", *traj.columns, "energy"]`` (:attr:`Trajectory.header`).
-CSV_HEADER = ["t", "x", "y", "z", "c1", "c2", "c3", "l1", "l2", "l3", "l4", "l5", "l6", "energy"]
 #: More output samples than this would take gigabytes (the state, pose, legs and energy of every one).
 MAX_SAMPLES = 10**7
 #: The integration methods, by name (the one list: :data:`pmdyn.ode.METHODS`).
@@ -39,11 +37,11 @@ METHODS = tuple(_ode.METHODS)
 # specification's (:func:`formulations`)
 def __getattr__(name):
     if name == "FORMULATIONS":          # the SRSPM's formulations, found through the registry
-        return formulations("srspm")
+        return formulations()
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-def formulations(model="srspm") -> dict:
+def formulations(model=None) -> dict:
     """The formulations of a model by name (``{"ecs-task": class, ...}``; the SRSPM's: :data:`FORMULATIONS`).
 
     >>> sorted(formulations("six-rss"))
@@ -100,9 +98,15 @@ class Trajectory:
     seconds: float = 0.0
     checks: np.ndarray | None = None
     settings: dict = field(default_factory=dict)
-    model: str = "srspm"
-    columns: tuple = tuple(CSV_HEADER[1:-1])
+    model: str | None = None      # a registered model's name; None: the default model (its columns too)
+    columns: tuple | None = None
     params: object = field(default=None, repr=False, compare=False)   # the parameter set (for the provenance)
+
+    def __post_init__(self):
+        if self.model is None:
+            self.model = specification(None).name
+        if self.columns is None:
+            self.columns = tuple(csv_header(self.model)[1:-1])
 
     @property
     def header(self):
@@ -169,12 +173,25 @@ def read_csv(path):
     """
     with open(path, newline="") as fh:
         lines = [ln for ln in fh if not ln.startswith("#")]
-    names = lines[0].strip().split(",") if lines else CSV_HEADER
+    names = lines[0].strip().split(",") if lines else csv_header()
     data = np.loadtxt(io.StringIO("".join(lines[1:])), delimiter=",", ndmin=2).reshape(-1, len(names))
     return {name: data[:, i] for i, name in enumerate(names)}
 
 
-def make_formulation(name="ecs-task", params=None, backend=None, compiled=True, model="srspm"):
+def csv_header(model=None) -> list:
+    """The CSV columns of a model's trajectories: ``["t", task coordinates, actuated coordinates, "energy"]``
+    (the default model's for None).
+
+    Examples
+    --------
+    >>> csv_header("3rpr")
+    ['t', 'x', 'y', 'alpha', 'rho_1', 'rho_2', 'rho_3', 'energy']
+    """
+    spec = specification(model)
+    return ["t", *spec.task_columns, *spec.actuator_columns, "energy"]
+
+
+def make_formulation(name="ecs-task", params=None, backend=None, compiled=True, model=None):
     """The formulation object (its right-hand side, initial state, checks) of the given name and model.
 
     ``compiled=False`` selects the numpy path of a formulation that also has a compiled right-hand side
@@ -236,7 +253,7 @@ def sample_outputs(form, t, Y, x0, checks=False):
     return K, pose, legs, energy, chk
 
 
-def simulate(x0, xdot0=None, *, model="srspm", formulation="ecs-task", t_end=1.0, samples=100, method="rkf45",
+def simulate(x0, xdot0=None, *, model=None, formulation="ecs-task", t_end=1.0, samples=100, method="rkf45",
              rtol=1e-6, atol=1e-6, h0=None, params=None, checks=False, backend=None, dt=None,
              compiled=True, inputs=None) -> Trajectory:
     """Simulate a mechanism (free, or with constant ``inputs``) from task coordinates x0 (for a platform: its centre in m and
@@ -246,7 +263,8 @@ def simulate(x0, xdot0=None, *, model="srspm", formulation="ecs-task", t_end=1.0
     ----------
     x0, xdot0 : the initial task coordinates and their rates (default at rest)
     model : a registered model name ("srspm", "six-rss", ..., :func:`pmdyn.formulations.extended.models`) or a
-        :class:`~pmdyn.formulations.extended.Specification`
+        :class:`~pmdyn.formulations.extended.Specification`; default
+        :func:`~pmdyn.formulations.registry.default_model` (the thesis's SRSPM)
     formulation : "ecs-task" (extended space mapped to task space), "ecs-actuator" and, for the SRSPM,
         "configuration", "actuator" or "task" (see :func:`formulations`)
     t_end : float, s; samples : number of output intervals (outputs at k t_end / samples, plus t = 0)

@@ -34,6 +34,7 @@ from .classical import CLASSICAL
 from ...formulations import extended as _ext
 from ...formulations.extended import ActuatorSpace, TaskSpace
 from ...formulations.registry import Specification
+from .control import FORCE_LIMIT
 from .viz import HOME_POSE, visuals
 
 POSE = slice(0, 6)
@@ -58,7 +59,7 @@ SPEC = Specification(
     inverse_kinematics=inverse_kinematics, parameters=SRSPMParameters, parameter_values=parameter_values,
     limits=stroke_symbols, limit_values=_stroke, configuration=_configuration,
     columns=("x", "y", "z", "c1", "c2", "c3", "l1", "l2", "l3", "l4", "l5", "l6"), inputs="forces",
-    input_unit="N", home=HOME_POSE, visuals=visuals,
+    input_unit="N", home=HOME_POSE, visuals=visuals, input_limit=FORCE_LIMIT,
     # the companion code's references (thesis Ch. 7, Table A.2) fill the box |x|, |y|, |z - 1| <= 0.5 m
     workspace=((0.0, 0.0, 1.0, 0.0, 0.0, 0.0), (0.5, 0.5, 0.5, 0.0, 0.0, 0.0)))
 
