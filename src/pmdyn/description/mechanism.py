@@ -213,6 +213,17 @@ def point_symbols(name):
     return sp.Matrix(sp.symbols(f"{name}_x {name}_y {name}_z", real=True))
 
 
+def indexed_symbols(name, indices):
+    """Real symbols ``<name>_<i>`` for every ``i`` of ``indices`` (a tuple), e.g. one coordinate per leg.
+
+    Examples
+    --------
+    >>> indexed_symbols("l", range(1, 4))
+    (l_1, l_2, l_3)
+    """
+    return tuple(sp.symbols(" ".join(f"{name}_{i}" for i in indices), real=True, seq=True))
+
+
 def platform_frame(pose):
     """(p, R) of a platform pose ``(x, y, z, c1, c2, c3)``: its centre, a column Matrix, and the rotation of its
     Cayley parameters (:func:`~pmdyn.description.rotations.cayley`).

@@ -181,32 +181,14 @@ def _cayley_rate(c, sign):
 
 
 def cayley_rate_world(c):
-    """Matrix ``2/(1+c.c) (I + S(c))`` mapping ``cdot`` to the world-frame angular velocity.
-
-    Parameters
-    ----------
-    c : array_like, shape (..., 3)
-
-    Returns
-    -------
-    ndarray, shape (..., 3, 3)
-        rad per unit of Cayley parameter.
-    """
+    """Matrix ``2/(1+c.c) (I + S(c))``, shape (..., 3, 3) in rad per unit of Cayley parameter, mapping the rates
+    ``cdot`` of Cayley parameters ``c`` (shape (..., 3)) to the world-frame angular velocity."""
     return _cayley_rate(c, 1.0)
 
 
 def cayley_rate_body(c):
-    """Matrix ``2/(1+c.c) (I - S(c))`` mapping ``cdot`` to the body-frame angular velocity.
-
-    Parameters
-    ----------
-    c : array_like, shape (..., 3)
-
-    Returns
-    -------
-    ndarray, shape (..., 3, 3)
-        rad per unit of Cayley parameter.
-    """
+    """Matrix ``2/(1+c.c) (I - S(c))`` mapping ``cdot`` to the body-frame angular velocity (shapes and units as
+    :func:`cayley_rate_world`)."""
     return _cayley_rate(c, -1.0)
 
 
@@ -233,17 +215,8 @@ def omega_world(c, cdot):
 
 
 def omega_body(c, cdot):
-    """Body-frame angular velocity ``(R^T Rdot)^vee = 2/(1+c.c) (cdot - c x cdot)`` (rad/s).
-
-    Parameters
-    ----------
-    c, cdot : array_like, shape (..., 3)
-        Cayley parameters and their rates (1/s).
-
-    Returns
-    -------
-    ndarray, shape (..., 3)
-    """
+    """Body-frame angular velocity ``(R^T Rdot)^vee = 2/(1+c.c) (cdot - c x cdot)`` (rad/s; shapes as
+    :func:`omega_world`)."""
     return _omega(c, cdot, -1.0)
 
 
@@ -261,24 +234,19 @@ def alpha_world(c, cdot, cddot):
     -------
     ndarray, shape (..., 3)
     """
-    c, cdot, cddot = _vec3(c, "c"), _vec3(cdot, "cdot"), _vec3(cddot, "cddot")
-    den = 1.0 + np.vecdot(c, c)
-    w = (2.0 / den)[..., None] * (cdot + _cross(c, cdot))
-    return (2.0 / den)[..., None] * (cddot + _cross(c, cddot)) - (2.0 * np.vecdot(c, cdot) / den)[..., None] * w
+    return _alpha(c, cdot, cddot, 1.0)
 
 
 def alpha_body(c, cdot, cddot):
-    """Body-frame angular acceleration, the time derivative of :func:`omega_body` (rad/s^2).
+    """Body-frame angular acceleration, the time derivative of :func:`omega_body` (rad/s^2; shapes as
+    :func:`alpha_world`)."""
+    return _alpha(c, cdot, cddot, -1.0)
 
-    Parameters
-    ----------
-    c, cdot, cddot : array_like, shape (..., 3)
 
-    Returns
-    -------
-    ndarray, shape (..., 3)
-    """
+def _alpha(c, cdot, cddot, sign):
+    # the world (+1) or body (-1) frame angular acceleration: multiplying by sign = +-1 is exact, so both are the
+    # same bits as their written-out forms
     c, cdot, cddot = _vec3(c, "c"), _vec3(cdot, "cdot"), _vec3(cddot, "cddot")
     den = 1.0 + np.vecdot(c, c)
-    w = (2.0 / den)[..., None] * (cdot - _cross(c, cdot))
-    return (2.0 / den)[..., None] * (cddot - _cross(c, cddot)) - (2.0 * np.vecdot(c, cdot) / den)[..., None] * w
+    w = (2.0 / den)[..., None] * (cdot + sign * _cross(c, cdot))
+    return (2.0 / den)[..., None] * (cddot + sign * _cross(c, cddot)) - (2.0 * np.vecdot(c, cdot) / den)[..., None] * w

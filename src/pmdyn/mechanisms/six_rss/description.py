@@ -32,8 +32,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import sympy as sp
 
-from ...description import (Body, Mechanism, inertia_symbols, inertia_values, platform_frame, point_symbols,
-                             rot_x, rot_y, rot_z)
+from ...description import (Body, Mechanism, indexed_symbols, inertia_symbols, inertia_values, platform_frame,
+                             point_symbols, rot_x, rot_y, rot_z)
 from ...errors import ParameterError
 from ...description.geometry import semi_regular_vertices, solid_cylinder
 # the thesis's 6-RSS carries the SRSPM's platform (the companion's CAD values)
@@ -125,11 +125,8 @@ class SixRSSParameters:
 
 def coordinates():
     """The 24 extended coordinates in the companion order (pose, phi, psi, theta)."""
-    pose = sp.symbols(" ".join(POSE), real=True)
-    phi = sp.symbols(" ".join(f"phi_{i}" for i in LEGS), real=True)
-    psi = sp.symbols(" ".join(f"psi_{i}" for i in LEGS), real=True)
-    theta = sp.symbols(" ".join(f"theta_{i}" for i in LEGS), real=True)
-    return tuple(pose), tuple(phi), tuple(psi), tuple(theta)
+    return (tuple(sp.symbols(" ".join(POSE), real=True)),
+            *(indexed_symbols(name, LEGS) for name in ("phi", "psi", "theta")))
 
 
 def _leg_symbols(i):
@@ -171,7 +168,7 @@ def extended_mechanism(name="six-rss-ecs", coupler="consistent"):
     bodies = [Body("platform", m_p, I_p, p, R)]
     eta = []
     ez = sp.Matrix([0, 0, 1])
-    tau = sp.symbols(" ".join(f"tau_{i}" for i in LEGS), real=True)
+    tau = indexed_symbols("tau", LEGS)
     for i in LEGS:
         b, a, rho = _leg_symbols(i)
         Rc = crank_rotation(rho, theta[i - 1])

@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import sympy as sp
 
-from ...description import (Body, Mechanism, inertia_symbols, inertia_values, platform_frame, point_symbols,
-                             rot_x, rot_y)
+from ...description import (Body, Mechanism, indexed_symbols, inertia_symbols, inertia_values, platform_frame,
+                             point_symbols, rot_x, rot_y)
 from .parameters import SRSPMParameters
 
 LEGS = range(1, 7)
@@ -25,11 +25,8 @@ POSE = ("x", "y", "z", "c1", "c2", "c3")
 
 def coordinates():
     """The 24 extended coordinates in the companion order (pose, phi, psi, l)."""
-    pose = sp.symbols(" ".join(POSE), real=True)
-    phi = sp.symbols(" ".join(f"phi_{i}" for i in LEGS), real=True)
-    psi = sp.symbols(" ".join(f"psi_{i}" for i in LEGS), real=True)
-    l = sp.symbols(" ".join(f"l_{i}" for i in LEGS), real=True)
-    return tuple(pose), tuple(phi), tuple(psi), tuple(l)
+    return (tuple(sp.symbols(" ".join(POSE), real=True)),
+            *(indexed_symbols(name, LEGS) for name in ("phi", "psi", "l")))
 
 
 def leg_rotation(phi, psi):
@@ -45,13 +42,13 @@ def extended_mechanism(name="srspm-ecs"):
     Inputs: the six actuator forces f_1..f_6 along the legs (N), the generalised forces of l_1..l_6.
     """
     pose, phi, psi, l = coordinates()
+    f = indexed_symbols("f", LEGS)              # the inputs: one force along each leg
     m_p, m_rod, m_cyl, d_rod, d_cyl, g = sp.symbols("m_p m_rod m_cyl d_rod d_cyl g", real=True)
     I_p, I_rod, I_cyl = inertia_symbols("I_p"), inertia_symbols("I_rod"), inertia_symbols("I_cyl")
     p, R = platform_frame(pose)
     bodies = [Body("platform", m_p, I_p, p, R)]
     eta = []
     ez = sp.Matrix([0, 0, 1])
-    f = sp.symbols(" ".join(f"f_{i}" for i in LEGS), real=True)
     for i in LEGS:
         b = point_symbols(f"b{i}")
         a = point_symbols(f"a{i}")
