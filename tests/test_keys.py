@@ -27,9 +27,9 @@ from pmdyn.codegen import control, driver, keys, reduced
 from pmdyn.codegen.kernel import compiler, kernel_key
 from pmdyn.codegen.model import Model
 from pmdyn.errors import KinematicsError, SingularityError
-from pmdyn.formulations import extended
+from pmdyn.formulations import extended, kernels, registry
 from pmdyn.formulations.extended import ActuatorKinematics, TaskSpace, register, specification
-from pmdyn.mechanisms import three_rpr as m3
+from pmdyn.mechanisms.three_rpr import description as m3
 
 TOP = Path(__file__).resolve().parents[1]
 X0 = np.array([0.05, -0.05, 0.1])               # a 3-RPR pose inside the workspace (m, m, rad)
@@ -219,7 +219,7 @@ def test_model_key_follows_the_description_and_the_options():
 def reduced_keys(monkeypatch):
     """task_kernel's on-disk key (the call stops before anything is generated)."""
     monkeypatch.setattr(reduced, "_LOADED", {})
-    monkeypatch.setattr(extended, "_REDUCED", {})
+    monkeypatch.setattr(kernels, "_REDUCED", {})
     monkeypatch.setattr(reduced, "cache", types.SimpleNamespace(load=_capture))
     monkeypatch.setattr(reduced, "compiler", lambda: "/usr/bin/cc")
 
@@ -227,7 +227,7 @@ def reduced_keys(monkeypatch):
         form = TaskSpace(copy("keys-reduced", task=task), compiled=False)
         return _key_of(extended.task_kernel, form.model, form.projection, ik, limits, cond_limit)
     yield key
-    extended._REGISTRY.pop("keys-reduced", None)
+    registry.unregister("keys-reduced")
 
 
 @needs_cc
@@ -241,8 +241,8 @@ def test_reduced_kernel_key_follows_ik_guards_limits_and_options(reduced_keys):
 
 
 def test_sampler_key_follows_ik_guards_limits_and_indices(monkeypatch):
-    monkeypatch.setattr(extended, "_SAMPLERS", {})
-    monkeypatch.setattr(extended, "sample_kernel", _capture)
+    monkeypatch.setattr(kernels, "_SAMPLERS", {})
+    monkeypatch.setattr(kernels, "sample_kernel", _capture)
     form = TaskSpace("3rpr", compiled=False)
 
     def key(ik=ik_original, limits=(), act=None):
@@ -255,7 +255,7 @@ def test_sampler_key_follows_ik_guards_limits_and_indices(monkeypatch):
 
 
 def test_actuator_kinematics_key_follows_ik_guards_and_limits(monkeypatch):
-    monkeypatch.setattr(extended, "generate", _capture)
+    monkeypatch.setattr(kernels, "generate", _capture)
 
     def key(**changes):
         return _key_of(ActuatorKinematics, dataclasses.replace(specification("3rpr"), name="keys-kin", **changes))
@@ -267,8 +267,8 @@ def test_actuator_kinematics_key_follows_ik_guards_and_limits(monkeypatch):
 
 
 def test_classical_task_map_key_follows_the_ik(monkeypatch):
-    from pmdyn.formulations import srspm_classical as sc
-    from pmdyn.mechanisms import srspm as ms
+    from pmdyn.mechanisms.srspm import classical as sc
+    from pmdyn.mechanisms.srspm import description as ms
     monkeypatch.setattr(sc, "_TASK_MAPS", {})
     monkeypatch.setattr(sc, "generate", _capture)
     fake = type("M", (), {})()
@@ -285,8 +285,8 @@ def test_classical_task_map_key_follows_the_ik(monkeypatch):
 
 
 def test_twist_inverse_key_follows_the_ik_and_options(monkeypatch):
-    from pmdyn.formulations import inverse_ne
-    from pmdyn.mechanisms import srspm as ms
+    from pmdyn.mechanisms.srspm import inverse_ne
+    from pmdyn.mechanisms.srspm import description as ms
     monkeypatch.setattr(inverse_ne, "cache", types.SimpleNamespace(load=_capture))
     task = type("T", (), {})()
     task.model = type("M", (), {"key": "model-content"})()
@@ -358,7 +358,7 @@ def test_memos_are_keyed_by_content_not_by_name():
     second = extended.extended_model(copy("keys-memo", mechanism=lambda **kw: m3.mechanism(name="keys-memo")))
     assert first.key != second.key
     assert extended.extended_model(specification("keys-memo")) is second
-    extended._REGISTRY.pop("keys-memo", None)
+    registry.unregister("keys-memo")
 
 
 # ---- done when: edit a registered mechanism, get the edited numbers on the compiled path ------------------
@@ -395,7 +395,7 @@ def test_edited_mechanism_gives_the_edited_numbers_on_the_compiled_path():
     assert isinstance(got["limit"][0], KinematicsError) and "(reach)" in str(got["limit"][0])
     np.testing.assert_allclose(got["limit-value"][0], original, rtol=0, atol=1e-10)
     assert isinstance(got["cond_limit"][0], SingularityError) and "block" in str(got["cond_limit"][0])
-    extended._REGISTRY.pop("keys-edited", None)
+    registry.unregister("keys-edited")
 
 
 _EDIT_CHILD = textwrap.dedent("""

@@ -23,7 +23,8 @@ import numpy as np
 from pmdyn.errors import ParameterError
 
 __all__ = ["Box", "Sphere", "Cylinder", "Prism", "Triad", "SceneObject", "Scene", "homogeneous",
-           "link_transform", "link_rotation", "ry_rx", "quaternion_from_matrix", "matrix_from_quaternion"]
+           "link_transform", "link_rotation", "ry_rx", "quaternion_from_matrix", "matrix_from_quaternion", "ccw", "plate",
+           "slab", "platform_objects"]
 
 
 # ---------------------------------------------------------------------------------------- geometry
@@ -86,6 +87,32 @@ class Prism:
 
     def polygon(self):
         return np.asarray(self.vertices, dtype=float).reshape(-1, 2)
+
+
+def ccw(points2):
+    """The points (n, 2) ordered counter-clockwise about their centroid.
+
+    Examples
+    --------
+    >>> ccw(np.array([[0.0, 1.0], [1.0, 0.0], [-1.0, 0.0]])).tolist()
+    [[-1.0, 0.0], [1.0, 0.0], [0.0, 1.0]]
+    """
+    points2 = np.asarray(points2, dtype=float)
+    c = points2.mean(axis=0)
+    return points2[np.argsort(np.arctan2(points2[:, 1] - c[1], points2[:, 0] - c[0]))]
+
+
+def plate(points, z0, z1):
+    """A :class:`Prism` through the ``x, y`` of ``points`` (n, 2 or 3; a convex polygon in any order) from
+    ``z0`` to ``z1``."""
+    return Prism(tuple(map(tuple, ccw(np.asarray(points, dtype=float)[:, :2]))), z0, z1)
+
+
+def slab(points, thickness, centred=False):
+    """:func:`plate` of ``thickness`` at the mean height of ``points`` (n, 3): its top face there, or its
+    middle (``centred``)."""
+    z = float(np.asarray(points, dtype=float)[:, 2].mean())
+    return plate(points, *((z - thickness / 2, z + thickness / 2) if centred else (z - thickness, z)))
 
 
 @dataclass(frozen=True)
@@ -405,3 +432,21 @@ class Scene:
             else:
                 local[name] = T if parent is None else _inverse(world[parent]) @ T
         return local
+
+
+def platform_objects(points, thickness, joint_size, color, joint_color, transform, *, name="platform",
+                     joint="sjoint"):
+    """The moving platform of a parallel manipulator: a plate of ``thickness`` through its joint points
+    (n, 3, platform frame) placed by ``transform``, and a sphere of diameter ``joint_size`` at each point
+    (``<name>/<joint>1``, ...).
+
+    Examples
+    --------
+    >>> pts = np.array([[0.1, 0.0, 0.0], [-0.05, 0.08, 0.0], [-0.05, -0.08, 0.0]])
+    >>> [o.name for o in platform_objects(pts, 0.02, 0.05, 0x3f7cc4, 0xb8342c, np.eye(4))]
+    ['platform', 'platform/sjoint1', 'platform/sjoint2', 'platform/sjoint3']
+    """
+    objects = [SceneObject(name, slab(points, thickness, centred=True), color, opacity=0.85, transform=transform)]
+    objects += [SceneObject(f"{name}/{joint}{i + 1}", Sphere(joint_size / 2), joint_color,
+                            transform=homogeneous(None, a)) for i, a in enumerate(np.asarray(points, dtype=float))]
+    return objects

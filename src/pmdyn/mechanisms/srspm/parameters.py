@@ -1,7 +1,7 @@
 """Mechanical parameters of the SRSPM (6-UPS Stewart-Gough platform, thesis Ch. 3-6).
 
 The model description is one immutable object, :class:`SRSPMParameters`; everything that changes per
-evaluation (pose, velocities) lives elsewhere (``pmdyn.kinematics.srspm``). All quantities are SI
+evaluation (pose, velocities) lives elsewhere (``pmdyn.mechanisms.srspm.kinematics``). All quantities are SI
 (m, kg, kg m^2, m/s^2).
 
 Geometry (conventions §1): the base U-joint centres ``b_i`` are given in world coordinates (the base plane
@@ -15,13 +15,15 @@ below the platform joint along the leg, and the lower *cylinder* (body "b"), who
 """
 
 import dataclasses
-import json
-import os
 from dataclasses import dataclass
 
 import numpy as np
 
 from pmdyn.errors import ParameterError
+
+from ...data import CAD_PLATFORM_INERTIA, CAD_PLATFORM_MASS
+from ...description import serial
+from ...description.geometry import semi_regular_vertices, solid_cylinder, tube
 
 __all__ = ["SRSPMParameters", "semi_regular_vertices", "FORMAT_TAG"]
 
@@ -64,64 +66,8 @@ _R_INNER = 0.035 / 2         # m, tube inner radius = rod radius
 _L_ROD = 1.5                 # m, l_a
 _L_CYL = 0.5                 # m, l_b
 _PLATE_THICKNESS = 0.01      # m, [C1]/[C11] steel plate
-# Platform values hard-coded in the companion code ("from the CAD model"); there is no formula to
-# compute them from, so they are the only typed-in mechanical numbers here.
-CAD_PLATFORM_MASS = _CAD_PLATFORM_MASS = 0.20339
-CAD_PLATFORM_INERTIA = _CAD_PLATFORM_INERTIA = (1.17172, 1.17172, 2.343101)
 # Thesis Table A.1 geometry.
 _THESIS_GEOMETRY = dict(r_b=1.0, r_t=0.5803, gamma_b=0.2985, gamma_t=0.6573)
-
-
-def _rz(angle):
-    c, s = np.cos(angle), np.sin(angle)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
-def semi_regular_vertices(r, gamma):
-    """Vertices of a semi-regular hexagon by the companion code's routine (conventions §1).
-
-    ``v1' = (r, 0, 0)``, ``v2' = Rz(2 gamma) v1'``, ``v3' = Rz(2pi/3) v1'``, ``v4' = Rz(2pi/3) v2'``,
-    ``v5' = Rz(4pi/3) v1'``, ``v6' = Rz(4pi/3) v2'``, then every vertex is rotated by ``Rz(pi/3 - gamma)``
-    (the notebooks' angle; thesis §3.1.1 writes ``2pi/3 - 2gamma``, see conventions §8 item 1), so the
-    polar angles are ``pi/3 -+ gamma``, ``pi -+ gamma``, ``5pi/3 -+ gamma``.
-
-    Parameters
-    ----------
-    r : float
-        Circumradius (m).
-    gamma : float
-        Half the angle subtended at the centre by a vertex pair (rad).
-
-    Returns
-    -------
-    ndarray, shape (6, 3)
-        Vertex coordinates (m), ``z = 0``.
-    """
-    r = float(r)
-    gamma = float(gamma)
-    v1 = np.array([r, 0.0, 0.0])
-    v2 = _rz(2.0 * gamma) @ v1
-    r120, r240 = _rz(2.0 * np.pi / 3.0), _rz(4.0 * np.pi / 3.0)
-    v = np.array([v1, v2, r120 @ v1, r120 @ v2, r240 @ v1, r240 @ v2])
-    return v @ _rz(np.pi / 3.0 - gamma).T
-
-
-def solid_cylinder(rho, radius, length):
-    """Mass (kg) and inertia about the COM (kg m^2, z along the axis) of a solid cylinder."""
-    m = rho * np.pi * radius**2 * length
-    ixx = m * (3.0 * radius**2 + length**2) / 12.0
-    return m, np.diag([ixx, ixx, m * radius**2 / 2.0])
-
-
-_solid_cylinder = solid_cylinder
-
-
-def _tube(rho, r_outer, r_inner, length):
-    """Mass (kg) and inertia about the COM (kg m^2, z along the axis) of a thick-walled tube."""
-    m = rho * np.pi * (r_outer**2 - r_inner**2) * length
-    r2 = r_outer**2 + r_inner**2
-    ixx = m * (3.0 * r2 + length**2) / 12.0
-    return m, np.diag([ixx, ixx, m * r2 / 2.0])
 
 
 def _fmt(value):
@@ -179,7 +125,7 @@ class SRSPMParameters:
 
     Examples
     --------
-    >>> from pmdyn.mechanisms.srspm_parameters import SRSPMParameters
+    >>> from pmdyn.mechanisms.srspm.parameters import SRSPMParameters
     >>> P = SRSPMParameters.thesis()
     >>> P.base_points.shape, P.gravity
     ((6, 3), 9.8)
@@ -381,19 +327,19 @@ class SRSPMParameters:
         geometry = _THESIS_GEOMETRY
         rho = _STEEL_RHO_C1 if reading == "steel-plate" else _STEEL_RHO
         m_a, i_a = solid_cylinder(rho, _R_INNER, _L_ROD)
-        m_b, i_b = _tube(rho, _R_OUTER, _R_INNER, _L_CYL)
+        m_b, i_b = tube(rho, _R_OUTER, _R_INNER, _L_CYL)
         r_t = geometry["r_t"]
         if reading == "companion":
-            m_p, i_p = _CAD_PLATFORM_MASS, np.diag(_CAD_PLATFORM_INERTIA)
+            m_p, i_p = CAD_PLATFORM_MASS, np.diag(CAD_PLATFORM_INERTIA)
         elif reading == "table-labels":
             m_a, m_b = m_b, m_a
-            m_p, i_p = _CAD_PLATFORM_MASS, np.diag(_CAD_PLATFORM_INERTIA)
+            m_p, i_p = CAD_PLATFORM_MASS, np.diag(CAD_PLATFORM_INERTIA)
         elif reading == "steel-plate":
             m_p = rho * _PLATE_THICKNESS * 1.5 * np.sqrt(3.0) * r_t**2
             izz = m_p * r_t**2 * (1.0 - 2.0 / 3.0 * np.sin(np.pi / 6.0) ** 2)
             i_p = np.diag([izz / 2.0, izz / 2.0, izz])
         elif reading == "consistent-plate":
-            m_p = _CAD_PLATFORM_MASS
+            m_p = CAD_PLATFORM_MASS
             izz = 5.0 / 12.0 * m_p * r_t**2
             i_p = np.diag([izz / 2.0, izz / 2.0, izz])
         else:
@@ -437,16 +383,7 @@ class SRSPMParameters:
         str
             The JSON text, tagged ``"format": "pmdyn.srspm-parameters/1"`` with a ``"units"`` table.
         """
-        doc = {"format": FORMAT_TAG, "units": dict(_UNITS)}
-        for n in _FIELDS:
-            v = getattr(self, n)
-            # tolist()/float() give Python floats, which json writes with repr (shortest exact) precision.
-            doc[n] = v.tolist() if n in _ARRAY_FIELDS else (None if v is None else list(v) if n == "stroke" else v)
-        text = json.dumps(doc, indent=1, allow_nan=False)
-        if path is not None:
-            from ..files import write_atomic
-            write_atomic(path, lambda fh: fh.write(text + "\n"))
-        return text
+        return serial.to_json(self, FORMAT_TAG, _UNITS, path, fields=_FIELDS)
 
     @classmethod
     def from_json(cls, source):
@@ -466,29 +403,4 @@ class SRSPMParameters:
         ParameterError
             Malformed JSON, wrong ``format`` tag, unknown or missing keys, or invalid values.
         """
-        if isinstance(source, str) and source.lstrip().startswith("{"):
-            return cls._from_text(source)
-        try:
-            with open(source, encoding="utf-8") as fh:
-                text = fh.read()
-        except UnicodeDecodeError as exc:
-            raise ParameterError(f"{os.fspath(source)}: not a text (UTF-8) file: {exc}") from None
-        try:
-            return cls._from_text(text)
-        except ParameterError as exc:      # name the file: the messages say what is wrong in it
-            raise ParameterError(f"{os.fspath(source)}: {exc}") from exc
-
-    @classmethod
-    def _from_text(cls, text):
-        from ..files import json_object
-        doc = json_object(text, "SRSPM parameter JSON")
-        if doc.get("format") != FORMAT_TAG:
-            raise ParameterError(f"format must be {FORMAT_TAG!r}, got {doc.get('format')!r}")
-        allowed = set(_FIELDS) | {"format", "units"}
-        unknown = sorted(set(doc) - allowed)
-        if unknown:
-            raise ParameterError(f"unknown key(s) in SRSPM parameter JSON: {unknown}")
-        missing = [n for n in _FIELDS if n not in doc]
-        if missing:
-            raise ParameterError(f"missing key(s) in SRSPM parameter JSON: {missing}")
-        return cls(**{n: doc[n] for n in _FIELDS})
+        return serial.from_json(cls, source, FORMAT_TAG, what="SRSPM parameter JSON", fields=_FIELDS)
