@@ -57,11 +57,18 @@ def text(obj) -> str:
     """A canonical, process-independent text of ``obj``: sympy objects by ``sympy.srepr``, sequences and
     mappings item by item in their order, numbers and strings by ``repr``, numpy arrays by their values and
     dtype. Anything else raises TypeError (its ``repr`` could name an address)."""
+    kind = type(obj)
+    if kind is int or kind is str or kind is bool or obj is None:      # the common leaves first: a key is built
+        return repr(obj)                                                 # on every formulation's construction
+    if kind is float:
+        return repr(obj)
+    if (kind is list or kind is tuple) and all(type(e) is int for e in obj):
+        return "[" + ",".join(map(repr, obj)) + "]"                      # the same text as item by item below
     if isinstance(obj, (sp.MatrixBase,)):
         return f"Matrix{obj.shape}[" + ",".join(text(e) for e in obj) + "]"
     if isinstance(obj, sp.Basic):
         return _expression(obj)
-    if obj is None or isinstance(obj, (bool, int, str)):
+    if isinstance(obj, (bool, int, str)):
         return repr(obj)
     if isinstance(obj, float):
         return repr(float(obj))
