@@ -131,6 +131,7 @@ class Result:
     tolerance: str = ""            # the tolerance as text ("±0.01 s", "a factor 1.5", ...), "" when nothing compared
     spread: str = ""               # the run-to-run spread of a timing row ("7.6–8.4")
     tol_why: str = ""
+    value_text: str = ""           # the compared value as the chapter prints it
 
     @property
     def measured(self) -> bool:
@@ -269,9 +270,11 @@ def _agrees_spread(row: Row, lo: float, hi: float) -> bool:
 def _difference(row: Row, x: float) -> str:
     thesis = float(row.thesis_value)
     unit = f" {row.unit}" if row.unit else ""
-    if row.compare in ("diff", "at_most", "at_least"):
+    if row.compare in ("at_most", "at_least"):
+        return "within the bound" if _agrees(row, x) else "beyond the bound"
+    if row.compare == "diff":
         d = x - thesis
-        return f"{d:+.3g}{unit}" if d != 0 else f"0{unit}"
+        return f"{d:+.3g}{unit}" if d != 0 else f"a difference of 0{unit}"
     ratio = x / thesis
     if row.compare in ("ratio", "spread"):
         return f"×{ratio:.3g}"
@@ -279,16 +282,22 @@ def _difference(row: Row, x: float) -> str:
 
 
 def _tolerance(row: Row) -> str:
+    """The tolerance as the page states it."""
     unit = f" {row.unit}" if row.unit else ""
     tol = f"{row.tol:g}"
-    return {"diff": f"within ±{tol}{unit} of the thesis's {row.thesis_value:g}{unit}",
-            "ratio": f"within a factor {tol} of the thesis's {row.thesis_value:g}{unit}",
-            "order": f"within {tol} decades of the thesis's {row.thesis_value:g}{unit}",
-            "at_most": f"at most the thesis's {row.thesis_value:g}{unit}" + (f" + {tol}{unit}" if row.tol else ""),
-            "at_least": f"at least {row.thesis_value:g}{unit}" + (f" − {tol}{unit}" if row.tol else ""),
-            "spread": ("the thesis's value within the range of our repeated runs" if row.tol == 1 else
-                       f"the thesis's value within a factor {tol} of the range of our repeated runs"),
-            "check": f"a check at {tol}" + (" that the thesis's statement expects to fail" if row.negate else ""),
+    if row.compare == "check":
+        return f"a check at {tol}" + (", which the thesis's statement expects to fail" if row.negate else "")
+    if row.compare == "spread":
+        return ("the thesis's value within the range of our repeated runs" if row.tol == 1 else
+                f"the thesis's value within a factor {tol} of the range of our repeated runs")
+    thesis = f"{row.thesis_value:g}{unit}"
+    if row.compare == "diff" and row.tol == 0:
+        return "equal to the thesis's value"
+    return {"diff": f"within ±{tol}{unit} of the thesis's {thesis}",
+            "ratio": f"within a factor {tol} of the thesis's {thesis}",
+            "order": f"within {tol} decades of the thesis's {thesis}",
+            "at_most": f"at most the thesis's {thesis}" + (f" + {tol}{unit}" if row.tol else " (a bound)"),
+            "at_least": f"at least {thesis}" + (f" − {tol}{unit}" if row.tol else " (a bound)"),
             }[row.compare]
 
 
@@ -349,9 +358,11 @@ def evaluate(rows: list[Row], values: dict[str, dict[str, str]], *, complete: bo
         _validate(row)
         ours, because, tol_why = (_REF.sub(lambda m: _lookup(f"{m.group(1)}:{m.group(2)}", values, row), text)
                                   for text in (row.ours, row.because, row.tol_why))
-        status, difference, tolerance, spread = row.verdict, "—", "", ""
+        status, difference, tolerance, spread, value_text = row.verdict, "—", "", "", ""
+        if row.compare is not None:
+            value_text = _lookup(row.value, values, row)
         if row.compare == "check":
-            text = _lookup(row.value, values, row)
+            text = value_text
             passed = check_passed(text)
             if passed is None:
                 _fail(row, f"{row.value} holds no verdict (✓ or ✗): {text!r}")
@@ -383,7 +394,8 @@ def evaluate(rows: list[Row], values: dict[str, dict[str, str]], *, complete: bo
                            f"{'within' if agree else 'outside'} the tolerance ({tolerance}): the verdict must be "
                            "reviewed")
         results.append(Result(row=row, ours=ours, difference=difference, status=status, because=because,
-                              tolerance=tolerance, spread=spread, tol_why=tol_why))
+                              tolerance=tolerance, spread=spread, tol_why=tol_why,
+                              value_text=value_text))
     if complete:
         missing = [i for i in THESIS_FIGURES + THESIS_TABLES if i not in ids]
         if missing:
@@ -425,10 +437,16 @@ def entries(results: list[Result]) -> str:
         body = [f"Thesis{f' ({r.row.source})' if r.row.source else ''}\n: {r.row.thesis}",
                 f"This book\n: {r.ours}"]
         if r.measured:
-            comparison = f"{r.difference}; {r.tolerance}"
-            if r.spread:
-                comparison += f"; over the repeated runs ours spans {r.spread}"
+            unit = f" {r.row.unit}" if r.row.unit else ""
+            if r.row.compare == "check":
+                comparison = f"{r.value_text}"
+            else:
+                comparison = f"ours {r.value_text}{'' if r.value_text.endswith(unit.strip()) else unit}"
+                if r.spread:
+                    comparison += f" (median; {r.spread} over the repeated runs)"
+                comparison += f" against the thesis's {r.row.thesis_value:g}{unit}: {r.difference}"
             body.append(f"Comparison\n: {comparison}")
+            body.append(f"Tolerance\n: {r.tolerance}")
             body.append(f"Why this tolerance\n: {r.tol_why}")
         if r.because:
             body.append(("Note" if r.status == "reproduced" else "Why") + f"\n: {r.because}")
