@@ -295,3 +295,39 @@ def test_scenes(rel, html_dir, book_url, guarded):
     finally:
         page.close()
     _report(rel, record.problems() + problems)
+
+
+_LEDGER_JS = """
+() => {
+  const width = document.documentElement.clientWidth;
+  const titles = [...document.querySelectorAll('div.ledger-entry > .admonition-title')];
+  const marks = ['✓ reproduced', '≈ agrees in kind', '≠ differs', '○ no thesis value', '– cannot be compared'];
+  const off = titles.filter(t => t.getBoundingClientRect().right > width + 1).map(t => t.textContent.slice(0, 60));
+  const unmarked = titles.filter(t => !marks.some(m => t.textContent.includes(m))).map(t => t.textContent.slice(0, 60));
+  const wide = [...document.querySelectorAll('main table, main .bd-article > *')]
+    .filter(e => e.getBoundingClientRect().right > width + 1).map(e => e.tagName + ' ' + e.className);
+  return {count: titles.length, off, unmarked, wide, scroll: document.documentElement.scrollWidth - width};
+}
+"""
+
+
+@pytest.mark.skipif("book/e-ledger.html" not in PAGES, reason="the ledger page is not in the built book")
+def test_ledger_verdicts_are_on_screen_at_1280_px(html_dir, book_url, guarded):
+    """In a 1280 x 800 window every ledger entry shows its verdict in its title, inside the window (no column of
+    verdicts off-screen, no horizontal scrolling)."""
+    page, record = _open(guarded, book_url, "book/e-ledger.html")
+    try:
+        page.set_viewport_size({"width": 1280, "height": 800})
+        page.wait_for_timeout(300)
+        found = page.evaluate(_LEDGER_JS)
+    finally:
+        page.close()
+    problems = []
+    if found["count"] < 30:
+        problems.append(f"only {found['count']} ledger entries found")
+    problems += [f"verdict off-screen: {t!r}" for t in found["off"]]
+    problems += [f"title without a verdict: {t!r}" for t in found["unmarked"]]
+    problems += [f"wider than the window: {w}" for w in found["wide"]]
+    if found["scroll"] > 0:
+        problems.append(f"the page scrolls sideways by {found['scroll']} px")
+    _report("book/e-ledger.html", record.problems() + problems)

@@ -147,7 +147,7 @@ def test_entries_lead_with_item_and_verdict():
     blocks = text.split("\n\n:::{admonition}")
     assert len(blocks) == 2
     title = text.splitlines()[0]
-    assert title.startswith(":::{admonition} Fig. 9.9: x") and title.endswith("✓ reproduced")
+    assert title == ":::{admonition} Fig. 9.9 — ✓ reproduced: x"                 # the verdict comes first
     assert ":class: dropdown ledger-entry ledger-reproduced" in text and "ledger-agrees-in-kind" in text
     assert "Comparison\n: ours 1.02 against the thesis's 1: +0.02" in text
     assert "Tolerance\n: within ±0.1 of the thesis's 1" in text and "Why this tolerance\n: the output step" in text

@@ -433,7 +433,7 @@ def entries(results: list[Result]) -> str:
     """
     blocks = []
     for r in results:
-        title = f"{r.row.id}: {r.row.item} — {r.verdict}"
+        title = f"{r.row.id} — {r.verdict}: {r.row.item}"
         body = [f"Thesis{f' ({r.row.source})' if r.row.source else ''}\n: {r.row.thesis}",
                 f"This book\n: {r.ours}"]
         if r.measured:
