@@ -95,7 +95,7 @@ def test_timings_show_their_spread_and_hold_over_it():
     ok = evaluate([measured(lo="ch:lo", hi="ch:hi", **timed)], values)[0]
     assert ok.status == "reproduced" and ok.spread == "2.3–2.8"
     with pytest.raises(LedgerError, match="depends on the run"):
-        evaluate([measured(lo="ch:low", hi="ch:hi", **timed)], values)  # the spread straddles the bound
+        evaluate([measured(lo="ch:low", hi="ch:hi", max_spread=5.0, **timed)], values)  # straddles the bound
     with pytest.raises(LedgerError, match="outside its spread"):
         evaluate([measured(lo="ch:lo", hi="ch:lo", **timed)], values)
     # "spread": the thesis's value within the range of the repeats (times a factor for another machine)
@@ -169,3 +169,17 @@ def test_the_committed_ledger_covers_the_thesis_and_resolves():
     counts = ledger.tally(results)
     assert counts["measured"] + counts["judged"] + counts["unmatched"] == len(results)
     assert ledger.entries(results).count(":::{admonition}") == len(results)
+
+
+def test_a_busy_machine_leaves_a_timing_unconfirmed_not_flipped():
+    values = {"ch": {"t": "2.0", "lo": "0.9", "hi": "4.0", "nlo": "0.95", "nhi": "1.1"}}
+    timed = dict(timing=True, compare="at_least", thesis_value=1.0, tol=0.0, tol_why="faster means above 1")
+    busy = evaluate([measured(lo="ch:lo", hi="ch:hi", **timed)], values)[0]      # 0.9–4.0: a factor 4.4
+    assert busy.status == "reproduced" and busy.unconfirmed and "unconfirmed" in busy.verdict
+    assert ledger.tally([busy])["unconfirmed"] == 1
+    assert "Unconfirmed in this run" in ledger.entries([busy])
+    with pytest.raises(LedgerError, match="depends on the run"):                 # a narrow spread must decide
+        evaluate([measured(lo="ch:nlo", hi="ch:nhi", **dict(timed, thesis_value=1.0))],
+                 {"ch": {"t": "1.0", "nlo": "0.95", "nhi": "1.1"}})
+    with pytest.raises(LedgerError, match="depends on the run"):
+        evaluate([measured(lo="ch:lo", hi="ch:hi", max_spread=5.0, **timed)], values)

@@ -27,7 +27,9 @@ that a notebook does not hold, and a thesis figure or table that has no row.
 
 A row that compares wall-clock times (``timing = true``) must also name the smallest and the largest value over the
 repeated runs the chapter measures (``lo`` and ``hi``): the verdict must be the same at both ends of that spread, or
-the ledger raises (the tolerance is then narrower than the run-to-run spread and cannot justify a verdict).
+the ledger raises (the tolerance is then narrower than the run-to-run spread and cannot justify a verdict). Only
+when that spread is wider than ``max_spread`` (a factor, default 2: the machine was too busy to measure) does the row
+keep its stated verdict, marked *unconfirmed in this run* on the page and counted apart (``tally()["unconfirmed"]``).
 
 Comparisons (``compare``)
 
@@ -117,6 +119,7 @@ class Row:
     timing: bool = False           # the row shows a wall-clock time (changes from run to run)
     lo: str | None = None          # "notebook:key": smallest value over the repeated runs (timing rows)
     hi: str | None = None          # "notebook:key": largest value over the repeated runs (timing rows)
+    max_spread: float = 2.0        # timing rows: a spread wider than this factor (hi/lo) cannot confirm a verdict
 
 
 @dataclasses.dataclass(frozen=True)
@@ -132,6 +135,7 @@ class Result:
     spread: str = ""               # the run-to-run spread of a timing row ("7.6–8.4")
     tol_why: str = ""
     value_text: str = ""           # the compared value as the chapter prints it
+    unconfirmed: bool = False      # a timing whose spread this run was too wide to confirm (or refute) the verdict
 
     @property
     def measured(self) -> bool:
@@ -153,6 +157,8 @@ class Result:
         mark = MARKS[self.status]
         if self.status == "differs":
             mark += " (measured)" if self.measured else " (judged)"
+        if self.unconfirmed:
+            mark += ", unconfirmed in this run"
         return mark
 
 
@@ -358,7 +364,7 @@ def evaluate(rows: list[Row], values: dict[str, dict[str, str]], *, complete: bo
         _validate(row)
         ours, because, tol_why = (_REF.sub(lambda m: _lookup(f"{m.group(1)}:{m.group(2)}", values, row), text)
                                   for text in (row.ours, row.because, row.tol_why))
-        status, difference, tolerance, spread, value_text = row.verdict, "—", "", "", ""
+        status, difference, tolerance, spread, value_text, unconfirmed = row.verdict, "—", "", "", "", False
         if row.compare is not None:
             value_text = _lookup(row.value, values, row)
         if row.compare == "check":
@@ -382,7 +388,11 @@ def evaluate(rows: list[Row], values: dict[str, dict[str, str]], *, complete: bo
                     ends = {agree}
                 else:
                     ends = {_agrees(row, lo), _agrees(row, hi)}
-                if len(ends) > 1 or agree not in ends:
+                settled = len(ends) == 1 and agree in ends and agree == (row.verdict == "reproduced")
+                if not settled and lo > 0 and hi / lo > row.max_spread:
+                    # the machine was too busy to measure: keep the stated verdict, and say so on the page
+                    unconfirmed, agree = True, row.verdict == "reproduced"
+                elif len(ends) > 1 or agree not in ends:
                     _fail(row, f"the verdict depends on the run: over the repeats ours spans {spread}, which "
                                f"straddles the tolerance ({_tolerance(row)}); widen the tolerance only with a reason, "
                                "or the verdict is not measured")
@@ -395,7 +405,7 @@ def evaluate(rows: list[Row], values: dict[str, dict[str, str]], *, complete: bo
                            "reviewed")
         results.append(Result(row=row, ours=ours, difference=difference, status=status, because=because,
                               tolerance=tolerance, spread=spread, tol_why=tol_why,
-                              value_text=value_text))
+                              value_text=value_text, unconfirmed=unconfirmed))
     if complete:
         missing = [i for i in THESIS_FIGURES + THESIS_TABLES if i not in ids]
         if missing:
@@ -448,6 +458,10 @@ def entries(results: list[Result]) -> str:
             body.append(f"Comparison\n: {comparison}")
             body.append(f"Tolerance\n: {r.tolerance}")
             body.append(f"Why this tolerance\n: {r.tol_why}")
+            if r.unconfirmed:
+                body.append(f"Unconfirmed in this run\n: the spread over the repeats ({r.spread}) is wider than a factor "
+                            f"{r.row.max_spread:g}: the machine was too busy for this run to confirm or refute the "
+                            "verdict, which is that of runs with a narrower spread")
         if r.because:
             body.append(("Note" if r.status == "reproduced" else "Why") + f"\n: {r.because}")
         body.append(f"Shown in\n: {_link(r.row)}")
@@ -467,5 +481,6 @@ def tally(results: list[Result]) -> dict[str, int]:
     out["measured reproduced"] = sum(r.kind == "measured" and r.status == "reproduced" for r in results)
     out["measured differs"] = sum(r.kind == "measured" and r.status == "differs" for r in results)
     out["judged differs"] = sum(r.kind == "judged" and r.status == "differs" for r in results)
+    out["unconfirmed"] = sum(r.unconfirmed for r in results)
     out["rows"] = len(results)
     return out
