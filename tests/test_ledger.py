@@ -183,3 +183,14 @@ def test_a_busy_machine_leaves_a_timing_unconfirmed_not_flipped():
                  {"ch": {"t": "1.0", "nlo": "0.95", "nhi": "1.1"}})
     with pytest.raises(LedgerError, match="depends on the run"):
         evaluate([measured(lo="ch:lo", hi="ch:hi", max_spread=5.0, **timed)], values)
+
+
+def test_entries_can_be_grouped_by_chapter():
+    values = {"ch": {"t": "1.0"}}
+    rs = evaluate([measured(id="Fig. C.1"), measured(id="Fig. 4.1"), measured(id="Table A.1"), measured(id="§4.2 x"),
+                   measured(id="Fig. 10.1")], values)
+    assert [ledger.part(r.row) for r in rs] == ["Appendix C", "Chapter 4", "Appendix A", "Chapter 4", "Chapter 10"]
+    text = ledger.entries(rs, grouped=True)
+    order = [line for line in text.splitlines() if line.startswith("```{rubric}") or line.startswith(":::{admonition}")]
+    assert [o.split("}")[1].split(" —")[0].strip() for o in order] == [
+        "Chapter 4", "Fig. 4.1", "§4.2 x", "Chapter 10", "Fig. 10.1", "Appendix A", "Table A.1", "Appendix C", "Fig. C.1"]

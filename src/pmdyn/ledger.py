@@ -435,14 +435,38 @@ def table(results: list[Result]) -> str:
     return "\n".join(lines)
 
 
-def entries(results: list[Result]) -> str:
+_PART = re.compile(r"(?:Fig\.|Table|§|App\.)\s*([0-9]+|[A-E])")
+_PART_NAMES = {"A": "Appendix A", "B": "Appendix B", "C": "Appendix C", "D": "Appendix D", "E": "Appendix E"}
+
+
+def part(row: Row) -> str:
+    """The chapter or appendix of the thesis a row belongs to, from its id: "Fig. 4.1" -> "Chapter 4"."""
+    m = _PART.search(row.id)
+    if m is None:
+        return "Other"
+    key = m.group(1)
+    return _PART_NAMES.get(key, f"Chapter {key}")
+
+
+def _part_order(name: str) -> tuple:
+    kind, _, key = name.partition(" ")
+    return (0, int(key), "") if kind == "Chapter" else (1, 0, key) if kind == "Appendix" else (2, 0, name)
+
+
+def entries(results: list[Result], *, grouped: bool = False) -> str:
     """The ledger as MyST: one unfolding entry per row whose title is the item and its verdict.
 
     Its body gives the thesis's value, ours, the comparison (difference, tolerance and why that tolerance, the
     spread over the repeated runs for a timing) or the reason of a judgement, and where the book shows it.
+    ``grouped=True`` puts a heading (a rubric) before each chapter's or appendix's rows (:func:`part`).
     """
-    blocks = []
+    blocks, current = [], None
+    if grouped:                                  # chapters in order, then the appendices; rows keep their order
+        results = sorted(results, key=lambda r: _part_order(part(r.row)))
     for r in results:
+        if grouped and part(r.row) != current:
+            current = part(r.row)
+            blocks.append(f"```{{rubric}} {current}\n```")
         title = f"{r.row.id} — {r.verdict}: {r.row.item}"
         body = [f"Thesis{f' ({r.row.source})' if r.row.source else ''}\n: {r.row.thesis}",
                 f"This book\n: {r.ours}"]
