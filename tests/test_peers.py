@@ -13,13 +13,13 @@ import pytest
 from conftest import PEER_FORCES, PEER_X0, random_peer_states, require_peer
 
 import pmdyn
-from pmdyn.mechanisms.srspm_parameters import SRSPMParameters
+from pmdyn.mechanisms.srspm.parameters import SRSPMParameters
 from pmdyn.simulation import make_formulation
 from pmdyn.simulation.integrators import integrate
 
 pinocchio = require_peer("pinocchio", "Pinocchio", "pin")
 
-from pmdyn.peers import pinocchio_srspm as ps  # noqa: E402
+from pmdyn.mechanisms.srspm import pinocchio as ps  # noqa: E402
 
 X0 = PEER_X0
 #: constant leg forces (N) of the forced run: asymmetric, so the platform translates and rotates
@@ -78,7 +78,7 @@ def test_accelerations_match(peer, task, forced):
         worst = max(worst, err)
         assert err < 1e-9, (x, xd, f, xdd, xdd_pin)
         # and the leg accelerations agree with pmdyn's second-order IK
-        from pmdyn.kinematics.srspm import ik_acceleration
+        from pmdyn.mechanisms.srspm.kinematics import ik_acceleration
         ldd, phidd, psidd = ik_acceleration(peer.params, x, xd, xdd)
         assert np.allclose(a[peer.v_l], ldd, rtol=1e-9, atol=1e-9 * np.max(np.abs(ldd)))
         assert np.allclose(a[peer.v_phi], phidd, rtol=1e-9, atol=1e-9 * np.max(np.abs(phidd)))
@@ -91,7 +91,7 @@ def _reference(forces, t_end=1.0, samples=100):
         return pmdyn.simulate(X0, formulation="ecs-task", method="dop853", rtol=1e-12, atol=1e-12,
                               t_end=t_end, samples=samples).pose
     form = make_formulation("ecs-task")
-    form.forces = np.asarray(forces, float)
+    form.inputs = np.asarray(forces, float)
     sol = integrate(form.rhs, (0.0, t_end), form.initial_state(X0), method="dop853", rtol=1e-12, atol=1e-12,
                     t_eval=np.linspace(0.0, t_end, samples + 1))
     return sol.y[:, :6]

@@ -23,9 +23,7 @@ from .. import validation as check
 from ..errors import Interrupted, ParameterError, SimulationError
 from ..files import write_atomic, write_provenance, write_table
 from .. import ode as _ode
-from ..formulations import srspm as _extended
-from ..formulations.extended import specification
-from ..formulations.srspm_classical import CLASSICAL
+from ..formulations.registry import specification
 from ..ode import integrate
 from .compiled import available as in_gsl
 from .compiled import integrate as integrate_in_gsl
@@ -39,7 +37,10 @@ METHODS = tuple(_ode.METHODS)
 # every SRSPM formulation by name: the extended space mapped to task / actuator space (Ch. 5) and the
 # classical configuration-, actuator- and task-space models (Ch. 2, 4); another model's are its
 # specification's (:func:`formulations`)
-FORMULATIONS = {**_extended.FORMULATIONS, **CLASSICAL}
+def __getattr__(name):
+    if name == "FORMULATIONS":          # the SRSPM's formulations, found through the registry
+        return formulations("srspm")
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def formulations(model="srspm") -> dict:
@@ -220,7 +221,7 @@ def sample_outputs(form, t, Y, x0, checks=False):
     n_x, n_a = _sizes(form)
     pose, legs, energy = np.zeros((K, n_x)), np.zeros((K, n_a)), np.zeros(K)
     chk = np.zeros((K, 3)) if checks else None
-    form.initial_state(x0)                            # restart (a tracker: on the initial branch)
+    form.reset(x0)                                    # restart a tracker on the initial branch
     k = 0
     try:
         for k in range(K):

@@ -23,7 +23,7 @@ from .lagrange import Dynamics
 
 
 
-def jets(exprs, variables, rates, accelerations, prefix="_jet"):
+def jets(exprs, variables, rates, accelerations=None, prefix="_jet"):
     """Value, first and second time derivative of each expression f(variables).
 
     The variables move with the given rates and accelerations (symbols or expressions). Every node
@@ -31,11 +31,21 @@ def jets(exprs, variables, rates, accelerations, prefix="_jet"):
     ``w'' = sum g_a a'' + sum g_ab a' b'``, so shared factors are differentiated once.
 
     Returns ``(definitions, values, firsts, seconds)``: ordered (symbol, expression) definitions to evaluate
-    first, and per expression its value, first and second derivative in terms of those symbols.
+    first, and per expression its value, first and second derivative in terms of those symbols. Without
+    ``accelerations`` the jets stop at first order (``seconds`` is None).
+
+    Examples
+    --------
+    >>> import sympy as sp
+    >>> x, xd = sp.symbols("x xd")
+    >>> defs, values, firsts, seconds = jets([sp.sin(x) ** 2], [x], [xd])
+    >>> firsts[0], seconds
+    (2*xd*sin(x)*cos(x), None)
     """
     subs, reduced = sp.cse(list(exprs), symbols=sp.numbered_symbols(prefix), order="canonical")
+    order = 1 if accelerations is None else 2
     d1 = dict(zip(variables, rates))
-    d2 = dict(zip(variables, accelerations))
+    d2 = dict(zip(variables, accelerations)) if order == 2 else {}
     defs = []
 
     def jet(f):
@@ -43,6 +53,8 @@ def jets(exprs, variables, rates, accelerations, prefix="_jet"):
         args = sorted((a for a in f.free_symbols if a in d1), key=sp.default_sort_key)
         grads = {a: sp.diff(f, a) for a in args}
         first = sp.Add(*[grads[a] * d1[a] for a in args])
+        if order == 1:
+            return first, None
         second = sp.Add(*[grads[a] * d2[a] for a in args])
         for i, a in enumerate(args):
             for b in args[i:]:
@@ -53,16 +65,67 @@ def jets(exprs, variables, rates, accelerations, prefix="_jet"):
 
     for w, f in subs:
         first, second = jet(f)
-        w1, w2 = sp.Symbol(f"{w.name}_1"), sp.Symbol(f"{w.name}_2")
-        defs += [(w, f), (w1, first), (w2, second)]
-        d1[w], d2[w] = w1, w2
+        w1 = sp.Symbol(f"{w.name}_1")
+        defs += [(w, f), (w1, first)]
+        d1[w] = w1
+        if order == 2:
+            w2 = sp.Symbol(f"{w.name}_2")
+            defs.append((w2, second))
+            d2[w] = w2
     values, firsts, seconds = [], [], []
     for r in reduced:
         first, second = jet(r)
         values.append(r)
         firsts.append(first)
         seconds.append(second)
-    return defs, values, firsts, seconds
+    return defs, values, firsts, (seconds if order == 2 else None)
+
+
+def jets_and_jacobian(exprs, variables, rates, accelerations):
+    """:func:`jets` of the expressions and their Jacobian J = d f / d variables by the same graph's first-order
+    rules seeded with each unit rate (no expression is expanded).
+
+    Returns ``(definitions, values, firsts, seconds, J)``: the definitions of :func:`jets` followed by those of
+    the Jacobian's columns, and J (len(exprs) x len(variables)) in terms of them.
+
+    Examples
+    --------
+    >>> import sympy as sp
+    >>> x, y, xd, yd, xdd, ydd = sp.symbols("x y xd yd xdd ydd")
+    >>> defs, values, firsts, seconds, J = jets_and_jacobian([x * y], [x, y], [xd, yd], [xdd, ydd])
+    >>> J
+    Matrix([[y, x]])
+    """
+    defs, values, firsts, seconds = jets(exprs, variables, rates, accelerations)
+    first_defs = {w for w, _ in defs if w.name.endswith("_1")}
+    prologue, columns = list(defs), []
+    for j in range(len(variables)):
+        seed = {r: sp.Integer(1 if k == j else 0) for k, r in enumerate(rates)}
+        for w, f in defs:
+            if w in first_defs:
+                wj = sp.Symbol(f"{w.name}_J{j}")
+                prologue.append((wj, f.xreplace(seed)))
+                seed[w] = wj
+        columns.append([e.xreplace(seed) for e in firsts])
+    return prologue, values, firsts, seconds, sp.Matrix(columns).T
+
+
+def closed_form_rates(values, x, xd, prefix="_cfr"):
+    """Every coordinate's closed form and its rate along the closed form's expression graph (first-order
+    :func:`jets`): ``(definitions, {coordinate: value}, {coordinate: rate})`` for ``values`` {coordinate:
+    expression in x}, x moving with the rates xd.
+
+    Examples
+    --------
+    >>> import sympy as sp
+    >>> x, xd, y = sp.symbols("x xd y")
+    >>> defs, value, rate = closed_form_rates({y: sp.exp(x)}, [x], [xd])
+    >>> value[y], rate[y]
+    (exp(x), xd*exp(x))
+    """
+    coords = list(values)
+    defs, vals, firsts, _ = jets([values[c] for c in coords], x, xd, prefix=prefix)
+    return defs, dict(zip(coords, vals)), dict(zip(coords, firsts))
 
 
 def inverse_dynamics_system(dyn: Dynamics, closed_form: dict, indep, blocks, input_matrix, accel_symbols):
@@ -116,4 +179,4 @@ def inverse_dynamics_system(dyn: Dynamics, closed_form: dict, indep, blocks, inp
     return prologue, H, r, sp.Matrix(dets), tau
 
 
-__all__ = ["jets", "inverse_dynamics_system"]
+__all__ = ["jets", "jets_and_jacobian", "closed_form_rates", "inverse_dynamics_system"]
