@@ -50,7 +50,7 @@ from importlib import resources
 import numpy as np
 import sympy as sp
 
-__all__ = ["text", "fingerprint", "sources", "toolchain", "key", "ik_fingerprint"]
+__all__ = ["text", "fingerprint", "sources", "toolchain", "key", "key_of", "ik_fingerprint"]
 
 
 def text(obj) -> str:
@@ -219,3 +219,35 @@ def key(kind, inputs=(), *, generators=(), cc=None, flags=()) -> str:
     or None) with ``flags``."""
     return fingerprint(kind, inputs, sources(*generators) if generators else "", sp.__version__, toolchain(cc),
                        list(flags))
+
+
+#: (kind, frozen inputs, generators, cc, flags) -> key, in this process
+_KEYS: dict = {}
+
+
+def _frozen(obj):
+    """A hashable stand-in of :func:`text`'s inputs that is equal exactly when their texts are: tuples for
+    sequences (with their type), sorted items for mappings; sympy objects and numbers as they are (a sympy
+    object's equality is structural, like its text)."""
+    kind = type(obj)
+    if kind in (list, tuple):
+        return (kind.__name__, *map(_frozen, obj))
+    if kind is dict:
+        return ("dict", *((_frozen(k), _frozen(v)) for k, v in obj.items()))
+    if isinstance(obj, np.ndarray):
+        return ("array", obj.dtype.str, obj.shape, obj.tobytes())
+    if isinstance(obj, sp.MatrixBase):
+        return ("Matrix", obj.shape, *map(_frozen, obj))
+    if kind is float:
+        return ("float", repr(obj))          # -0.0 == 0.0 and nan != nan, their texts are what counts
+    return (kind, obj)            # with its type: 1 == 1.0 == True, their texts differ
+
+
+def key_of(kind, inputs=(), **options) -> str:
+    """:func:`key` memoised in this process by the inputs' values, for keys computed on every construction of a
+    formulation (the same inputs give the same key without walking their text again)."""
+    memo = (kind, _frozen(inputs), tuple(sorted((k, _frozen(v)) for k, v in options.items())))
+    found = _KEYS.get(memo)
+    if found is None:
+        found = _KEYS[memo] = key(kind, inputs, **options)
+    return found

@@ -283,6 +283,9 @@ class Formulation(abc.ABC):
     n_indep: int
     #: the number of actuator inputs
     n_inputs: int
+    #: the numbers of task and actuated coordinates in a trajectory's outputs (its pose and its legs)
+    n_task: int
+    n_actuated: int
 
     def _arguments(self, t, y, forces=None, time_required=False):
         y = check.vector(y, "y", 2 * self.n_indep)

@@ -223,6 +223,7 @@ class Extended(Formulation):
         self.task_index, self.actuated_index = spec.indices(mech)
         self.indep = self.task_index if self.independent == "task" else self.actuated_index
         self.n_indep, self.n_inputs = len(self.indep), len(mech.inputs)
+        self.n_task, self.n_actuated = len(self.task_index), len(self.actuated_index)
         self.p = parameter_vector(self.model, spec, self.params)
         bJ = self.model.constraint_kernel.block("J")
         self.projection = Projection(mech.n, self.indep, bJ.rows, bJ.cols, mech.k)

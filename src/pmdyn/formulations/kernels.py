@@ -94,7 +94,7 @@ def task_kernel(model: Model, projection: Projection, inverse_kinematics, limits
     :func:`pmdyn.codegen.reduced.generate_reduced`)."""
     limits = tuple(limits)
     solver = projection.solver
-    content = keys.key("task-kernel", [model.key, model.kernel.kind, keys.ik_fingerprint(inverse_kinematics),
+    content = keys.key_of("task-kernel", [model.key, model.kernel.kind, keys.ik_fingerprint(inverse_kinematics),
                                        list(map(int, projection.indep)), list(map(int, projection.dep)),
                                        solver.block_rows.tolist() if solver.batched else None, list(limits),
                                        float(cond_limit)])
@@ -133,7 +133,7 @@ def task_sampler(model: Model, projection: Projection, inverse_kinematics, task_
     energy kernel; the task and actuated coordinates are picked from q. None without a C backend."""
     limits = tuple(limits)
     indep, task_index, actuated_index = (list(map(int, a)) for a in (projection.indep, task_index, actuated_index))
-    content = keys.key("task-sample", [model.key, keys.ik_fingerprint(inverse_kinematics), indep, task_index,
+    content = keys.key_of("task-sample", [model.key, keys.ik_fingerprint(inverse_kinematics), indep, task_index,
                                        actuated_index, list(limits)], generators=(__name__, "pmdyn.codegen.driver"))
     key = (content, model.kernel.kind)
     if key not in _SAMPLERS:

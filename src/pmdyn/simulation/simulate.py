@@ -222,10 +222,8 @@ def _build(constructor, params, backend, compiled):
 
 
 def _sizes(form):
-    """(number of task coordinates, number of actuated coordinates) of a formulation."""
-    if hasattr(form, "task_index"):
-        return len(form.task_index), len(form.actuated_index)
-    return 6, 6                                       # the SRSPM's classical formulations
+    """(number of task coordinates, number of actuated coordinates) of a formulation's outputs."""
+    return form.n_task, form.n_actuated
 
 
 def sample_outputs(form, t, Y, x0, checks=False):

@@ -317,6 +317,8 @@ class _Classical(Formulation):
 
     n_indep = 6
     n_inputs = 6
+    n_task = 6          # the platform pose
+    n_actuated = 6      # the leg lengths
 
     @staticmethod
     def _initial_arguments(x0, xdot0):
