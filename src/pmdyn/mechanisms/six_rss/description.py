@@ -15,12 +15,26 @@ angles and the crank angles (the actuated joints) -- and 18 constraints, three p
   ``s_i = b_i + L R_c,i e_z = b_i + L (sin rho sin theta, -cos rho sin theta, cos theta)``;
 * coupler direction ``v_i = R_y(phi_i) R_x(psi_i) e_z`` in **world** axes.
 
-The coupler is one rigid body whose orientation is ``R_y(phi_i) R_x(psi_i)``, the same world-axes rotation
-that places it. This is the physically consistent choice. The companion notebook places the coupler with
-these world-axes angles but builds its angular-velocity Jacobian from ``R_z(rho) R_x(theta) R_y(phi) R_x(psi)``,
-as if the angles were relative to the crank (conventions §8 item 13). The two descriptions disagree, and
-we use the consistent one. (The coupler is a thin rod, so its spin about its own axis carries almost no
-energy: ``I_zz`` is 3e-4 of ``I_xx``.)
+Each coupler is spherical at both ends (R-S-S), so besides its direction ``v_i`` (two angles) it may spin
+about its own axis: a passive freedom that no joint loads. Three coupler models are offered
+(``coupler=`` of :func:`extended_mechanism`):
+
+* ``"free"`` (the default, the mechanism as built): the spin is free. For a coupler whose inertia is
+  axisymmetric about its axis (``I_xx = I_yy``, no products of inertia; its COM is on the axis by
+  construction), the spin angle ``sigma`` of the orientation ``R_y(phi) R_x(psi) R_z(sigma)`` is cyclic:
+  neither the kinetic nor the potential energy depends on it, and no joint applies a torque about the axis,
+  so its momentum ``p = I_zz (Omega_z + sigmadot)`` is conserved. Every motion here starts with the coupler's
+  spin at rest, ``p = 0``, and Routh's reduction at ``p = 0`` gives exactly the two-angle model with the axial
+  term of the coupler's rotational kinetic energy removed: the coupler frame ``R_y(phi) R_x(psi)`` carrying the
+  inertia ``diag(I_xx, I_xx, 0)``. :func:`spin_reduction` derives this (and refuses a coupler inertia for which
+  the spin is not cyclic); :class:`SixRSSParameters` refuses a non-axisymmetric coupler inertia.
+* ``"slaved"`` (formerly ``"consistent"``, still accepted under that name): the coupler is the rigid body
+  whose orientation is ``R_y(phi_i) R_x(psi_i)``, its spin tied to the two world-axes angles, so the axial
+  inertia ``I_zz`` enters through the spin rate that this parametrisation imposes. The coupler is a thin rod
+  (``I_zz`` is 3e-4 of ``I_xx``), so the difference from ``"free"`` is small, but it is a modelling error.
+* ``"companion"``: the companion notebook places the coupler with these world-axes angles but builds its
+  angular-velocity Jacobian from ``R_z(rho) R_x(theta) R_y(phi) R_x(psi)``, as if the angles were relative to
+  the crank (conventions §8 item 13). It is kept to measure what that slip changes.
 
 Every mechanical parameter is a symbol. :func:`parameter_values` maps a :class:`SixRSSParameters` onto them.
 """
@@ -91,6 +105,12 @@ class SixRSSParameters:
                 raise ParameterError(f"{name} must be a finite {shape} array, got {a!r}")
             a.setflags(write=False)
             set_(self, name, a)
+        I = self.coupler_inertia
+        if not axisymmetric(I):
+            raise ParameterError(
+                "coupler_inertia must be axisymmetric about the coupler's axis z (I_xx = I_yy, no products of "
+                "inertia): only then is the spin of an S-S coupler a cyclic coordinate that can be reduced "
+                f"away (see spin_reduction), got {I.tolist()!r}")
         for name in ("crank_length", "coupler_length", "crank_mass", "coupler_mass", "platform_mass", "gravity"):
             v = float(getattr(self, name))
             if not np.isfinite(v) or v <= 0:
@@ -123,6 +143,96 @@ class SixRSSParameters:
                    gravity=gravity, geometry=g)
 
 
+#: relative tolerance (of the largest inertia entry) of :func:`axisymmetric`
+AXISYMMETRY_TOL = 1e-12
+
+
+def axisymmetric(inertia, tol=AXISYMMETRY_TOL) -> bool:
+    """True if the body-frame inertia (3, 3) is axisymmetric about z: I_xx = I_yy and no products of inertia,
+    within ``tol`` times its largest entry."""
+    I = np.asarray(inertia, dtype=float)
+    scale = tol * max(float(np.max(np.abs(I))), np.finfo(float).tiny)
+    return (abs(I[0, 0] - I[1, 1]) <= scale and abs(I[0, 1]) <= scale and abs(I[0, 2]) <= scale
+            and abs(I[1, 2]) <= scale)
+
+
+def spin_reduction(inertia):
+    """Routh's reduction of a coupler's spin about its own axis, at zero spin momentum (symbolic).
+
+    The coupler's orientation with its spin is ``R_c R_z(sigma)``, ``R_c`` the frame of its two direction
+    angles, whose body-frame angular velocity is ``Omega``. The body-frame angular velocity of the coupler is
+    then ``R_z(sigma)^T Omega + sigmadot e_z`` and its rotational kinetic energy
+    ``T = 1/2 omega^T I omega``. If ``dT/dsigma = 0`` (``sigma`` is cyclic: the potential energy does not
+    depend on it either, the COM being on the axis, and the spherical joints on the axis apply no torque about
+    it), the momentum ``p = dT/dsigmadot`` is conserved. Routh's function at ``p = 0``,
+    ``R = T - p sigmadot`` with ``sigmadot`` solved from ``p = 0``, is a quadratic form in ``Omega`` alone; its
+    Hessian is the inertia the coupler frame ``R_c`` carries in the reduced model.
+
+    Parameters
+    ----------
+    inertia : 3x3 sympy Matrix, the coupler's inertia about its COM, z along the coupler
+
+    Returns
+    -------
+    (reduced, details) : the reduced 3x3 inertia and a dict with ``T``, ``p``, ``sigmadot`` (the solution of
+    ``p = 0``) and ``routhian``.
+
+    Raises
+    ------
+    ParameterError
+        if ``sigma`` is not cyclic for this inertia (a coupler not axisymmetric about its axis).
+
+    Examples
+    --------
+    >>> import sympy as sp
+    >>> I_t, I_a = sp.symbols("I_t I_a", positive=True)
+    >>> spin_reduction(sp.diag(I_t, I_t, I_a))[0]
+    Matrix([
+    [I_t,   0, 0],
+    [  0, I_t, 0],
+    [  0,   0, 0]])
+    """
+    Omega = sp.Matrix(sp.symbols("Omega_x Omega_y Omega_z", real=True))
+    sigma, sigmadot = sp.symbols("sigma sigmadot", real=True)
+    omega = rot_z(sigma).T * Omega + sigmadot * sp.Matrix([0, 0, 1])
+    T = sp.expand((omega.T * inertia * omega)[0, 0] / 2)
+    if sp.simplify(sp.diff(T, sigma)) != 0:
+        raise ParameterError("the coupler's spin is not cyclic for this inertia (it is not axisymmetric about the "
+                             "coupler's axis): its spin is a true degree of freedom that Routh's reduction cannot "
+                             f"remove, inertia {inertia.tolist()!r}")
+    p = sp.diff(T, sigmadot)
+    (rate,) = sp.solve(sp.Eq(p, 0), sigmadot)
+    routhian = sp.simplify((T - p * sigmadot).subs(sigmadot, rate))
+    reduced = sp.simplify(sp.hessian(routhian, list(Omega)))
+    if reduced.has(sigma):
+        raise ParameterError(f"the reduced coupler inertia depends on its spin angle: {reduced!r}")
+    return reduced, dict(T=T, p=p, sigmadot=rate, routhian=routhian)
+
+
+def coupler_body_inertia(model="free"):
+    """The inertia (symbols ``I_r_..``) the coupler frame ``R_y(phi) R_x(psi)`` carries in the coupler
+    ``model``: the full tensor for ``"slaved"`` and ``"companion"``; for ``"free"`` the spin-reduced inertia of
+    :func:`spin_reduction` of the axisymmetric tensor ``diag(I_r_xx, I_r_xx, I_r_zz)`` (the condition under
+    which the reduction is exact, checked on the numbers by :class:`SixRSSParameters`)."""
+    I = inertia_symbols("I_r")
+    if _coupler_model(model) != "free":
+        return I
+    return spin_reduction(sp.diag(I[0, 0], I[0, 0], I[2, 2]))[0]
+
+
+#: the coupler models of :func:`extended_mechanism`, and the names they are also known by
+COUPLERS = ("free", "slaved", "companion")
+_ALIASES = {"consistent": "slaved"}
+
+
+def _coupler_model(coupler):
+    model = _ALIASES.get(coupler, coupler)
+    if model not in COUPLERS:
+        raise ParameterError(f"coupler must be one of {COUPLERS} (or 'consistent', the former name of 'slaved'), "
+                             f"got {coupler!r}")
+    return model
+
+
 def coordinates():
     """The 24 extended coordinates in the companion order (pose, phi, psi, theta)."""
     return (tuple(sp.symbols(" ".join(POSE), real=True)),
@@ -145,25 +255,31 @@ def coupler_rotation(phi, psi):
     return rot_y(phi) * rot_x(psi)
 
 
-def extended_mechanism(name="six-rss-ecs", coupler="consistent"):
+def extended_mechanism(name="six-rss-ecs", coupler="free"):
     """The 6-RSS in its extended configuration space (24 coordinates, 18 constraints).
 
     Bodies: the platform (pose from x and c), and per leg the crank (COM ``d_l`` from ``b_i`` along it,
-    rotating with R_z(rho_i) R_x(theta_i)) and the coupler (COM ``d_r`` from the crank tip along it, rotating
-    with the world-axes R_y(phi_i) R_x(psi_i); see the module docstring for why, conventions §8 item 13).
-    Inputs: the six motor torques tau_1..tau_6 (N m), the generalised forces of theta_1..theta_6.
+    rotating with R_z(rho_i) R_x(theta_i)) and the coupler (COM ``d_r`` from the crank tip along it, placed by
+    the world-axes R_y(phi_i) R_x(psi_i)). Inputs: the six motor torques tau_1..tau_6 (N m), the generalised
+    forces of theta_1..theta_6.
 
-    ``coupler="companion"`` reproduces the companion's inconsistent coupler (conventions §8 item 13): placed
-    with R_y(phi) R_x(psi), but turning (angular velocity, inertia frame) with R_z(rho) R_x(theta) R_y(phi) R_x(psi).
-    It exists only to measure what that slip changes (the tests compare the C++ free fall with both).
+    ``coupler`` (see the module docstring):
+
+    * ``"free"`` -- the coupler's spin about its own axis is free (the mechanism as built). Exact for an
+      axisymmetric coupler whose spin starts at rest: the coupler frame carries the spin-reduced inertia of
+      :func:`spin_reduction`, ``diag(I_r_xx, I_r_xx, 0)``;
+    * ``"slaved"`` (alias ``"consistent"``) -- the coupler turns with R_y(phi) R_x(psi), its spin slaved to
+      the two angles, carrying its full inertia;
+    * ``"companion"`` -- placed with R_y(phi) R_x(psi), but turning (angular velocity, inertia frame) with
+      R_z(rho) R_x(theta) R_y(phi) R_x(psi) (conventions §8 item 13); it exists only to measure what that slip
+      changes.
     """
-    if coupler not in ("consistent", "companion"):
-        raise ParameterError(f"coupler must be 'consistent' or 'companion', got {coupler!r}")
-    if coupler == "companion" and name == "six-rss-ecs":
-        name = "six-rss-ecs-companion"
+    coupler = _coupler_model(coupler)
+    if coupler != "free" and name == "six-rss-ecs":
+        name = f"six-rss-ecs-{coupler}"
     pose, phi, psi, theta = coordinates()
     m_p, m_l, m_r, d_l, d_r, L, r, g = sp.symbols("m_p m_l m_r d_l d_r L r g", real=True)
-    I_p, I_l, I_r = inertia_symbols("I_p"), inertia_symbols("I_l"), inertia_symbols("I_r")
+    I_p, I_l, I_r = inertia_symbols("I_p"), inertia_symbols("I_l"), coupler_body_inertia(coupler)
     p, R = platform_frame(pose)
     bodies = [Body("platform", m_p, I_p, p, R)]
     eta = []
@@ -176,12 +292,20 @@ def extended_mechanism(name="six-rss-ecs", coupler="consistent"):
         w, v = Rc * ez, Rr * ez
         s = b + L * w
         bodies.append(Body(f"crank{i}", m_l, I_l, b + d_l * w, Rc))
-        turn = Rr if coupler == "consistent" else Rc * Rr
+        turn = Rc * Rr if coupler == "companion" else Rr
         bodies.append(Body(f"coupler{i}", m_r, I_r, s + d_r * v, turn))
         eta.extend(list(s + r * v - (p + R * a)))
     coords = pose + phi + psi + theta
     forces = [0] * 18 + list(tau)
-    return Mechanism(name, coords, bodies, gravity=(0, 0, -g), constraints=eta, inputs=tau, forces=forces)
+    mech = Mechanism(name, coords, bodies, gravity=(0, 0, -g), constraints=eta, inputs=tau, forces=forces)
+    # every coupler model takes the same run-time parameters (those of parameter_values), even where the
+    # reduction leaves some of the coupler's inertia entries out of the expressions
+    used = set(mech.parameters)
+    if set(inertia_symbols("I_r")) <= used:
+        return mech
+    parameters = tuple(sorted(used | set(inertia_symbols("I_r")), key=lambda s: s.name))
+    return Mechanism(name, coords, bodies, gravity=(0, 0, -g), constraints=eta, inputs=tau, forces=forces,
+                     parameters=parameters)
 
 
 def parameter_values(params: SixRSSParameters) -> dict:

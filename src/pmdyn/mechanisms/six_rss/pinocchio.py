@@ -7,17 +7,22 @@ Model (built from a :class:`~pmdyn.mechanisms.six_rss.description.SixRSSParamete
   frame is ``R_z(rho_i) R_x(theta_i)`` (x the joint axis, z along the crank); its body has the COM ``d_l`` up
   the crank's z axis and the inertia ``I_l`` in that frame;
 * per leg i the coupler, a chain of its own from the world: a ``Translation`` joint (the position of the
-  coupler's lower end, in world axes), then ``RY`` (``phi_i``) and ``RX`` (``psi_i``), so the coupler frame is
-  the world-axes ``R_y(phi_i) R_x(psi_i)``: the physically consistent coupler of
-  :func:`pmdyn.mechanisms.six_rss.description.extended_mechanism` (conventions §8 item 13). Its body has the COM
-  ``d_r``
-  up its z axis and the inertia ``I_r``;
+  coupler's lower end, in world axes), then its orientation. With ``coupler="free"`` (the default, the
+  mechanism as built) that is a ``Spherical`` joint (a quaternion, three rotations): the coupler may turn in
+  every way, its spin about its own axis included, and its body carries its full inertia ``I_r``. With
+  ``coupler="slaved"`` it is ``RY`` (``phi_i``) then ``RX`` (``psi_i``), the coupler frame the world-axes
+  ``R_y(phi_i) R_x(psi_i)`` with its spin tied to the two angles (the ``"slaved"`` model of
+  :func:`pmdyn.mechanisms.six_rss.description.extended_mechanism`, kept to show what the slaving changes). The
+  coupler body has the COM ``d_r`` up its z axis;
 * 12 ``RigidConstraintModel(CONTACT_3D)``: the crank tip ``(0, 0, L)`` (crank frame) meets the coupler's
   lower end (its frame origin), and the coupler's upper end ``(0, 0, r)`` meets the platform vertex ``a_i``.
+  A 3D point constraint leaves every relative rotation free: the two ends are spherical joints.
 
-So nv = 6 + 6 (1 + 3 + 2) = 42 velocities and 36 constraints leave the 6 degrees of freedom. The engine
-shares none of pmdyn's derivation: its dynamics are Pinocchio's recursive algorithms with the loops closed
-by ``pin.constraintDynamics`` (exact KKT solve at mu = 0).
+So nv = 6 + 6 (1 + 3 + 3) = 48 velocities (free) or 6 + 6 (1 + 3 + 2) = 42 (slaved), and 36 constraints
+leave the 6 degrees of freedom of the platform plus, in the free model, the six passive coupler spins. The
+engine shares none of pmdyn's derivation (in particular not the Routh reduction of the spin): its dynamics
+are Pinocchio's recursive algorithms with the loops closed by ``pin.constraintDynamics`` (exact KKT solve at
+mu = 0).
 
 The companion's coupler (``coupler="companion"``: placed by the world-axes angles, turning with
 ``R_z(rho) R_x(theta) R_y(phi) R_x(psi)``) is no rigid-body system, so no engine can build it; comparing it
@@ -25,10 +30,11 @@ with this model measures what its slip changes.
 
 State conventions (as for :mod:`pmdyn.mechanisms.srspm.pinocchio`): free-flyer ``q = (p, quaternion xyzw)`` with
 ``quat = (c, 1) / sqrt(1 + c.c)`` for the Cayley parameters c; ``v = (R^T pdot, omega_body)``; the motor
-torques are the crank joints' generalised forces.
+torques are the crank joints' generalised forces. The free coupler starts with its spin at rest: its angular
+velocity is ``v_i x vdot_i`` (no component along the axis ``v_i``), its orientation ``R_y(phi_i) R_x(psi_i)``.
 
-The fixed-step RK4 integrates the plain vector ODE ``(q, v)`` (quaternion renormalised when evaluated and after
-each step), which is a genuine 4th-order method; the loop closure is held by the exact acceleration
+The fixed-step RK4 integrates the plain vector ODE ``(q, v)`` (quaternions renormalised when evaluated and
+after each step), which is a genuine 4th-order method; the loop closure is held by the exact acceleration
 constraints (its drift is reported, measured < 1e-11 m over a 1 s run at dt = 1 ms).
 """
 
@@ -38,7 +44,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ...kinematics.rotations import cayley, cayley_rate_body, rot_z, skew
+from ...kinematics.rotations import cayley, cayley_rate_body, rot_x, rot_y, rot_z, skew
 from .description import SixRSSParameters, ik
 from ...peers.common import (ClosedLoop, RK4Result, available, constraint_solver, normalize_quaternion, optional,
                      quaternion_rate, require, run_rk4)
@@ -46,8 +52,11 @@ from ...peers.common import (ClosedLoop, RK4Result, available, constraint_solver
 pin, IMPORT_ERROR = optional("pinocchio")
 
 
-__all__ = ["PinocchioSixRSS", "RK4Result", "build", "to_pinocchio", "from_pinocchio", "cranks",
+__all__ = ["PinocchioSixRSS", "RK4Result", "build", "to_pinocchio", "from_pinocchio", "cranks", "coupler_spin",
            "task_acceleration", "forward_dynamics", "loop_closure", "simulate_rk4", "available", "IMPORT_ERROR"]
+
+
+COUPLERS = ("free", "slaved")
 
 
 @dataclass
@@ -56,38 +65,48 @@ class PinocchioSixRSS(ClosedLoop):
 
     ff: int
     cranks: list                  # crank joint ids
-    couplers: list                # [(translation, ry, rx)] joint ids
+    couplers: list                # [(translation, *rotation joints)] joint ids; the last one carries the body
     q_ff: slice
     v_ff: slice
     q_theta: np.ndarray
     v_theta: np.ndarray
     q_s: np.ndarray               # (6, 3): q indices of the coupler's lower-end position
     v_s: np.ndarray
-    q_phi: np.ndarray
-    q_psi: np.ndarray
-    v_phi: np.ndarray
-    v_psi: np.ndarray
+    q_rot: np.ndarray             # (6, 4) quaternion (free) or (6, 2) (phi, psi) (slaved): the coupler rotation
+    v_rot: np.ndarray             # (6, 3) body angular velocity (free) or (6, 2) (phidot, psidot) (slaved)
+    coupler: str = "free"
     settings: dict = field(default_factory=dict)
 
+    @property
+    def coupler_bodies(self):
+        """The joint ids that carry the six coupler bodies."""
+        return [c[-1] for c in self.couplers]
 
-def build(params: SixRSSParameters | None = None, *, mu=0.0, accuracy=1e-14, max_iter=10) -> PinocchioSixRSS:
+
+def build(params: SixRSSParameters | None = None, *, coupler="free", mu=0.0, accuracy=1e-14,
+          max_iter=10) -> PinocchioSixRSS:
     """Build the 6-RSS's Pinocchio model from ``params`` (default: ``SixRSSParameters.thesis()``).
 
     Parameters
     ----------
+    coupler : {"free", "slaved"}
+        ``"free"``: each coupler hangs on a spherical joint (three rotations, its spin free); ``"slaved"``: on
+        RY then RX (its spin tied to the two world-axes angles).
     mu, accuracy, max_iter
         ``pin.ProximalSettings``; mu = 0 solves the KKT system of the 36 loop constraints exactly.
 
     Examples
     --------
     >>> sys = build() if available() else None
-    >>> (sys.model.nv, len(sys.cmodels)) if sys is not None else (42, 12)
-    (42, 12)
+    >>> (sys.model.nv, len(sys.cmodels)) if sys is not None else (48, 12)
+    (48, 12)
     """
     require(__name__)
+    if coupler not in COUPLERS:
+        raise ValueError(f"coupler must be one of {COUPLERS}, got {coupler!r}")
     P = params if params is not None else SixRSSParameters.thesis()
     model = pin.Model()
-    model.name = "six-rss"
+    model.name = "six-rss" if coupler == "free" else f"six-rss-{coupler}"
     model.gravity = pin.Motion(np.array([0.0, 0.0, -float(P.gravity)]), np.zeros(3))
     I3 = np.eye(3)
     ff = model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "platform")
@@ -105,21 +124,25 @@ def build(params: SixRSSParameters | None = None, *, mu=0.0, accuracy=1e-14, max
     for i in range(6):
         n = i + 1
         t = model.addJoint(0, pin.JointModelTranslation(), pin.SE3.Identity(), f"coupler{n}_s")
-        ry = model.addJoint(t, pin.JointModelRY(), pin.SE3.Identity(), f"coupler{n}_phi")
-        rx = model.addJoint(ry, pin.JointModelRX(), pin.SE3.Identity(), f"coupler{n}_psi")
-        model.appendBodyToJoint(rx, pin.Inertia(float(P.coupler_mass), np.array([0.0, 0.0, float(P.coupler_com)]),
-                                                np.asarray(P.coupler_inertia)), pin.SE3.Identity())
-        couplers.append((t, ry, rx))
+        if coupler == "free":
+            chain = (t, model.addJoint(t, pin.JointModelSpherical(), pin.SE3.Identity(), f"coupler{n}_rotation"))
+        else:
+            ry = model.addJoint(t, pin.JointModelRY(), pin.SE3.Identity(), f"coupler{n}_phi")
+            chain = (t, ry, model.addJoint(ry, pin.JointModelRX(), pin.SE3.Identity(), f"coupler{n}_psi"))
+        model.appendBodyToJoint(chain[-1], pin.Inertia(float(P.coupler_mass),
+                                                       np.array([0.0, 0.0, float(P.coupler_com)]),
+                                                       np.asarray(P.coupler_inertia)), pin.SE3.Identity())
+        couplers.append(chain)
     data = model.createData()
     cmodels = pin.StdVec_RigidConstraintModel()
     tip = pin.SE3(I3, np.array([0.0, 0.0, float(P.crank_length)]))
     top = pin.SE3(I3, np.array([0.0, 0.0, float(P.coupler_length)]))
     for i in range(6):
-        _, _, rx = couplers[i]
-        lower = pin.RigidConstraintModel(pin.ContactType.CONTACT_3D, model, cranks[i], tip, rx, pin.SE3.Identity(),
-                                         pin.ReferenceFrame.LOCAL)
+        body = couplers[i][-1]
+        lower = pin.RigidConstraintModel(pin.ContactType.CONTACT_3D, model, cranks[i], tip, body,
+                                         pin.SE3.Identity(), pin.ReferenceFrame.LOCAL)
         lower.name = f"crank_tip{i + 1}"
-        upper = pin.RigidConstraintModel(pin.ContactType.CONTACT_3D, model, rx, top, ff,
+        upper = pin.RigidConstraintModel(pin.ContactType.CONTACT_3D, model, body, top, ff,
                                          pin.SE3(I3, np.asarray(P.platform_points[i], float)), pin.ReferenceFrame.LOCAL)
         upper.name = f"platform_vertex{i + 1}"
         cmodels.append(lower)
@@ -128,15 +151,20 @@ def build(params: SixRSSParameters | None = None, *, mu=0.0, accuracy=1e-14, max
     j = model.joints
     iq = np.array([j[k].idx_q for k in range(model.njoints)])
     iv = np.array([j[k].idx_v for k in range(model.njoints)])
-    tr = [a for a, _, _ in couplers]
+    tr = [c[0] for c in couplers]
+    if coupler == "free":
+        sph = [c[1] for c in couplers]
+        q_rot, v_rot = iq[sph][:, None] + np.arange(4), iv[sph][:, None] + np.arange(3)
+    else:
+        q_rot = np.column_stack([iq[[c[1] for c in couplers]], iq[[c[2] for c in couplers]]])
+        v_rot = np.column_stack([iv[[c[1] for c in couplers]], iv[[c[2] for c in couplers]]])
     return PinocchioSixRSS(
         P, model, data, cmodels, cdatas, prox, ff, cranks, couplers,
         slice(iq[ff], iq[ff] + 7), slice(iv[ff], iv[ff] + 6),
         iq[cranks], iv[cranks],
         iq[tr][:, None] + np.arange(3), iv[tr][:, None] + np.arange(3),
-        iq[[b for _, b, _ in couplers]], iq[[c for _, _, c in couplers]],
-        iv[[b for _, b, _ in couplers]], iv[[c for _, _, c in couplers]],
-        dict(mu=mu, accuracy=accuracy, max_iter=max_iter, pinocchio=pin.__version__))
+        q_rot, v_rot, coupler,
+        dict(mu=mu, accuracy=accuracy, max_iter=max_iter, pinocchio=pin.__version__, coupler=coupler))
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -165,9 +193,16 @@ def _coupler_rate(phi, psi, v, vdot):
     return phid, psid
 
 
+def _coupler_frames(phi, psi):
+    """The coupler frames R_y(phi_i) R_x(psi_i), shape (6, 3, 3)."""
+    return np.array([rot_y(f) @ rot_x(s) for f, s in zip(phi, psi)])
+
+
 def to_pinocchio(sys: PinocchioSixRSS, x, xdot=None):
     """Pinocchio (q, v) of the pmdyn pose x = (p, c) and rate xdot; the joints by the 6-RSS closed-form IK
-    (:func:`pmdyn.mechanisms.six_rss.description.ik`) and the velocities from the loop closure, solved here in numpy."""
+    (:func:`pmdyn.mechanisms.six_rss.description.ik`) and the velocities from the loop closure, solved here in
+    numpy. A free coupler is given the orientation R_y(phi) R_x(psi) and the angular velocity v x vdot: its
+    spin about its own axis at rest."""
     P = sys.params
     x = np.asarray(x, float)
     xdot = np.zeros(6) if xdot is None else np.asarray(xdot, float)
@@ -182,15 +217,32 @@ def to_pinocchio(sys: PinocchioSixRSS, x, xdot=None):
     thd = np.einsum("ij,ij->i", v_dir, vert_dot) / np.einsum("ij,ij->i", v_dir, ds)
     sd = ds * thd[:, None]
     vd = (vert_dot - sd) / P.coupler_length
-    phid, psid = _coupler_rate(phi, psi, v_dir, vd)
     q = np.zeros(sys.model.nq)
     v = np.zeros(sys.model.nv)
     q[sys.q_ff] = np.concatenate([x[:3], _quat(x[3:])])
     v[sys.v_ff] = np.concatenate([R.T @ xdot[:3], wb])
     q[sys.q_theta], v[sys.v_theta] = theta, thd
     q[sys.q_s], v[sys.v_s] = s, sd
-    q[sys.q_phi], q[sys.q_psi], v[sys.v_phi], v[sys.v_psi] = phi, psi, phid, psid
+    if sys.coupler == "free":
+        frames = _coupler_frames(phi, psi)
+        omega = np.cross(v_dir, vd)                        # no spin: omega . v = 0
+        q[sys.q_rot] = np.array([pin.Quaternion(F).coeffs() for F in frames])
+        v[sys.v_rot] = np.einsum("kji,kj->ki", frames, omega)   # body axes: F^T omega
+    else:
+        phid, psid = _coupler_rate(phi, psi, v_dir, vd)
+        q[sys.q_rot] = np.column_stack([phi, psi])
+        v[sys.v_rot] = np.column_stack([phid, psid])
     return q, v
+
+
+def coupler_spin(sys: PinocchioSixRSS, q, v):
+    """The six couplers' spin rates about their own axes, ``omega_i . v_i`` (rad/s)."""
+    pin.forwardKinematics(sys.model, sys.data, q, v)
+    spins = []
+    for body in sys.coupler_bodies:
+        w = sys.data.v[body].angular          # body-frame angular velocity
+        spins.append(float(w[2]))                                 # z is the coupler's axis
+    return np.array(spins)
 
 
 def from_pinocchio(sys: PinocchioSixRSS, q, v=None):
@@ -244,7 +296,7 @@ def loop_closure(sys: PinocchioSixRSS, q, v=None):
     oMp = data.oMi[sys.ff]
     e, Je = [], []
     for i in range(6):
-        c, (_, _, rx) = sys.cranks[i], sys.couplers[i]
+        c, rx = sys.cranks[i], sys.couplers[i][-1]
         oMc, oMr = data.oMi[c], data.oMi[rx]
         Jc = pin.getJointJacobian(model, data, c, frame)
         Jr = pin.getJointJacobian(model, data, rx, frame)
@@ -275,18 +327,28 @@ def simulate_rk4(sys: PinocchioSixRSS, x0, xdot0=None, *, t_end=1.0, dt=1e-3, to
     qf, vf = sys.q_ff, sys.v_ff
     p0, h0 = qf.start, qf.start + 3
     nq = model.nq
-    rest_q = np.setdiff1d(np.arange(nq), np.arange(qf.start, qf.stop))
-    rest_v = np.setdiff1d(np.arange(model.nv), np.arange(vf.start, vf.stop))
+    quats = sys.q_rot if sys.coupler == "free" else np.zeros((0, 4), int)
+    omegas = sys.v_rot if sys.coupler == "free" else np.zeros((0, 3), int)
+    rest_q = np.setdiff1d(np.arange(nq), np.r_[np.arange(qf.start, qf.stop), quats.ravel()])
+    rest_v = np.setdiff1d(np.arange(model.nv), np.r_[np.arange(vf.start, vf.stop), omegas.ravel()])
+
+    def normalize(y):
+        normalize_quaternion(y, h0)
+        for k in quats[:, 0]:
+            normalize_quaternion(y, k)
+        return y
     cdyn = pin.constraintDynamics
 
     def f(t, y):
-        q = normalize_quaternion(y[:nq].copy(), h0)
+        q = normalize(y[:nq].copy())
         v = y[nq:]
         tau = const if const is not None else _tau(sys, torques(t))
         a = cdyn(model, data, q, v, tau, cm, cd, prox)
         qd = np.empty(nq)
         qd[p0:h0] = cayley(q[h0:h0 + 3] / q[h0 + 3]) @ v[vf.start:vf.start + 3]
         qd[h0:h0 + 4] = quaternion_rate(q[h0:h0 + 4], v[vf.start + 3:vf.start + 6])
+        for iq_, iv_ in zip(quats, omegas):
+            qd[iq_] = quaternion_rate(q[iq_], v[iv_])
         qd[rest_q] = v[rest_v]
         return np.concatenate([qd, a])
 
@@ -300,5 +362,5 @@ def simulate_rk4(sys: PinocchioSixRSS, x0, xdot0=None, *, t_end=1.0, dt=1e-3, to
 
     y0 = np.concatenate(to_pinocchio(sys, x0, xdot0))
     y, T, seconds, n = run_rk4(f, y0, t_end=t_end, dt=dt, samples=samples, record=record,
-                               after_step=lambda y: normalize_quaternion(y, h0))
+                               after_step=normalize)
     return RK4Result(T, pose, th, viol, y[:nq].copy(), y[nq:].copy(), seconds, dt, n, "cranks")

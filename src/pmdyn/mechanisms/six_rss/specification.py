@@ -36,18 +36,19 @@ def _configuration(params, x):
 
 
 #: The 6-RSS as a specification of the generic ECS formulations (:mod:`pmdyn.formulations.extended`); the
-#: description option ``coupler`` ("consistent" or "companion",
+#: description option ``coupler`` ("free", the default: the coupler's spin free; "slaved", alias "consistent":
+#: its spin tied to its two direction angles; "companion": the companion's coupler;
 #: :func:`pmdyn.mechanisms.six_rss.description.extended_mechanism`).
 SPEC = Specification(
     name="six-rss", title="6-RSS parallel manipulator (rotary cranks, spherical couplers)",
-    mechanism=lambda coupler="consistent": extended_mechanism(coupler=coupler),
+    mechanism=lambda coupler="free": extended_mechanism(coupler=coupler),
     task=("x", "y", "z", "c1", "c2", "c3"), actuated=tuple(f"theta_{i}" for i in range(1, 7)),
     inverse_kinematics=six_rss.inverse_kinematics, parameters=SixRSSParameters, parameter_values=parameter_values,
     configuration=_configuration, inputs="torques", input_unit="N m", home=(0.0, 0.0, 0.3, 0.0, 0.0, 0.0),
     visuals=visuals)
 
 
-def extended_model(backend=None, coupler="consistent") -> Model:
+def extended_model(backend=None, coupler="free") -> Model:
     """The generated 6-RSS ECS model (kernels loaded once per process, backend and coupler model)."""
     return _ext.extended_model(SPEC, backend, coupler=coupler)
 
@@ -70,8 +71,9 @@ class SixRSSTask(TaskSpace):
 
     The inputs (:attr:`inputs`) are the six motor torques (N m) about the crank axes.
     :meth:`inverse_dynamics` returns (tau, Q_x); :meth:`legs` gives the crank angles theta.
-    ``coupler="companion"`` selects the companion's inconsistent coupler angular velocity (for comparison only,
-    :func:`pmdyn.mechanisms.six_rss.description.extended_mechanism`). ``compiled=False``
+    ``coupler`` selects the coupler model (:func:`pmdyn.mechanisms.six_rss.description.extended_mechanism`):
+    ``"free"`` (default, the spin of each coupler about its own axis free, exact for axisymmetric couplers
+    whose spin starts at rest), ``"slaved"`` or ``"companion"`` (for comparison only). ``compiled=False``
     selects the numpy path.
 
     Examples
@@ -85,7 +87,7 @@ class SixRSSTask(TaskSpace):
     name = "six-rss-task"
 
     def __init__(self, params: SixRSSParameters | None = None, backend=None, cond_limit=COND_LIMIT,
-                 coupler="consistent", compiled=True):
+                 coupler="free", compiled=True):
         super().__init__(SPEC, params, backend, cond_limit, compiled=compiled, coupler=coupler)
 
     def crank_rates(self, x, xdot):
@@ -108,7 +110,7 @@ class SixRSSActuator(ActuatorSpace):
     name = "six-rss-actuator"
 
     def __init__(self, params: SixRSSParameters | None = None, backend=None, cond_limit=COND_LIMIT, tol=1e-13,
-                 max_iter=25, coupler="consistent"):
+                 max_iter=25, coupler="free"):
         super().__init__(SPEC, params, backend, cond_limit, tol=tol, max_iter=max_iter, coupler=coupler)
 
 
