@@ -4,10 +4,12 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from pmdyn.errors import KinematicsError
+from pmdyn.description import inertia_symbols
+from pmdyn.errors import KinematicsError, ParameterError
 from pmdyn.mechanisms.six_rss.specification import SixRSSTask, heave_profile, heave_torques
-from pmdyn.mechanisms.six_rss.description import (SixRSSParameters, extended_mechanism, ik, inverse_kinematics,
-                                      parameter_values)
+from pmdyn.mechanisms.six_rss.description import (SixRSSParameters, coupler_body_inertia, coupler_rotation,
+                                                 extended_mechanism, ik, inverse_kinematics, parameter_values,
+                                                 spin_reduction)
 from pmdyn.simulation.integrators import integrate
 
 X0 = [0, 0, 1.1, 0, 0, 0]
@@ -61,6 +63,66 @@ def test_symbolic_ik_equals_numpy_ik_and_closes_the_18_constraints(params):
         ik(params, [0, 0, 2.0, 0, 0, 0])
 
 
+def test_spin_reduction_removes_only_the_axial_term():
+    """Routh's reduction of the coupler spin at p = 0, checked against the kinetic energy written another way:
+    the coupler frame's 1/2 Omega^T I Omega minus the axial part 1/2 I_a Omega_z^2."""
+    I_t, I_a = sp.symbols("I_t I_a", positive=True)
+    reduced, steps = spin_reduction(sp.diag(I_t, I_t, I_a))
+    Omega = sp.Matrix(sp.symbols("Omega_x Omega_y Omega_z", real=True))
+    full = (Omega.T * sp.diag(I_t, I_t, I_a) * Omega)[0, 0] / 2
+    assert sp.simplify(steps["routhian"] - (full - I_a * Omega[2] ** 2 / 2)) == 0
+    assert sp.simplify(steps["sigmadot"] + Omega[2]) == 0          # the spin rate that cancels the axial one
+    assert reduced == sp.diag(I_t, I_t, 0)
+    I = inertia_symbols("I_r")
+    assert coupler_body_inertia("free") == sp.diag(I[0, 0], I[0, 0], 0)
+    assert coupler_body_inertia("slaved") == I and coupler_body_inertia("consistent") == I
+
+
+@pytest.mark.parametrize("inertia", [inertia_symbols("I_r"), sp.diag(1, 2, 3), sp.Matrix([[1, 0, sp.Rational(1, 10)],
+                                                                                            [0, 1, 0],
+                                                                                            [sp.Rational(1, 10), 0, 3]])],
+                         ids=["general", "unequal transverse", "product of inertia"])
+def test_spin_reduction_refuses_a_coupler_that_is_not_axisymmetric(inertia):
+    with pytest.raises(ParameterError, match="not cyclic"):
+        spin_reduction(inertia)
+
+
+@pytest.mark.parametrize("inertia", [np.diag([0.0176, 0.0177, 5.4e-6]),
+                                     np.array([[0.0176, 1e-5, 0.0], [1e-5, 0.0176, 0.0], [0.0, 0.0, 5.4e-6]])],
+                         ids=["unequal transverse", "product of inertia"])
+def test_parameters_refuse_a_coupler_that_is_not_axisymmetric(params, inertia):
+    fields = {k: getattr(params, k) for k in params.__dataclass_fields__}
+    with pytest.raises(ParameterError, match="axisymmetric"):
+        SixRSSParameters(**{**fields, "coupler_inertia": inertia})
+    SixRSSParameters(**{**fields, "coupler_inertia": np.diag([0.02, 0.02, 1e-5])})      # an axisymmetric one is fine
+
+
+def test_coupler_models_and_their_parameters():
+    free, slaved, consistent = (extended_mechanism(coupler=c) for c in ("free", "slaved", "consistent"))
+    assert (free.name, slaved.name, consistent.name) == ("six-rss-ecs", "six-rss-ecs-slaved", "six-rss-ecs-slaved")
+    assert free.fingerprint() != slaved.fingerprint() == consistent.fingerprint()
+    # one run-time parameter vector for every model, though the free one leaves I_r_yy .. I_r_zz unused
+    assert free.parameters == slaved.parameters
+    assert set(parameter_values(SixRSSParameters.thesis())) == {p.name for p in free.parameters}
+    with pytest.raises(ParameterError, match="coupler"):
+        extended_mechanism(coupler="rigid")
+    # the slaved coupler's frame spins at -phidot sin(psi) about its axis: the term the free model drops
+    t = sp.Symbol("t")
+    phi, psi = sp.Function("phi")(t), sp.Function("psi")(t)
+    R = coupler_rotation(phi, psi)
+    W = sp.simplify(R.T * R.diff(t))
+    assert sp.simplify(W[1, 0] + phi.diff(t) * sp.sin(psi)) == 0
+
+
+def test_kernel_keys_differ_between_coupler_models():
+    """The kernel cache key of a model is built from its description's fingerprint
+    (:mod:`pmdyn.codegen.keys`), so each coupler model has kernels of its own."""
+    from pmdyn.codegen import keys
+    prints = [extended_mechanism(coupler=c).fingerprint() for c in ("free", "slaved", "companion")]
+    assert len(set(prints)) == 3
+    assert len({keys.key("model", [f, "x"]) for f in prints}) == 3
+
+
 def test_compiled_path_equals_numpy_path(task):
     rng = np.random.default_rng(5)
     for x in _random_poses(4, 6):
@@ -78,9 +140,9 @@ def _free_fall(form):
 
 def test_free_fall_against_the_cpp_numbers(task):
     """Our rkf45 is GSL's driver step for step, so with the companion's (inconsistent) coupler angular
-    velocity we reproduce the C++ numbers to their printed digits. The consistent coupler (our model)
-    differs by what item 13 changes, measured: 3e-7 m at 0.007 s, 2.8e-5 m at 0.35 s, 1.34e-3 m at 0.7 s,
-    and 9.0e-4 m/s^2 in zdd(0.007)."""
+    velocity we reproduce the C++ numbers to their printed digits. The free coupler (our model)
+    differs by what item 13 changes, measured: 3.2e-7 m at 0.007 s, 2.85e-5 m at 0.35 s, 1.34e-3 m at 0.7 s,
+    and 9.1e-4 m/s^2 in zdd(0.007) (the slaved coupler: 2.82e-5 m at 0.35 s, the spin changes the third digit)."""
     companion = SixRSSTask(task.params, compiled=False, coupler="companion")
     sol, zdd = _free_fall(companion)
     for k, z in CPP_Z.items():

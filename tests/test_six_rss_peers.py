@@ -160,7 +160,7 @@ def test_accelerations_match_the_free_coupler(peer, slaved_peer, task, slaved, c
     """Pinocchio's constraintDynamics vs pmdyn's ECS -> task accelerations at 6 random states (poses around
     the workspace, rates up to 0.3, torques up to 50 N m), relative to the largest acceleration.
 
-    Measured: free vs the spherical-joint peer ~1e-15 (round-off); slaved vs the same peer ~1e-6 (what the
+    Measured: free vs the spherical-joint peer ~1e-15 (round-off); slaved vs the same peer 2e-5 to 3e-5 (what the
     slaved spin's axial inertia changes) but ~1e-15 against the slaved peer; companion ~1e-2."""
     seed = 3 + forced
     err = _worst(peer, task, seed, forced)

@@ -70,7 +70,8 @@ class SixRSSParameters:
     ``base_points`` (6, 3) world coordinates of the R-joint centres ``b_i`` (m); ``platform_points`` (6, 3)
     platform-frame coordinates of the platform spherical joints (m); ``crank_length`` ``L`` and
     ``coupler_length`` ``r`` (m); masses (kg) and inertias about the COM in the body frame, ``z`` along the
-    link (kg m^2); ``crank_com`` / ``coupler_com`` the COM distance from the lower end of the link (m);
+    link (kg m^2), the coupler's axisymmetric about it (see :func:`spin_reduction`); ``crank_com`` / ``coupler_com`` the
+    COM distance from the lower end of the link (m);
     the platform mass and inertia about its centre; ``gravity`` (m/s^2, along ``-z``).
     Geometry inputs ``r_b, r_t, gamma_b, gamma_t`` are kept for the tables.
 

@@ -11,7 +11,8 @@ Objects of :func:`six_rss_scene`:
 ``platform/sjoint<i>``   a sphere at ``a_i`` (spherical joint)
 
 Every moving object's frame is the model's body frame (:func:`pmdyn.mechanisms.six_rss.description.extended_mechanism`,
-consistent coupler), placed by the closed-form IK (:func:`pmdyn.mechanisms.six_rss.description.ik`). Radii and plate
+coupler frame R_y(phi) R_x(psi); a coupler is drawn as a cylinder, so its free spin about its own axis does not
+show), placed by the closed-form IK (:func:`pmdyn.mechanisms.six_rss.description.ik`). Radii and plate
 thicknesses are visual choices, not model parameters.
 """
 
