@@ -25,8 +25,10 @@ Per program:
 Every pmdyn side runs compiled: GSL's own rkf45 driver in C around the formulation's compiled right-hand side,
 the outputs sampled in C (:mod:`pmdyn.simulation.compiled`). ``simulate`` has no option for the companion's
 6-RSS coupler: that row calls the same driver on :class:`pmdyn.mechanisms.six_rss.specification.SixRSSTask`. Its C++ uses the companion's
-coupler angular velocity, pmdyn's default the consistent one (conventions, 6-RSS): the ratio is taken with
-``coupler="companion"`` (the C++'s model, compiled; the same problem), the consistent model is timed beside it.
+coupler angular velocity (conventions, 6-RSS): the ratio is taken with ``coupler="companion"`` (the C++'s model,
+compiled; the same problem), and the "consistent" coupler (``coupler="consistent"``, now named ``"slaved"``: placed and
+turning with R_y R_x, its spin tied to the two angles; pmdyn's default is now ``"free"``, the spin free) is timed
+beside it, as in the recorded results.
 """
 
 from __future__ import annotations
@@ -340,7 +342,7 @@ def same_problem(key: str, info: dict, call, s: dict) -> dict:
                if len(s["y0"]) == traj.state.shape[1] else None,
                pmdyn_rhs_calls=int(traj.nfev), pmdyn_steps=int(traj.nsteps), pmdyn_rejected=int(traj.nrejected),
                pmdyn_status=traj.status, pmdyn_message=traj.message[:300] if traj.status != "ok" else "")
-    if key == "six-rss":   # pmdyn's own model: the consistent coupler angular velocity
+    if key == "six-rss":   # the consistent (slaved-spin) coupler angular velocity, as recorded
         alt = call(coupler="consistent")
         out["max_abs_diff_consistent_coupler"] = float(np.abs(cpp[:k, 1:] - alt.state[1:k + 1, :n]).max())
         out["pmdyn_rhs_calls_consistent_coupler"] = int(alt.nfev)
