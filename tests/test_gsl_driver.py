@@ -98,7 +98,9 @@ def test_driver_counts_calls_like_gsl_and_the_python_port():
 
 
 def test_a_failure_in_c_raises_the_named_error_at_the_same_time_and_state(monkeypatch):
-    # the 6-RSS falls out of its workspace at t ~ 0.59 s: leg 2 cannot reach the pose (KinematicsError)
+    # the 6-RSS falls out of its workspace at t ~ 0.59 s: a leg cannot reach the pose (KinematicsError). The fall
+    # from the home pose is symmetric (the couplers' spin free), so every leg reaches its edge at the same step;
+    # both paths must name the same one
     kw = dict(model="six-rss", t_end=1.0, samples=100)
     with pytest.raises(SimulationError) as c:
         simulate(SIX_RSS_HOME, **kw)
@@ -109,7 +111,8 @@ def test_a_failure_in_c_raises_the_named_error_at_the_same_time_and_state(monkey
     assert isinstance(c.value.cause, KinematicsError) and isinstance(py.value.cause, KinematicsError)
     times = [float(re.search(r"raised KinematicsError at t = ([-0-9.e]+)", str(e.value)).group(1)) for e in (c, py)]
     assert abs(times[0] - times[1]) < 1e-10 and 0.5 < times[0] < 0.7
-    assert all("leg 2 cannot reach the pose" in str(e.value) for e in (c, py))
+    legs = [re.search(r"leg (\d) cannot reach the pose", str(e.value)) for e in (c, py)]
+    assert all(legs) and legs[0].group(1) == legs[1].group(1)
     a, b = c.value.partial, py.value.partial
     assert a.status == b.status == "stopped" and len(a.t) == len(b.t) > 50
     assert np.abs(a.state - b.state).max() < 1e-10 and np.abs(a.energy - b.energy).max() < 1e-9
