@@ -30,8 +30,11 @@ about its own axis: a passive freedom that no joint loads. Three coupler models 
   the spin is not cyclic); :class:`SixRSSParameters` refuses a non-axisymmetric coupler inertia.
 * ``"slaved"`` (formerly ``"consistent"``, still accepted under that name): the coupler is the rigid body
   whose orientation is ``R_y(phi_i) R_x(psi_i)``, its spin tied to the two world-axes angles, so the axial
-  inertia ``I_zz`` enters through the spin rate that this parametrisation imposes. The coupler is a thin rod
-  (``I_zz`` is 3e-4 of ``I_xx``), so the difference from ``"free"`` is small, but it is a modelling error.
+  inertia ``I_zz`` enters through the spin rate ``Omega_z = -phidot sin(psi)`` that this parametrisation
+  imposes (it differs between legs that the mechanism's symmetry makes alike). The coupler is a thin rod
+  (``I_zz`` is 3e-4 of ``I_xx``), so the difference from ``"free"`` is small, but it is a modelling error: an
+  engine with spherical couplers (:mod:`pmdyn.mechanisms.six_rss.pinocchio`) agrees with ``"free"`` to
+  round-off and differs from ``"slaved"`` by some 2e-5 in the relative accelerations.
 * ``"companion"``: the companion notebook places the coupler with these world-axes angles but builds its
   angular-velocity Jacobian from ``R_z(rho) R_x(theta) R_y(phi) R_x(psi)``, as if the angles were relative to
   the crank (conventions §8 item 13). It is kept to measure what that slip changes.
