@@ -1,11 +1,13 @@
 """The notebooks keep the book's teaching style: computations visible and short, bookkeeping hidden, prose computed.
 
-Three rules, read from the stored notebooks (nothing is executed, so this runs in a second):
+Four rules, read from the stored notebooks (nothing is executed, so this runs in a second):
 
 * ``glue(...)`` is bookkeeping for the prose. A reader sees the computation and the object it made; the glue sits
   in a hidden cell right after it (tag ``remove-input`` or ``remove-cell``), never in a visible code cell.
 * A code cell is one derivation or computation step: at most ``MAX_LINES`` lines. Longer cells hide the step a
   reader should see; a helper that long belongs in ``src/pmdyn`` (with a test), not in a notebook.
+* A set-up cell, one that is mostly imports, is collapsed (tag ``hide-input``) or hidden, so that a page opens on
+  its idea rather than on a list of imports; a reader can still unfold it.
 * A number in the prose is computed and glued (``{glue:md}`name```), not typed. Exempt: math, roles, code, section,
   equation, figure and table numbers, years, and numbers quoted from the thesis, the companion code or the cited
   literature in the same sentence (the sentence names its source). A typed number outside those needs a line in
@@ -15,6 +17,7 @@ Three rules, read from the stored notebooks (nothing is executed, so this runs i
 
 from __future__ import annotations
 
+import ast
 import json
 import re
 from pathlib import Path
@@ -25,6 +28,9 @@ TOP = Path(__file__).resolve().parents[1]
 BOOK = TOP / "book"
 MAX_LINES = 40
 HIDDEN = {"remove-input", "remove-cell"}
+COLLAPSED = HIDDEN | {"hide-input"}
+#: a set-up cell: at least this many import statements, and at least half of its top-level statements imports
+SETUP_IMPORTS = 3
 
 # Chapters, appendices and pages whose prose this check reads. Chapter 6, Appendix B and Chapter 9 are rewritten
 # on other branches (compiled paths and Table 6.2; control speed); they join this list when those branches land.
@@ -37,7 +43,9 @@ PAGES = ["index.md", "glossary.md"]
 
 # Code cells of notebooks rewritten on other open branches (cell id -> reason). An entry goes when its branch lands;
 # a stale entry fails `test_pending_entries_are_still_needed`, so the list cannot outlive its reason.
-PENDING: dict = {}
+PENDING: dict = {
+    ("06b-six-rss", "setup"): "the 6-RSS section is rewritten on another branch, which collapses its set-up cell",
+}
 
 # Typed numbers in prose that are right as typed (notebook stem, number as typed) -> reason.
 TYPED_OK = {
@@ -105,6 +113,21 @@ def hidden_results(nb: dict) -> list[str]:
 def long_cells(nb: dict, limit: int = MAX_LINES) -> list[str]:
     return [f"cell {k} ({cell.get('id')}): {len(src.splitlines())} lines" for k, cell, src in code_cells(nb)
             if len(src.splitlines()) > limit]
+
+
+def setup_cells(nb: dict) -> list[str]:
+    """code cells that are mostly imports (a set-up cell) but shown open: they should be collapsed (hide-input)"""
+    bad = []
+    for k, cell, src in code_cells(nb):
+        try:
+            body = ast.parse(src).body
+        except SyntaxError:
+            continue
+        imports = sum(isinstance(s, (ast.Import, ast.ImportFrom)) for s in body)
+        if imports >= SETUP_IMPORTS and 2 * imports >= len(body) and \
+                not COLLAPSED.intersection(cell.get("metadata", {}).get("tags", [])):
+            bad.append(f"cell {k} ({cell.get('id')}): {imports} imports of {len(body)} statements")
+    return bad
 
 
 # --- typed numbers in prose -------------------------------------------------------------------------------------
@@ -196,6 +219,12 @@ def test_code_cells_are_short(stem):
                                f"code cells longer than {MAX_LINES} lines (split them into steps)")
 
 
+@pytest.mark.parametrize("stem", notebooks())
+def test_setup_cells_are_collapsed(stem):
+    assert_none_unless_pending(stem, "setup", setup_cells(notebook(stem)),
+                               "set-up cells (mostly imports) shown open (tag them hide-input)")
+
+
 def figure_cells(nb: dict) -> list[str]:
     """problems with the numbered-figure metadata (mystnb.figure): a name on two cells, or on a cell that draws none"""
     seen, bad = {}, []
@@ -220,7 +249,7 @@ def test_figure_captions_sit_on_the_cell_that_draws(stem):
 
 
 def test_pending_entries_are_still_needed():
-    check = {"glue": visible_glue, "long": long_cells}
+    check = {"glue": visible_glue, "long": long_cells, "setup": setup_cells}
     stale = [key for key in PENDING if not check[key[1]](notebook(key[0]))]
     assert not stale, f"these PENDING entries no longer apply, remove them: {stale}"
 
@@ -254,6 +283,10 @@ def test_the_checks_catch_what_they_should():
                ("code", "x = 2\nput('x', x)\n", [])])
     assert visible_glue(nb) == ["cell 0 (c0)", "cell 3 (c3)", "cell 5 (c5)"]
     assert long_cells(nb) == [f"cell 2 (c2): {MAX_LINES + 1} lines"]
+    setup = fake([("code", "import numpy as np\nimport sympy as sp\nfrom pmdyn import x\nparams = x()\n", []),
+                  ("code", "import numpy as np\nimport sympy as sp\nfrom pmdyn import x\n", ["hide-input"]),
+                  ("code", "import numpy as np\na = 1\nb = 2\nc = 3\n", [])])
+    assert setup_cells(setup) == ["cell 0 (c0): 3 imports of 4 statements"]
     shown = fake([("code", "put('x', 1.5)\n", ["remove-input"]), ("code", "put('x', 1.5);\n", ["remove-input"])])
     shown["cells"][0]["outputs"] = [{"output_type": "execute_result", "data": {"text/plain": "1.5"}}]
     shown["cells"][1]["outputs"] = []
