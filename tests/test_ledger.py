@@ -194,3 +194,14 @@ def test_entries_can_be_grouped_by_chapter():
     order = [line for line in text.splitlines() if line.startswith("```{rubric}") or line.startswith(":::{admonition}")]
     assert [o.split("}")[1].split(" —")[0].strip() for o in order] == [
         "Chapter 4", "Fig. 4.1", "§4.2 x", "Chapter 10", "Fig. 10.1", "Appendix A", "Table A.1", "Appendix C", "Fig. C.1"]
+
+
+def test_wall_clock_comparisons_are_measured_with_their_spread():
+    # the run-time rows that once were judged (medians without a spread, or a different span of motion) compare a
+    # number under a tolerance, over the spread of repeated runs; the 6-RSS heave is timed over the thesis's span
+    rows = {r.id: r for r in load()}
+    for id_ in ("§6.3.2 inverse-dynamics time", "§8.2 OSC and execution time", "§6.1.2 LU vs inverse, here",
+                "§6.1.2 LU vs inverse, here, 24×24"):
+        r = rows[id_]
+        assert r.timing and r.compare and r.lo and r.hi and r.tol_why.strip(), id_
+    assert "one stroke" in rows["§6.3.2 inverse-dynamics time"].ours
