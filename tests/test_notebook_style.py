@@ -32,8 +32,7 @@ COLLAPSED = HIDDEN | {"hide-input"}
 #: a set-up cell: at least this many import statements, and at least half of its top-level statements imports
 SETUP_IMPORTS = 3
 
-# Chapters, appendices and pages whose prose this check reads. Chapter 6, Appendix B and Chapter 9 are rewritten
-# on other branches (compiled paths and Table 6.2; control speed); they join this list when those branches land.
+# Chapters, appendices and pages whose prose this check reads.
 PROSE = ["01-introduction", "02-lagrangian-formulation", "03-kinematics", "04-configuration-actuator-task-space",
          "05-extended-configuration-space", "06-comparison-of-formulations", "06b-six-rss", "06c-describing-a-mechanism",
          "07-trajectory-tracking-control", "08-conclusion", "09-beyond-control", "a-parameters",
@@ -43,9 +42,7 @@ PAGES = ["index.md", "glossary.md"]
 
 # Code cells of notebooks rewritten on other open branches (cell id -> reason). An entry goes when its branch lands;
 # a stale entry fails `test_pending_entries_are_still_needed`, so the list cannot outlive its reason.
-PENDING: dict = {
-    ("06b-six-rss", "setup"): "the 6-RSS section is rewritten on another branch, which collapses its set-up cell",
-}
+PENDING: dict = {}
 
 # Typed numbers in prose that are right as typed (notebook stem, number as typed) -> reason.
 TYPED_OK = {
