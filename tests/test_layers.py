@@ -20,7 +20,7 @@ LAYERS = [
     {"codegen"},
     {"ode", "kinematics"},
     {"formulations"},
-    {"simulation", "control"},
+    {"simulation", "control", "identification"},
     {"viz", "peers", "ledger"},
     {"cli", "__main__"},
     {"mechanisms"},

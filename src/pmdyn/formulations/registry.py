@@ -116,6 +116,11 @@ class Specification:
     input_limit : float, optional
         The default symmetric limit of each input in a closed loop (``input_unit``), e.g. the thesis's leg-force
         limit for the SRSPM; default derived from the model (:func:`pmdyn.control.loop.default_force_limit`).
+    inertial : callable, optional
+        ``inertial(params, values) -> params``: a copy of ``params`` with the description's inertial parameters
+        (masses, inertia entries, centre-of-mass offsets) set from ``values`` ({symbol name: value}; those not
+        given are kept): the inverse of ``parameter_values`` on them, which writes an identified model back as a
+        parameter set (:mod:`pmdyn.identification`); default none (such a model is not written).
     visuals : callable, optional
         ``visuals(params) -> ({body: [(geometry, transform in the body frame, colour, opacity), ...]},
         [fixed SceneObject, ...])``: what the bodies look like in :func:`pmdyn.viz.mechanism.mechanism_scene`
@@ -156,6 +161,7 @@ class Specification:
     units: tuple | None = None
     input_limit: float | None = None
     visuals: Callable | None = None
+    inertial: Callable | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "task", tuple(self.task))

@@ -283,3 +283,15 @@ def ik(params: SixRSSParameters, x):
         i = int(np.argmax(h <= MIN_COS_PSI)) + 1
         raise KinematicsError(f"coupler {i} at its gimbal singularity (cos psi = 0) at the pose {x.tolist()}")
     return theta, np.arctan2(v[:, 0], v[:, 2]), np.arctan2(-v[:, 1], h)
+
+
+def inertial_values(params: SixRSSParameters, values) -> SixRSSParameters:
+    """A copy of ``params`` with the inertial parameters of :func:`extended_mechanism` (the masses, the inertia
+    entries and the centre-of-mass offsets ``d_l``, ``d_r``) set from ``values`` ({symbol name: value}); those
+    not given are kept (the inverse of :func:`parameter_values` on them)."""
+    from dataclasses import replace
+    from ...description.inertial import inertial_fields
+    scalars = {"m_p": "platform_mass", "m_l": "crank_mass", "m_r": "coupler_mass", "d_l": "crank_com",
+               "d_r": "coupler_com"}
+    inertias = {"I_p": "platform_inertia", "I_l": "crank_inertia", "I_r": "coupler_inertia"}
+    return replace(params, **inertial_fields(params, values, scalars, inertias))

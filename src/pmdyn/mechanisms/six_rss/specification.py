@@ -44,7 +44,7 @@ SPEC = Specification(
     task=("x", "y", "z", "c1", "c2", "c3"), actuated=tuple(f"theta_{i}" for i in range(1, 7)),
     inverse_kinematics=six_rss.inverse_kinematics, parameters=SixRSSParameters, parameter_values=parameter_values,
     configuration=_configuration, inputs="torques", input_unit="N m", home=(0.0, 0.0, 0.3, 0.0, 0.0, 0.0),
-    visuals=visuals)
+    visuals=visuals, inertial=six_rss.inertial_values)
 
 
 def extended_model(backend=None, coupler="consistent") -> Model:

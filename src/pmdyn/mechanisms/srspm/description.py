@@ -17,6 +17,7 @@ import sympy as sp
 
 from ...description import (Body, Mechanism, indexed_symbols, inertia_symbols, inertia_values, platform_frame,
                              point_symbols, rot_x, rot_y)
+from ...description.inertial import inertial_fields
 from .parameters import SRSPMParameters
 
 LEGS = range(1, 7)
@@ -114,3 +115,16 @@ def inverse_kinematics():
         guards += [(i, "length", length - MIN_LEG_LENGTH), (i, "stroke_min", length - l_min),
                    (i, "stroke_max", l_max - length), (i, "gimbal", h - MIN_COS_PSI * length)]
     return values, guards
+
+
+def inertial_values(params: SRSPMParameters, values) -> SRSPMParameters:
+    """A copy of ``params`` with the inertial parameters of :func:`extended_mechanism` (the masses, the inertia
+    entries and the centre-of-mass offsets ``d_rod``, ``d_cyl``) set from ``values`` ({symbol name: value});
+    those not given are kept (the inverse of :func:`parameter_values` on them)."""
+    return params.replace(**inertial_fields(params, values, _MASSES, _INERTIAS))
+
+
+_MASSES = {"m_p": "platform_mass", "m_rod": "rod_mass", "m_cyl": "cylinder_mass", "d_rod": "rod_com",
+           "d_cyl": "cylinder_com"}
+_INERTIAS = {"I_p": "platform_inertia", "I_rod": "rod_inertia", "I_cyl": "cylinder_inertia"}
+

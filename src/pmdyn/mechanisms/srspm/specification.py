@@ -27,7 +27,7 @@ import numpy as np
 
 from ...codegen.model import Model
 from .kinematics import ik
-from .description import extended_mechanism, inverse_kinematics, parameter_values, stroke_symbols
+from .description import extended_mechanism, inertial_values, inverse_kinematics, parameter_values, stroke_symbols
 from .parameters import SRSPMParameters
 from ...formulations.constrained import COND_LIMIT, Projection
 from .classical import CLASSICAL
@@ -59,7 +59,7 @@ SPEC = Specification(
     inverse_kinematics=inverse_kinematics, parameters=SRSPMParameters, parameter_values=parameter_values,
     limits=stroke_symbols, limit_values=_stroke, configuration=_configuration,
     columns=("x", "y", "z", "c1", "c2", "c3", "l1", "l2", "l3", "l4", "l5", "l6"), inputs="forces",
-    input_unit="N", home=HOME_POSE, visuals=visuals, input_limit=FORCE_LIMIT,
+    input_unit="N", home=HOME_POSE, visuals=visuals, input_limit=FORCE_LIMIT, inertial=inertial_values,
     # the companion code's references (thesis Ch. 7, Table A.2) fill the box |x|, |y|, |z - 1| <= 0.5 m
     workspace=((0.0, 0.0, 1.0, 0.0, 0.0, 0.0), (0.5, 0.5, 0.5, 0.0, 0.0, 0.0)))
 

@@ -181,6 +181,27 @@ def parameter_values(params: ThreeRPRParameters) -> dict:
     return {k: float(val) for k, val in v.items()}
 
 
+_INERTIAL = {"m_p": "platform_mass", "I_p": "platform_inertia", "m_c": "cylinder_mass", "I_c": "cylinder_inertia",
+             "d_c": "cylinder_com", "m_r": "rod_mass", "I_r": "rod_inertia", "d_r": "rod_com"}
+
+
+def inertial_values(params: ThreeRPRParameters, values) -> ThreeRPRParameters:
+    """A copy of ``params`` with the inertial parameters of :func:`mechanism` (masses, moments of inertia about
+    z, centre-of-mass offsets) set from ``values`` ({symbol name: value}); those not given are kept.
+
+    Examples
+    --------
+    >>> inertial_values(ThreeRPRParameters.example(), {"m_p": 3.0}).platform_mass
+    3.0
+    """
+    values = {str(k): float(v) for k, v in dict(values).items()}
+    unknown = sorted(set(values) - set(_INERTIAL))
+    if unknown:
+        raise ParameterError(f"no inertial parameter(s) {unknown} in the 3-RPR description (those are "
+                             f"{sorted(_INERTIAL)})")
+    return params.replace(**{_INERTIAL[k]: v for k, v in values.items()})
+
+
 # ------------------------------------------------------------------------------------------ kinematics
 def inverse_kinematics():
     """The closed-form inverse kinematics, symbolically: ``(values, guards)``.

@@ -35,4 +35,5 @@ SPEC = Specification(
     mechanism=three_rpr.mechanism, task=three_rpr.POSE, actuated=tuple(f"rho_{i}" for i in three_rpr.LEGS),
     inverse_kinematics=three_rpr.inverse_kinematics, parameters=ThreeRPRParameters,
     parameter_values=three_rpr.parameter_values, configuration=three_rpr.configuration,
-    defaults=ThreeRPRParameters.example, inputs="forces", input_unit="N", home=(0.05, -0.05, 0.1), visuals=visuals)
+    defaults=ThreeRPRParameters.example, inputs="forces", input_unit="N", home=(0.05, -0.05, 0.1), visuals=visuals,
+    inertial=three_rpr.inertial_values)
