@@ -102,3 +102,118 @@ def test_standard_parameters_of_the_thesis_srspm():
     assert pi["rod.mz"] == pytest.approx(-P.rod_mass * P.rod_com, rel=1e-14)
     assert pi["rod.Ixx"] == pytest.approx(P.rod_inertia[0, 0] + P.rod_mass * P.rod_com ** 2, rel=1e-14)
     assert pi["platform.mx"] == 0.0
+
+
+# ---- base parameters, estimates, the parameter set -----------------------------------------------------------
+from pmdyn.identification.estimate import (consistent, least_squares, parameter_set,  # noqa: E402
+                                           pseudo_inertia, representable)
+from pmdyn.identification.identify import check_run  # noqa: E402
+from pmdyn.errors import ParameterError  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def srspm():
+    reg = ActuatorRegressor("srspm")
+    return reg, base_parameters(reg)
+
+
+def test_base_parameters_of_the_srspm(srspm):
+    """22 base parameters; the rods' masses fold into the platform's (a rod's frame origin is its platform joint),
+    the rods' and cylinders' inertias add up (they turn together), the cylinder's mass has no effect (its frame
+    origin is the fixed base joint)."""
+    reg, base = srspm
+    assert base.rank == 22 and base.unused == ["cylinder.m"]
+    text = base.expressions()
+    assert text[0] == "platform.m + 6 rod.m"
+    assert "rod.Ixx + cylinder.Ixx" in text
+    # the base regressor reproduces the inverse dynamics with beta = E pi
+    X, Xd, Xdd = random_states(reg, 3, seed=9)
+    Y = reg.stack(X, Xd, Xdd)
+    assert np.max(np.abs(base.columns(Y) @ base.values(reg.pi) - Y @ reg.pi)) < 1e-10 * np.max(np.abs(Y @ reg.pi))
+
+
+def test_base_of_finds_a_known_dependence():
+    """Column 2 = column 0 + 2 column 1, column 3 zero: rank 2, K = (1, 2), column 3 unused."""
+    rng = np.random.default_rng(0)
+    A = rng.normal(size=(20, 2))
+    W = np.column_stack([A[:, 0], A[:, 1], A[:, 0] + 2 * A[:, 1], np.zeros(20)])
+    base = base_of(W, ["a", "b", "c", "d"])
+    assert base.rank == 2 and base.unused == ["d"]
+    assert base.expressions() == ["a + c", "b + 2 c"]
+
+
+def test_least_squares_recovers_the_parameters_and_their_spread(srspm):
+    """Noiseless data give the base parameters exactly; with noise of known size the standard deviations
+    match the spread of the estimates over repeated draws (within 30 %: 40 draws)."""
+    reg, base = srspm
+    X, Xd, Xdd = random_states(reg, 40, seed=2)
+    Yb = base.columns(reg.stack(X, Xd, Xdd))
+    beta = base.values(reg.pi)
+    tau = Yb @ beta
+    fit = least_squares(Yb, tau + 1e-9)
+    assert np.allclose(fit.beta, beta, rtol=1e-6, atol=1e-6)
+    rng = np.random.default_rng(4)
+    draws = np.array([least_squares(Yb, tau + rng.normal(size=tau.shape)).beta for _ in range(40)])
+    fit = least_squares(Yb, tau + rng.normal(size=tau.shape))
+    ratio = draws.std(axis=0) / fit.std
+    assert 0.7 < np.median(ratio) < 1.3
+
+
+def test_least_squares_refuses_bad_data(srspm):
+    reg, base = srspm
+    X, Xd, Xdd = random_states(reg, 3, seed=2)
+    Yb = base.columns(reg.stack(X, Xd, Xdd))
+    with pytest.raises(ParameterError, match="too few samples"):
+        least_squares(Yb, np.zeros((3, 6)))
+    still = np.repeat(Yb[:1], 30, axis=0)             # one state, repeated: nothing is excited
+    with pytest.raises(ParameterError, match="not exciting"):
+        least_squares(still, np.zeros((30, 6)))
+
+
+def test_consistent_estimate_is_physical_and_fits(srspm):
+    """From noiseless data of the thesis SRSPM with a 5 kg payload, the consistent estimate has positive
+    semidefinite pseudo-inertias, gives the same base parameters, and the parameter set written from it has the
+    same inverse dynamics."""
+    from pmdyn.control.loop import perturb
+    reg, base = srspm
+    true = perturb(reg.params, payload=5.0)
+    pi_true = standard_parameters(reg, true)
+    X, Xd, Xdd = random_states(reg, 30, seed=6)
+    Y = reg.stack(X, Xd, Xdd)
+    tau = Y @ pi_true
+    free = representable(reg.groups) | np.isin(reg.names, base.unused)
+    pi = consistent(Y, tau, np.ones(6), reg.pi, base, reg.groups, structure=free)
+    for k in range(len(reg.groups)):
+        assert np.linalg.eigvalsh(pseudo_inertia(pi[10 * k:10 * k + 10])).min() > -1e-9
+    beta = base.values(pi_true)
+    # the prior pulls with weight 1e-6 per row against the data, and the interior-point solver stops at ~1e-8
+    assert np.max(np.abs(base.values(pi) - beta) / np.maximum(np.abs(beta), 1e-3)) < 1e-3
+    P = parameter_set(reg.spec, reg.params, pi, reg.groups)
+    u = TaskSpace("srspm", P).inverse_dynamics(None, X[0], Xd[0], Xdd[0])[0]
+    assert np.max(np.abs(u - tau[0])) < 1e-4 * np.max(np.abs(tau[0]))
+
+
+def test_parameter_set_inverts_the_standard_parameters(srspm):
+    """Writing the standard parameters of a parameter set back gives the same set."""
+    reg, _ = srspm
+    P = random_parameters(reg.spec, np.random.default_rng(8))
+    Q = parameter_set(reg.spec, reg.params, standard_parameters(reg, P), reg.groups)
+    for field in ("platform_mass", "rod_mass", "rod_com", "cylinder_com", "rod_inertia", "platform_inertia"):
+        assert np.allclose(getattr(Q, field), getattr(P, field), rtol=1e-12, atol=1e-14), field
+
+
+@pytest.mark.parametrize("bad, why", [
+    ("short", "too short"), ("nan", "not finite"), ("jitter", "inconsistent sampling"), ("back", "do not increase")])
+def test_check_run_names_the_reason(bad, why):
+    t = np.arange(200) * 1e-3
+    X, U = np.zeros((200, 6)), np.zeros((200, 6))
+    if bad == "short":
+        t, X, U = t[:20], X[:20], U[:20]
+    elif bad == "nan":
+        X[50, 2] = np.nan
+    elif bad == "jitter":
+        t = t + np.r_[0, np.full(199, 2e-4)] * (np.arange(200) % 2)
+    else:
+        t[100] = t[99]
+    with pytest.raises(ParameterError, match=why):
+        check_run(t, X, U)

@@ -7,6 +7,7 @@
     pmdyn track --model 3rpr --reference circle --controller ctc --t-end 1 --output run.csv
     pmdyn models                       # the registered mechanisms, their coordinates, units and formulations
     pmdyn params --model srspm --reading companion --output srspm.json
+    pmdyn identify --model srspm --data run1.csv --data run2.csv --params prior.json --output identified.json
     pmdyn simulate --module my_mechanism.py --model my-3rrr --x0 ... --output mine.csv   # a user's own model
 
 ``--module NAME`` (any command, repeatable) imports a Python module or file that registers a
@@ -34,8 +35,8 @@ import time
 import warnings
 from pathlib import Path
 
-from .errors import (InputError, Interrupted, KinematicsError, PmdynError, PmdynWarning, SimulationError,
-                     SingularityError)
+from .errors import (InputError, Interrupted, KinematicsError, ParameterError, PmdynError, PmdynWarning,
+                     SimulationError, SingularityError)
 from .files import STDOUT, check_output, provenance_path, write_atomic, write_provenance, write_table
 
 EXIT_OK, EXIT_STOPPED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -202,6 +203,23 @@ def parser():
                    "(its thesis(reading=...))")
     p.add_argument("--gravity", type=_number("--gravity", "m/s^2", low=0.0, low_open=True), default=None)
     _output(p, required=False, what="JSON")
+
+    i = sub.add_parser("identify", help="identify a model's inertial parameters from recorded runs (the CSV columns "
+                       "'pmdyn track' writes) and write the identified parameter set as JSON (read back by --params)")
+    _common(i)
+    i.add_argument("--data", action="append", required=True, metavar="RUN.csv",
+                   help="a recorded run: columns t, the task coordinates and the inputs (f1.., tau1.. or u1..) as "
+                   "'pmdyn track' writes them; row k's input acts over [t_k, t_k+1); other columns are ignored; "
+                   "repeatable")
+    i.add_argument("--params", default=None, help="the prior parameter set (as 'pmdyn params' writes it): its "
+                   "geometry and gravity are used as they are, its inertial parameters where the data do not "
+                   "decide; default the model's default parameters")
+    i.add_argument("--cutoff", type=_number("--cutoff", "Hz", low=0.0, low_open=True), default=None,
+                   help="cutoff of the low-pass filter before differentiating (Hz); default 10, or a fifth of "
+                   "the Nyquist frequency if that is lower")
+    i.add_argument("--every", type=_count("--every", 1), default=5,
+                   help="use every N-th filtered sample (default 5)")
+    _output(i, what="JSON")
     return ap
 
 
@@ -421,7 +439,48 @@ def _params(args, argv):
     return EXIT_OK
 
 
-COMMANDS = {"simulate": _simulate, "track": _track, "models": _models, "params": _params}
+def _identify(args, argv):
+    import numpy as np
+
+    from .identification.identify import identify
+    from .simulation.parameters import to_json
+    from .simulation.simulate import read_csv
+
+    check_output(args.output, "--output")
+    spec = _spec(args)
+    prior = _parameters(spec, args.params, "--params") or spec.default_parameters()
+    prefix = {"forces": "f", "torques": "tau"}.get(spec.inputs, "u")
+    task = list(spec.task_columns)
+    inputs = [f"{prefix}{k}" for k in range(1, len(spec.actuated) + 1)]
+    runs = []
+    for path in args.data:
+        try:
+            columns = read_csv(path)
+        except (OSError, ValueError, IndexError) as exc:
+            raise InputError(f"--data {path}: cannot read it as a CSV of numbers: {exc}", argument="--data") from None
+        missing = [c for c in ["t", *task, *inputs] if c not in columns]
+        if missing:
+            raise InputError(f"--data {path}: no column(s) {', '.join(missing)} (model {spec.name!r} needs t, "
+                             f"{', '.join(task)} and {', '.join(inputs)})", argument="--data")
+        runs.append((columns["t"], np.column_stack([columns[c] for c in task]),
+                     np.column_stack([columns[c] for c in inputs])))
+    try:
+        result = identify(spec, runs, prior, cutoff=args.cutoff, every=args.every)
+    except ParameterError as exc:
+        raise InputError(f"--data: {exc}", argument="--data") from None
+    text = to_json(spec, result.params)
+    if args.output == STDOUT:                          # the report beside the JSON, not in it
+        print(result.report(), file=sys.stderr)
+        print(text)
+    else:
+        print(result.report())
+        write_atomic(args.output, lambda fh: fh.write(text + "\n"))
+        _say(f"wrote the identified parameters of {spec.name!r} to {args.output} ({result.rows} samples from "
+             f"{len(runs)} run(s), {result.base.rank} base parameters)")
+    return EXIT_OK
+
+
+COMMANDS = {"simulate": _simulate, "track": _track, "models": _models, "params": _params, "identify": _identify}
 
 
 def main(argv=None):

@@ -8,7 +8,8 @@ leading r x r block and R12 the rest of its rows, the dependent columns are W_d 
     Y pi = Y_b (pi_b + K pi_d) = Y_b beta:
 
 the base parameters beta are the independent parameters plus the combinations K of the others that act like
-them. A column that is zero on every state (a first moment along a link's axis of symmetry that no motion
+them. Which columns are taken as independent is a choice (:func:`base_of` takes them in the parameters' order,
+bodies nearer the platform first); the space they span, and so the identifiable motion, is not. A column that is zero on every state (a first moment along a link's axis of symmetry that no motion
 exposes, an inertia entry of a planar body about an axis it never turns about) has no effect at all.
 """
 
@@ -127,16 +128,26 @@ def base_parameters(reg: ActuatorRegressor, samples=None, seed=0, tol=RANK_TOL) 
 
 
 def base_of(W, names, tol=RANK_TOL) -> Base:
-    """The :class:`Base` of a stacked regressor W (rows x parameters)."""
+    """The :class:`Base` of a stacked regressor W (rows x parameters): the rank from QR with column pivoting;
+    the independent columns chosen in the parameters' own order (a column is dependent if it lies in the span
+    of those before it: QR without pivoting, |R_jj| small), so that a later body's parameter folds into an
+    earlier one's, e.g. the rods' masses into the platform's; if round-off makes that choice disagree with the
+    rank, the pivoted choice."""
     W = np.asarray(W, dtype=float)
     norms = np.linalg.norm(W, axis=0)
     scale = norms.max() if norms.size and norms.max() > 0 else 1.0
     unused = [names[j] for j in np.flatnonzero(norms <= tol * scale)]
-    _, R, piv = scipy.linalg.qr(W, mode="economic", pivoting=True)
-    d = np.abs(np.diag(R))
+    Ws = W / np.where(norms > tol * scale, norms, 1.0)        # unit columns: the rank test is scale-free
+    _, Rp, piv = scipy.linalg.qr(Ws, mode="economic", pivoting=True)
+    d = np.abs(np.diag(Rp))
     r = int(np.sum(d > tol * d[0])) if d.size and d[0] > 0 else 0
-    K = scipy.linalg.solve_triangular(R[:r, :r], R[:r, r:]) if r else np.zeros((0, W.shape[1]))
-    K[np.abs(K) < 1e-12] = 0.0
-    # the independent parameters in the order of the standard ones (easier to read), the relations with them
-    order = np.argsort(piv[:r])
-    return Base(list(names), piv[:r][order], piv[r:], K[order], unused)
+    _, R = np.linalg.qr(Ws)
+    independent = np.flatnonzero(np.abs(np.diag(R)) > tol ** 0.5 * max(1.0, float(d[0]) if d.size else 1.0))
+    independent = independent[norms[independent] > tol * scale]
+    if len(independent) != r:
+        independent = np.sort(piv[:r])
+    dependent = np.array([j for j in range(W.shape[1]) if j not in set(independent.tolist())], dtype=np.intp)
+    Wb = W[:, independent]
+    K = np.linalg.lstsq(Wb, W[:, dependent], rcond=None)[0] if r else np.zeros((0, len(dependent)))
+    K[np.abs(K) < 1e-9 * max(1.0, float(np.abs(K).max()) if K.size else 1.0)] = 0.0
+    return Base(list(names), independent, dependent, K, unused)

@@ -43,7 +43,7 @@ pin, IMPORT_ERROR = optional("pinocchio")
 
 
 __all__ = ["PinocchioSRSPM", "build", "to_pinocchio", "from_pinocchio", "task_acceleration", "forward_dynamics",
-           "loop_closure", "project", "simulate_rk4", "RK4Result", "available", "IMPORT_ERROR"]
+           "loop_closure", "project", "simulate_rk4", "RK4Result", "available", "IMPORT_ERROR", "Plant"]
 
 
 @dataclass
@@ -282,3 +282,50 @@ def simulate_rk4(sys: PinocchioSRSPM, x0, xdot0=None, *, t_end=1.0, dt=1e-3, for
     y, T, seconds, n = run_rk4(f, np.concatenate(to_pinocchio(sys, x0, xdot0)), t_end=t_end, dt=dt,
                                samples=samples, record=record, after_step=after_step)
     return RK4Result(T, pose, L, viol, y[:nq].copy(), y[nq:].copy(), seconds, dt, n, "legs")
+
+
+class Plant:
+    """The Pinocchio model as a sampled plant: :meth:`step` holds leg forces (N) for one period with fixed-step
+    RK4 (``substeps`` per period, the quaternion renormalised after each) and returns the pmdyn task state, so a
+    controller of pmdyn's can drive an engine that shares none of its derivation
+    (:func:`pmdyn.identification.experiment.closed_loop`): ``Plant(build(params), x0).step(forces, 1e-3)``.
+    """
+
+    def __init__(self, sys: PinocchioSRSPM, x0, xdot0=None, substeps=1):
+        require(__name__)
+        self.sys, self.substeps = sys, int(substeps)
+        self.y = np.concatenate(to_pinocchio(sys, x0, xdot0))
+        model = sys.model
+        self._nq, self._h0 = model.nq, sys.q_ff.start + 3
+        self._legs_q = np.r_[sys.q_phi, sys.q_psi, sys.q_l]
+        self._legs_v = np.r_[sys.v_phi, sys.v_psi, sys.v_l]
+
+    def _f(self, y, tau):
+        sys, nq, h0 = self.sys, self._nq, self._h0
+        q = normalize_quaternion(y[:nq].copy(), h0)
+        v = y[nq:]
+        a = pin.constraintDynamics(sys.model, sys.data, q, v, tau, sys.cmodels, sys.cdatas, sys.prox)
+        qd = np.empty(nq)
+        vf = sys.v_ff.start
+        qd[sys.q_ff.start:h0] = _quat_matrix(q[h0:h0 + 4]) @ v[vf:vf + 3]
+        qd[h0:h0 + 4] = quaternion_rate(q[h0:h0 + 4], v[vf + 3:vf + 6])
+        qd[self._legs_q] = v[self._legs_v]
+        return np.concatenate([qd, a])
+
+    def state(self):
+        """The task state (x, xdot) now."""
+        return from_pinocchio(self.sys, self.y[:self._nq], self.y[self._nq:])
+
+    def step(self, forces, dt):
+        """Hold ``forces`` (N) for ``dt`` (s); returns the task state (x, xdot) at its end."""
+        tau = _tau(self.sys, forces)
+        h = dt / self.substeps
+        y = self.y
+        for _ in range(self.substeps):
+            k1 = self._f(y, tau)
+            k2 = self._f(y + h / 2 * k1, tau)
+            k3 = self._f(y + h / 2 * k2, tau)
+            k4 = self._f(y + h * k3, tau)
+            y = normalize_quaternion(y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4), self._h0)
+        self.y = y
+        return self.state()
