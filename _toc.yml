@@ -20,6 +20,7 @@ parts:
   - caption: Beyond the thesis
     chapters:
       - file: book/09-beyond-control      # issue 15: operational-space and predictive control, a real closed loop
+      - file: book/10-identification      # issue 24: the dynamic parameters from measured motion and forces
   - caption: Appendices
     chapters:
       - file: book/a-parameters
@@ -40,6 +41,7 @@ parts:
       - file: book/api/formulations
       - file: book/api/simulation
       - file: book/api/control
+      - file: book/api/identification
       - file: book/api/viz
       - file: book/api/peers
       - file: book/api/support

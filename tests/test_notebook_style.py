@@ -30,7 +30,7 @@ HIDDEN = {"remove-input", "remove-cell"}
 # on other branches (compiled paths and Table 6.2; control speed); they join this list when those branches land.
 PROSE = ["01-introduction", "02-lagrangian-formulation", "03-kinematics", "04-configuration-actuator-task-space",
          "05-extended-configuration-space", "06-comparison-of-formulations", "06b-six-rss", "06c-describing-a-mechanism",
-         "07-trajectory-tracking-control", "08-conclusion", "09-beyond-control", "a-parameters",
+         "07-trajectory-tracking-control", "08-conclusion", "09-beyond-control", "10-identification", "a-parameters",
          "b-compilers-and-engines", "c-integrators", "e-ledger"]
 # (d-conventions.md transcribes the companion code's conventions and values: a static page with no kernel to glue from.)
 PAGES = ["index.md", "glossary.md"]
