@@ -9,7 +9,8 @@ leading r x r block and R12 the rest of its rows, the dependent columns are W_d 
 
 the base parameters beta are the independent parameters plus the combinations K of the others that act like
 them. Which columns are taken as independent is a choice (:func:`base_of` takes them in the parameters' order,
-bodies nearer the platform first); the space they span, and so the identifiable motion, is not. A column that is zero on every state (a first moment along a link's axis of symmetry that no motion
+bodies nearer the platform first); the space they span, and so the identifiable motion, is not. A column that is
+zero on every state (a first moment along a link's axis of symmetry that no motion
 exposes, an inertia entry of a planar body about an axis it never turns about) has no effect at all.
 """
 

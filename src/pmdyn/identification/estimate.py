@@ -191,7 +191,8 @@ def parameter_set(spec, prior_params, pi, groups):
     """The model's parameter set with the inertial parameters of the standard parameters ``pi`` (the
     geometry and everything else from ``prior_params``): per group, the mass, the centre-of-mass offsets that
     best give c = m c / m, and the inertia about the centre of mass (the parallel-axis theorem), written with
-    :attr:`Specification.inertial`. Raises ParameterError for a model without it or a mass that is not positive."""
+    :class:`~pmdyn.formulations.registry.Specification`'s ``inertial``. Raises ParameterError for a model without it
+    or a mass that is not positive."""
     if spec.inertial is None:
         raise ParameterError(f"model {spec.name!r} cannot write identified parameters (its specification has no "
                              "'inertial' map)")

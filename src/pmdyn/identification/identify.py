@@ -84,7 +84,8 @@ def identify(model, runs, prior=None, cutoff=None, every=5, prior_weight=1e-6, s
     cutoff : the low-pass cutoff (Hz) of :func:`~pmdyn.identification.experiment.derivatives`; default
         :data:`DEFAULT_CUTOFF`, or a fifth of the Nyquist frequency if lower
     every : use every ``every``-th filtered sample (the filter has removed what lies between)
-    prior_weight : the weight of the prior in the consistent estimate (:func:`~pmdyn.identification.estimate.consistent`)
+    prior_weight : the weight of the prior in the consistent estimate
+    (:func:`~pmdyn.identification.estimate.consistent`)
     samples : random states for the base parameters (:func:`~pmdyn.identification.base.base_parameters`)
 
     Returns an :class:`Identified`. Raises ParameterError for unusable data (too short, NaN, inconsistent

@@ -9,7 +9,7 @@ qddot = S xddot + c (thesis Eq. 5.6), and the inputs are the solution of (S^T B)
     Y = (S^T B)^-1 S^T Phi(q, S xdot, S xddot + c).
 
 Phi is one generated kernel (compiled C where available; its parameters, the geometry and gravity, stay
-symbols); :meth:`ActuatorRegressor.reference` evaluates the plain sympy expressions instead.
+symbols); ``reference=True`` evaluates the plain sympy expressions instead.
 """
 
 from __future__ import annotations

@@ -81,7 +81,8 @@ class Frame:
 
 def body_frames(mech: Mechanism):
     """The frame of every body (:class:`Frame`): the offset symbols of its position (neither in the constraints
-    nor in its rotation, and moving it along a direction fixed in the body) set to zero give the origin. Raises ParameterError if the centre of mass then moves in
+    nor in its rotation, and moving it along a direction fixed in the body) set to zero give the origin. Raises
+    ParameterError if the centre of mass then moves in
     the body frame (the description's position is not origin + R c).
 
     Examples
