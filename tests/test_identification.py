@@ -217,3 +217,23 @@ def test_check_run_names_the_reason(bad, why):
         t[100] = t[99]
     with pytest.raises(ParameterError, match=why):
         check_run(t, X, U)
+
+
+def test_weighted_least_squares_attains_the_cramer_rao_bound(srspm):
+    """Over repeated experiments with Gaussian force noise (the regressor exact), the estimates' error has the
+    covariance of the Cramer-Rao bound: the mean of e^T CRB^-1 e is the number of base parameters (a chi-square
+    mean; 200 draws of 22 degrees of freedom: its standard error is 2.2 %, so within 10 %)."""
+    from pmdyn.identification.estimate import cramer_rao
+    reg, base = srspm
+    X, Xd, Xdd = random_states(reg, 40, seed=12)
+    Yb = base.columns(reg.stack(X, Xd, Xdd))
+    beta = base.values(reg.pi)
+    sigma = np.array([0.5, 0.5, 0.5, 1.0, 1.0, 1.0])
+    crb = cramer_rao(Yb, sigma)
+    inv = np.linalg.inv(crb)
+    rng = np.random.default_rng(13)
+    chi2 = []
+    for _ in range(200):
+        e = least_squares(Yb, Yb @ beta + rng.normal(size=(40, 6)) * sigma).beta - beta
+        chi2.append(e @ inv @ e)
+    assert np.mean(chi2) == pytest.approx(base.rank, rel=0.1)

@@ -26,7 +26,8 @@ from ..errors import ParameterError
 from ..symbolic.regressor import PARAMETERS
 from .base import Base
 
-__all__ = ["Fit", "least_squares", "consistent", "pseudo_inertia", "parameter_set", "MIN_ROWS_PER_PARAMETER"]
+__all__ = ["Fit", "least_squares", "cramer_rao", "consistent", "pseudo_inertia", "parameter_set",
+           "MIN_ROWS_PER_PARAMETER"]
 
 #: the fewest rows per base parameter a fit accepts
 MIN_ROWS_PER_PARAMETER = 3
@@ -90,6 +91,24 @@ def least_squares(Yb, tau) -> Fit:
     cov = s2 * np.linalg.inv(Aw.T @ Aw)
     rms = np.sqrt(np.mean((tau - Yb @ beta) ** 2, axis=0))
     return Fit(beta, np.sqrt(np.diag(cov)), cov, sigma, rms, float(np.linalg.cond(Aw)), N)
+
+
+def cramer_rao(Yb, sigma):
+    """The Cramer-Rao bound of the base parameters: the smallest covariance an unbiased estimate can have from
+    inputs tau = Yb beta + noise, the noise independent and Gaussian with standard deviation ``sigma`` per actuator
+    (the input unit) and the regressor ``Yb`` (samples, actuated, base) known exactly: (sum_k Y_k^T S^-2 Y_k)^-1
+    with S = diag(sigma). Weighted least squares attains it; an estimate from filtered, noisy poses need not.
+
+    Examples
+    --------
+    >>> Y = np.ones((4, 1, 1))                      # four samples of one input and one parameter
+    >>> float(cramer_rao(Y, [2.0])[0, 0])           # sigma^2 / N
+    1.0
+    """
+    Yb = np.asarray(Yb, dtype=float)
+    sigma = np.broadcast_to(np.asarray(sigma, dtype=float), Yb.shape[1:2])
+    A = (Yb / sigma[None, :, None]).reshape(-1, Yb.shape[2])
+    return np.linalg.inv(A.T @ A)
 
 
 def pseudo_inertia(pi10):
