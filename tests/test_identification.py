@@ -237,3 +237,23 @@ def test_weighted_least_squares_attains_the_cramer_rao_bound(srspm):
         e = least_squares(Yb, Yb @ beta + rng.normal(size=(40, 6)) * sigma).beta - beta
         chi2.append(e @ inv @ e)
     assert np.mean(chi2) == pytest.approx(base.rank, rel=0.1)
+
+
+def test_the_companion_free_fall_tells_the_leg_labels_apart(srspm):
+    """The companion's free fall has no inputs, so it fixes only ratios of the base parameters: the companion's
+    labels (the 11.34 kg rod on the 1.5 m body) leave 3e-4 of the forces unexplained (the 10 ms differences'
+    error), the literal Table A.1 labels and the steel plate a thousand times more; a consistent platform inertia
+    is not told from the CAD one (the fall does not turn the platform)."""
+    from pmdyn.data import companion_freefall
+    from pmdyn.identification.estimate import unexplained
+    from pmdyn.mechanisms.srspm.parameters import SRSPMParameters
+    reg, base = srspm
+    ff = companion_freefall()
+    Xdd = np.gradient(ff.rates, ff.t, axis=0, edge_order=2)
+    W = base.columns(reg.stack(ff.pose[2:-2], ff.rates[2:-2], Xdd[2:-2])).reshape(-1, base.rank)
+    rho = {r: unexplained(W, base.values(standard_parameters(reg, SRSPMParameters.thesis(reading=r))))
+           for r in ("companion", "table-labels", "steel-plate", "consistent-plate")}
+    best, _ = unexplained(W)
+    assert best <= rho["companion"] < 1e-3
+    assert rho["table-labels"] > 1000 * rho["companion"] and rho["steel-plate"] > 300 * rho["companion"]
+    assert rho["consistent-plate"] < 2 * rho["companion"]

@@ -26,7 +26,7 @@ from ..errors import ParameterError
 from ..symbolic.regressor import PARAMETERS
 from .base import Base
 
-__all__ = ["Fit", "least_squares", "cramer_rao", "consistent", "pseudo_inertia", "parameter_set",
+__all__ = ["Fit", "least_squares", "cramer_rao", "unexplained", "consistent", "pseudo_inertia", "parameter_set",
            "MIN_ROWS_PER_PARAMETER"]
 
 #: the fewest rows per base parameter a fit accepts
@@ -109,6 +109,30 @@ def cramer_rao(Yb, sigma):
     sigma = np.broadcast_to(np.asarray(sigma, dtype=float), Yb.shape[1:2])
     A = (Yb / sigma[None, :, None]).reshape(-1, Yb.shape[2])
     return np.linalg.inv(A.T @ A)
+
+
+def unexplained(W, beta=None):
+    """How well base parameters explain a motion without inputs (a free fall: 0 = W beta, so only their ratios
+    can be known): the force left over, ||W beta||, as a fraction of the forces the parameters contribute one by
+    one, sqrt(sum_j ||W_j beta_j||^2); 0 for parameters that explain the motion exactly, whatever their scale.
+    ``W`` (rows, base) is the stacked base regressor. With ``beta`` None: the smallest fraction any parameters
+    reach (the direction of least singular value of W with its columns scaled to unit norm) and those parameters.
+
+    Examples
+    --------
+    >>> W = np.array([[1.0, -1.0], [2.0, -2.0]])          # the motion says: beta_1 = beta_2
+    >>> unexplained(W, [1.0, 1.0]), round(float(unexplained(W, [1.0, 0.0])), 6)
+    (0.0, 1.0)
+    """
+    W = np.asarray(W, dtype=float)
+    if beta is None:
+        norms = np.linalg.norm(W, axis=0)
+        norms = np.where(norms > 0, norms, 1.0)
+        beta = np.linalg.svd(W / norms)[2][-1] / norms
+        return unexplained(W, beta), beta
+    beta = np.asarray(beta, dtype=float)
+    parts = float(np.sqrt(np.sum((W * beta) ** 2)))
+    return float(np.linalg.norm(W @ beta)) / parts if parts > 0 else float("inf")
 
 
 def pseudo_inertia(pi10):
