@@ -257,3 +257,17 @@ def test_the_companion_free_fall_tells_the_leg_labels_apart(srspm):
     assert best <= rho["companion"] < 1e-3
     assert rho["table-labels"] > 1000 * rho["companion"] and rho["steel-plate"] > 300 * rho["companion"]
     assert rho["consistent-plate"] < 2 * rho["companion"]
+
+
+def test_the_geometry_stays_a_run_time_parameter():
+    """Another 3-RPR geometry uses the same generated kernel (the same content key) and still gives its own
+    inverse dynamics."""
+    spec = specification("3rpr")
+    P = spec.default_parameters()
+    Q = P.replace(base_points=P.base_points * 1.1, gravity=9.7)
+    a, b = ActuatorRegressor(spec, P), ActuatorRegressor(spec, Q)
+    assert a.key == b.key and a.kernel.entry == b.kernel.entry
+    x, xd, xdd = np.array(spec.home), np.array([0.1, -0.2, 0.3]), np.array([0.5, 0.2, -1.0])
+    u = TaskSpace(spec, Q).inverse_dynamics(None, x, xd, xdd)[0]
+    assert np.max(np.abs(b(x, xd, xdd) @ b.pi - u)) < TOL * np.max(np.abs(u))
+    assert np.max(np.abs(a(x, xd, xdd) @ a.pi - u)) > 1e-3 * np.max(np.abs(u))
