@@ -23,7 +23,6 @@ import numpy as np
 import sympy as sp
 
 from ..errors import ParameterError
-from ..symbolic.regressor import PARAMETERS
 from .base import Base
 
 __all__ = ["Fit", "least_squares", "cramer_rao", "unexplained", "consistent", "pseudo_inertia", "parameter_set",
@@ -268,5 +267,3 @@ def parameter_set(spec, prior_params, pi, groups):
                     values[e.name] = float(Ic[r, s])
     return spec.inertial(prior_params, values)
 
-
-PARAMETER_NAMES = PARAMETERS

@@ -19,7 +19,6 @@ from functools import cached_property
 import numpy as np
 import sympy as sp
 
-from .. import validation as check
 from ..codegen import keys
 from ..codegen.kernel import generate
 from ..errors import ParameterError
@@ -147,9 +146,3 @@ def standard_parameters(reg: ActuatorRegressor, params):
     sub = {p: float(values[p.name]) for p in mech.parameters}
     return np.array([float(sp.sympify(v).xreplace(sub)) for g in reg.groups for v in g.values])
 
-
-def _check_shape(a, shape, name):
-    a = np.asarray(a, dtype=float)
-    if a.shape != shape:
-        raise ParameterError(f"{name} must have shape {shape}, got {a.shape}")
-    return check.finite(a, name)
