@@ -35,7 +35,7 @@ SETUP_IMPORTS = 3
 # Chapters, appendices and pages whose prose this check reads.
 PROSE = ["01-introduction", "02-lagrangian-formulation", "03-kinematics", "04-configuration-actuator-task-space",
          "05-extended-configuration-space", "06-comparison-of-formulations", "06b-six-rss", "06c-describing-a-mechanism",
-         "07-trajectory-tracking-control", "08-conclusion", "09-beyond-control", "a-parameters",
+         "07-trajectory-tracking-control", "08-conclusion", "09-beyond-control", "10-identification", "a-parameters",
          "b-compilers-and-engines", "c-integrators", "e-ledger"]
 # (d-conventions.md transcribes the companion code's conventions and values: a static page with no kernel to glue from.)
 PAGES = ["index.md", "glossary.md"]
