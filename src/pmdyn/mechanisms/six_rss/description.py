@@ -416,10 +416,18 @@ def ik(params: SixRSSParameters, x):
 def inertial_values(params: SixRSSParameters, values) -> SixRSSParameters:
     """A copy of ``params`` with the inertial parameters of :func:`extended_mechanism` (the masses, the inertia
     entries and the centre-of-mass offsets ``d_l``, ``d_r``) set from ``values`` ({symbol name: value}); those
-    not given are kept (the inverse of :func:`parameter_values` on them)."""
+    not given are kept (the inverse of :func:`parameter_values` on them). A coupler inertia given by ``I_r_xx``
+    alone (the free coupler's transverse inertia) sets both transverse entries."""
     from dataclasses import replace
     from ...description.inertial import inertial_fields
     scalars = {"m_p": "platform_mass", "m_l": "crank_mass", "m_r": "coupler_mass", "d_l": "crank_com",
                "d_r": "coupler_com"}
     inertias = {"I_p": "platform_inertia", "I_l": "crank_inertia", "I_r": "coupler_inertia"}
-    return replace(params, **inertial_fields(params, values, scalars, inertias))
+    fields = inertial_fields(params, values, scalars, inertias)
+    names = {str(k) for k in dict(values)}
+    if "I_r_xx" in names and "I_r_yy" not in names:
+        # the free coupler's one transverse inertia (coupler_body_inertia): both transverse entries, so that the
+        # tensor stays axisymmetric
+        I = fields["coupler_inertia"]
+        I[1, 1] = I[0, 0]
+    return replace(params, **fields)
