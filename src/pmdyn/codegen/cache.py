@@ -226,3 +226,17 @@ def load(key: str, build, loader, what: str):
                 raise CacheError(f"{what}: the rebuilt cache entry {entry} cannot be loaded either ({reason})") from exc
             notice(f"{what}: the cache entry {entry} is corrupt or cannot be loaded ({reason}); rebuilding it")
             discard(key, entry)
+
+
+def load_cached(key: str, loader):
+    """``loader(entry, meta)`` of the complete, verified entry for ``key``, or None if there is none or it does
+    not load (nothing is built: the caller takes its full path, which rebuilds what is missing)."""
+    entry = lookup(key)
+    if entry is None:
+        return None
+    try:
+        meta = read_meta(entry)
+        verify(entry, meta)
+        return loader(entry, meta)
+    except Exception:                 # noqa: BLE001 - the full path rebuilds (and reports) a broken entry
+        return None

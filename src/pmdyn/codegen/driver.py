@@ -179,7 +179,9 @@ def sample_kernel(key, name, x_symbols, xd_symbols, p_symbols, lim_symbols, outp
                     outputs, backend, prologue=prologue)
     if kern.address is None or energy.address is None:
         return None
-    return Sampler.from_kernel(kern, energy, n, len(x_symbols), pose, legs)
+    sampler = Sampler.from_kernel(kern, energy, n, len(x_symbols), pose, legs)
+    sampler.kernel = kern           # its library stays loaded; its entry is what a warm start loads again
+    return sampler
 
 
 def run(lib: Driver, rhs_address, ctx, y0, t_eval, h0, atol, rtol, max_steps, sampler: Sampler | None, p, lim):

@@ -10,6 +10,7 @@ pattern travels with the kernel so callers can scatter the values into dense arr
 from __future__ import annotations
 
 import ctypes
+import functools
 import importlib.util
 import os
 import shutil
@@ -21,9 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import sympy as sp
-from sympy.printing.c import C99CodePrinter
-from sympy.printing.pycode import PythonCodePrinter
+from ..lazy import sympy as sp
 
 from ..errors import CompilerError
 from . import cache, keys
@@ -118,29 +117,37 @@ def _rename(inputs):
     return mapping, decls
 
 
-class _CPrinter(C99CodePrinter):
-    def _print_Pow(self, expr):
-        # small integer powers as products: exact and cheaper than pow()
-        if expr.exp.is_Integer and 2 <= expr.exp <= 4:
-            b = self.parenthesize(expr.base, 100)
-            return "(" + "*".join([b] * int(expr.exp)) + ")"
-        if expr.exp.is_Integer and -4 <= expr.exp <= -1:
-            b = self.parenthesize(expr.base, 100)
-            return "(1.0/(" + "*".join([b] * int(-expr.exp)) + "))"
-        # half-integer powers through sqrt: pow() is several times slower
-        if expr.exp == sp.Rational(-1, 2):
-            return f"(1.0/sqrt({self._print(expr.base)}))"
-        if expr.exp == sp.Rational(3, 2):
-            b = self.parenthesize(expr.base, 100)
-            return f"({b}*sqrt({self._print(expr.base)}))"
-        if expr.exp == sp.Rational(-3, 2):
-            b = self.parenthesize(expr.base, 100)
-            return f"(1.0/({b}*sqrt({self._print(expr.base)})))"
-        return super()._print_Pow(expr)
+@functools.lru_cache(maxsize=None)
+def _printers():
+    """(C printer class, Python printer class), defined on first use (sympy is imported only to generate)."""
+    from sympy.printing.c import C99CodePrinter
+    from sympy.printing.pycode import PythonCodePrinter
+
+    class _CPrinter(C99CodePrinter):
+        def _print_Pow(self, expr):
+            # small integer powers as products: exact and cheaper than pow()
+            if expr.exp.is_Integer and 2 <= expr.exp <= 4:
+                b = self.parenthesize(expr.base, 100)
+                return "(" + "*".join([b] * int(expr.exp)) + ")"
+            if expr.exp.is_Integer and -4 <= expr.exp <= -1:
+                b = self.parenthesize(expr.base, 100)
+                return "(1.0/(" + "*".join([b] * int(-expr.exp)) + "))"
+            # half-integer powers through sqrt: pow() is several times slower
+            if expr.exp == sp.Rational(-1, 2):
+                return f"(1.0/sqrt({self._print(expr.base)}))"
+            if expr.exp == sp.Rational(3, 2):
+                b = self.parenthesize(expr.base, 100)
+                return f"({b}*sqrt({self._print(expr.base)}))"
+            if expr.exp == sp.Rational(-3, 2):
+                b = self.parenthesize(expr.base, 100)
+                return f"(1.0/({b}*sqrt({self._print(expr.base)})))"
+            return super()._print_Pow(expr)
+
+    return _CPrinter, PythonCodePrinter
 
 
 def _emit_c(func, inputs, decls, subexprs, results):
-    p = _CPrinter()
+    p = _printers()[0]()
     args = ", ".join(f"const double *restrict {g}" for g, _ in inputs) + ", double *restrict out"
     lines = ["#include <math.h>", "/* made by pmdyn.codegen.kernel; do not edit */",
              f"void {func}({args})", "{"]
@@ -152,7 +159,7 @@ def _emit_c(func, inputs, decls, subexprs, results):
 
 
 def _emit_py(func, inputs, decls, subexprs, results):
-    p = PythonCodePrinter({"fully_qualified_modules": False})
+    p = _printers()[1]({"fully_qualified_modules": False})
     names = ", ".join(g for g, _ in inputs)
     lines = ["# made by pmdyn.codegen.kernel; do not edit",
              "from math import *", "", f"def {func}({names}, out):"]

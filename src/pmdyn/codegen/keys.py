@@ -43,14 +43,17 @@ import hashlib
 import importlib
 import importlib.util
 import inspect
+import os
+import re
 import subprocess
+import sys
 import types
 from importlib import resources
 
 import numpy as np
-import sympy as sp
+from ..lazy import sympy as sp
 
-__all__ = ["text", "fingerprint", "sources", "toolchain", "key", "key_of", "ik_fingerprint"]
+__all__ = ["text", "fingerprint", "sources", "toolchain", "sympy_version", "key", "key_of", "ik_fingerprint"]
 
 
 def text(obj) -> str:
@@ -64,10 +67,11 @@ def text(obj) -> str:
         return repr(obj)
     if (kind is list or kind is tuple) and all(type(e) is int for e in obj):
         return "[" + ",".join(map(repr, obj)) + "]"                      # the same text as item by item below
-    if isinstance(obj, (sp.MatrixBase,)):
-        return f"Matrix{obj.shape}[" + ",".join(text(e) for e in obj) + "]"
-    if isinstance(obj, sp.Basic):
-        return _expression(obj)
+    if _SYMPY in sys.modules:                     # (no sympy object exists before sympy is imported)
+        if isinstance(obj, sp.MatrixBase):
+            return f"Matrix{obj.shape}[" + ",".join(text(e) for e in obj) + "]"
+        if isinstance(obj, sp.Basic):
+            return _expression(obj)
     if isinstance(obj, (bool, int, str)):
         return repr(obj)
     if isinstance(obj, float):
@@ -199,6 +203,34 @@ def _sources(things) -> str:
     return fingerprint([(f.rsplit("/", 1)[-1], _file_digest(f)) for f in files])
 
 
+_SYMPY = "sympy"
+
+
+@functools.lru_cache(maxsize=None)
+def sympy_version() -> str:
+    """The version of sympy that derives the expressions (part of every key): the imported module's, else the
+    one its ``sympy/release.py`` states (where ``sympy.__version__`` comes from; read without importing sympy).
+
+    >>> import sympy
+    >>> sympy_version() == sympy.__version__
+    True
+    """
+    module = sys.modules.get(_SYMPY)
+    if module is not None:
+        return module.__version__
+    spec = importlib.util.find_spec(_SYMPY)
+    if spec is not None and spec.origin is not None:
+        release = os.path.join(os.path.dirname(spec.origin), "release.py")
+        try:
+            with open(release) as fh:
+                found = re.search(r"""^__version__\s*=\s*['"]([^'"]+)['"]""", fh.read(), re.M)
+            if found:
+                return found.group(1)
+        except OSError:
+            pass
+    return importlib.import_module(_SYMPY).__version__
+
+
 @functools.lru_cache(maxsize=None)
 def toolchain(cc=None) -> str:
     """The compiler's identity: its path and the output of ``cc --version`` (computed once per process), or
@@ -217,7 +249,7 @@ def key(kind, inputs=(), *, generators=(), cc=None, flags=()) -> str:
     """The key of an artifact of ``kind`` made of ``inputs`` (anything :func:`text` accepts, e.g. a list of
     expressions, fingerprints and options) by the ``generators`` (:func:`sources`), compiled by ``cc`` (a path,
     or None) with ``flags``."""
-    return fingerprint(kind, inputs, sources(*generators) if generators else "", sp.__version__, toolchain(cc),
+    return fingerprint(kind, inputs, sources(*generators) if generators else "", sympy_version(), toolchain(cc),
                        list(flags))
 
 
@@ -236,7 +268,7 @@ def _frozen(obj):
         return ("dict", *((_frozen(k), _frozen(v)) for k, v in obj.items()))
     if isinstance(obj, np.ndarray):
         return ("array", obj.dtype.str, obj.shape, obj.tobytes())
-    if isinstance(obj, sp.MatrixBase):
+    if _SYMPY in sys.modules and isinstance(obj, sp.MatrixBase):
         return ("Matrix", obj.shape, *map(_frozen, obj))
     if kind is float:
         return ("float", repr(obj))          # -0.0 == 0.0 and nan != nan, their texts are what counts

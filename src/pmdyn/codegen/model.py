@@ -12,12 +12,12 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
-import sympy as sp
+from ..lazy import sympy as sp
 
-from ..description.mechanism import Mechanism
+from ..description.mechanism import Mechanism, parameter_vector
 from ..symbolic.lagrange import Dynamics, derive
-from . import keys
-from .kernel import generate
+from . import cache, keys
+from .kernel import Kernel, generate
 
 
 @dataclass
@@ -43,7 +43,7 @@ class Model:
     """
 
     def __init__(self, mechanism: Mechanism, angular="rotation", backend=None):
-        self.mechanism = mechanism
+        self.__dict__["mechanism"] = mechanism
         self.angular = angular
         #: the content key of the derivation (:func:`pmdyn.codegen.keys.key`): the description's fingerprint, the
         #: options and the source of the deriving modules (this class's module and the Lagrangian engine)
@@ -59,11 +59,54 @@ class Model:
         self.constraint_kernel = generate(self.key, f"{m.name}-constraints", [("q", q), ("p", p)],
                                           lambda: [("eta", self.dynamics.eta, False),
                                                    ("J", self.dynamics.J, False)], backend)
+        #: what loading the model needs of its description (:meth:`record`, :meth:`load`)
+        self.name, self.coordinate_names = m.name, [c.name for c in m.coordinates]
+        self.parameter_names, self.n_inputs = [p.name for p in m.parameters], len(m.inputs)
+        self.n, self.k = m.n, m.k
+        self._ready()
+
+    def _ready(self):
         b = self.kernel.blocks
         self._bM, self._bh, self._bG, self._bQ, self._bg = (b[k] for k in ("M", "h", "G", "Q", "gamma"))
         self._bJ = self.constraint_kernel.blocks["J"]
-        self.n, self.k = m.n, m.k
-        self._zero_inputs = np.zeros(len(m.inputs))
+        self._zero_inputs = np.zeros(self.n_inputs)
+
+    _KERNELS = ("kernel", "energy_kernel", "constraint_kernel")
+
+    def record(self) -> dict:
+        """What :meth:`load` needs to load this model again without its description: the content key, the
+        cache entries of its kernels (their on-disk keys), its name and the names and sizes of its coordinates,
+        parameters and inputs (JSON)."""
+        return dict(key=self.key, angular=self.angular, name=self.name, n=self.n, k=self.k,
+                    coordinates=self.coordinate_names,
+                    parameters=self.parameter_names, inputs=self.n_inputs,
+                    kernels={k: getattr(self, k).entry.name for k in self._KERNELS})
+
+    @classmethod
+    def load(cls, record: dict, mechanism):
+        """The model of a :meth:`record` from its cached kernels, or None if one of them is not in the cache
+        (or does not load): nothing is derived and sympy is not imported. ``mechanism()`` builds the description,
+        called only where it is needed (the symbolic derivation, the reference path)."""
+        kernels = {}
+        for attr in cls._KERNELS:
+            kern = cache.load_cached(record["kernels"][attr], Kernel)
+            if kern is None:
+                return None
+            kernels[attr] = kern
+        self = cls.__new__(cls)
+        self._build_mechanism = mechanism
+        self.angular, self.key, self.name = record["angular"], record["key"], record["name"]
+        self.coordinate_names, self.parameter_names = list(record["coordinates"]), list(record["parameters"])
+        self.n_inputs, self.n, self.k = int(record["inputs"]), int(record["n"]), int(record["k"])
+        for attr, kern in kernels.items():
+            setattr(self, attr, kern)
+        self._ready()
+        return self
+
+    @cached_property
+    def mechanism(self) -> Mechanism:
+        """The description (a loaded model builds it on first use)."""
+        return self._build_mechanism()
 
     # -- symbolic ----------------------------------------------------------------------------------
     @cached_property
@@ -83,7 +126,7 @@ class Model:
 
     def parameters(self, values):
         """The run-time parameter vector from a mapping {symbol or name: value}."""
-        return self.mechanism.parameter_vector(values)
+        return parameter_vector(self.name, self.parameter_names, values)
 
     # -- fast path ---------------------------------------------------------------------------------
     def evaluate(self, q, qd, u, p):

@@ -31,7 +31,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-import sympy as sp
+from ..lazy import sympy as sp
 
 from . import cache, keys
 from ..errors import CompilerError
@@ -569,5 +569,17 @@ def generate_reduced(name, key, mapping, guards, x_symbols, p_symbols, lim_symbo
         return None
 
 
-__all__ = ["generate_reduced", "ReducedKernel", "OK", "GUARD", "BLOCK_SINGULAR", "NOT_SPD", "FORCE_MAP_SINGULAR",
+def load_reduced(key: str):
+    """The reduced right-hand side cached under its on-disk ``key`` (a :class:`ReducedKernel` of its own
+    buffers), or None if it is not in the cache: the warm path, nothing generated."""
+    kern = _LOADED.get(key)
+    if kern is None:
+        kern = cache.load_cached(key, ReducedKernel)
+        if kern is None:
+            return None
+        _LOADED[key] = kern
+    return ReducedKernel(kern.entry, kern.meta)
+
+
+__all__ = ["generate_reduced", "load_reduced", "ReducedKernel", "OK", "GUARD", "BLOCK_SINGULAR", "NOT_SPD", "FORCE_MAP_SINGULAR",
            "Kernel"]

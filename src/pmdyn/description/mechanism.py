@@ -11,7 +11,7 @@ import hashlib
 import math
 from dataclasses import dataclass, field
 
-import sympy as sp
+from ..lazy import sympy as sp
 
 from ..errors import ParameterError
 
@@ -178,25 +178,39 @@ class Mechanism:
 
         Raises ParameterError naming any missing, unknown or non-finite parameter.
         """
-        import numpy as np
+        return parameter_vector(self.name, [p.name for p in self.parameters], values)
 
-        by_name = {}
-        for key, val in dict(values).items():
-            by_name[key.name if isinstance(key, sp.Symbol) else str(key)] = val
-        names = [p.name for p in self.parameters]
-        missing = [nm for nm in names if nm not in by_name]
-        if missing:
-            raise ParameterError(f"mechanism {self.name!r}: no value for parameter(s) {missing}")
-        unknown = sorted(set(by_name) - set(names))
-        if unknown:
-            raise ParameterError(f"mechanism {self.name!r}: unknown parameter(s) {unknown}")
-        out = np.empty(len(names))
-        for i, nm in enumerate(names):
-            v = float(by_name[nm])
-            if not math.isfinite(v):
-                raise ParameterError(f"mechanism {self.name!r}: parameter {nm} = {v} is not finite")
-            out[i] = v
-        return out
+
+def parameter_vector(mechanism, names, values):
+    """The run-time parameter vector of a mechanism (its name, for messages) whose parameters are called
+    ``names`` (in order) from a mapping {symbol or name: value}: the one check of :meth:`Mechanism.parameter_vector`,
+    also used where only the names are known (a model loaded from the cache without its description).
+
+    Raises ParameterError naming any missing, unknown or non-finite parameter.
+
+    Examples
+    --------
+    >>> parameter_vector("demo", ["m", "g"], {"g": 9.81, "m": 2}).tolist()
+    [2.0, 9.81]
+    """
+    import numpy as np
+
+    by_name = {}
+    for key, val in dict(values).items():
+        by_name[key if isinstance(key, str) else getattr(key, "name", None) or str(key)] = val
+    missing = [nm for nm in names if nm not in by_name]
+    if missing:
+        raise ParameterError(f"mechanism {mechanism!r}: no value for parameter(s) {missing}")
+    unknown = sorted(set(by_name) - set(names))
+    if unknown:
+        raise ParameterError(f"mechanism {mechanism!r}: unknown parameter(s) {unknown}")
+    out = np.empty(len(names))
+    for i, nm in enumerate(names):
+        v = float(by_name[nm])
+        if not math.isfinite(v):
+            raise ParameterError(f"mechanism {mechanism!r}: parameter {nm} = {v} is not finite")
+        out[i] = v
+    return out
 
 
 _INERTIA_ENTRIES = {"xx": (0, 0), "yy": (1, 1), "zz": (2, 2), "xy": (0, 1), "xz": (0, 2), "yz": (1, 2)}

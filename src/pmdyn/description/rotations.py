@@ -3,7 +3,7 @@
 The numeric (numpy) twins live in :mod:`pmdyn.kinematics.rotations`; tests check that both agree.
 """
 
-import sympy as sp
+from ..lazy import sympy as sp
 
 
 def skew(v):

@@ -16,12 +16,15 @@ blocks from the sparsity pattern once and solves them as a batch.
 from __future__ import annotations
 
 import abc
+import math
 
 import numpy as np
 
 from .. import validation as check
 from ..errors import SingularityError
 from ..numerics import COND_LIMIT, condition_number
+
+_FLOAT = np.dtype(float)
 
 
 def _check_cond(name, A, Ainv, limit, context=""):
@@ -331,6 +334,15 @@ class Formulation(abc.ABC):
 
     def rhs(self, t, y):
         """dy/dt = (xdot, xddot) at time t (s) and state y (checked; see :meth:`rhs_unchecked`)."""
+        # the fast check of the common call (a float time and a float array of the state's size): one dot product
+        # covers every entry, as a NaN, an infinity or an overflow makes it non-finite; whatever it does not pass
+        # takes the full checks, which word the error (or accept what the fast check was too strict for)
+        if (isinstance(t, float) and type(y) is np.ndarray and y.dtype is _FLOAT and y.shape == (2 * self.n_indep,)
+                and math.isfinite(t) and math.isfinite(y.dot(y))):
+            out = self.rhs_unchecked(t, y)
+            if type(out) is np.ndarray and out.dtype is _FLOAT and math.isfinite(out.dot(out)):
+                return out
+            return check.finite(out, "dy/dt", t)
         t, y, _ = self._arguments(t, y, time_required=True)
         return check.finite(self.rhs_unchecked(t, y), "dy/dt", t)
 

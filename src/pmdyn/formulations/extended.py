@@ -36,7 +36,7 @@ import ctypes
 import weakref
 
 import numpy as np
-import sympy as sp
+from ..lazy import sympy as sp
 
 from .. import validation as check
 from ..codegen.driver import actuated, tracked
@@ -45,8 +45,8 @@ from ..codegen.reduced import BLOCK_SINGULAR, FORCE_MAP_SINGULAR, GUARD, NOT_SPD
 from ..errors import KinematicsError, ParameterError, SingularityError
 from ..kinematics.tracking import newton
 from .constrained import COND_LIMIT, Formulation, Projection, consistency, solve_spd
-from .kernels import (ActuatorKinematicsKernels, extended_model, task_inverse_system, task_kernel, task_projection,
-                      task_sampler)
+from .kernels import (ActuatorKinematicsKernels, compiled_task_kernel, compiled_task_sampler, extended_model,
+                      task_inverse_system, task_kernel, task_projection, task_sampler)
 from .registry import Specification, models, register, specification
 
 __all__ = ["Specification", "register", "specification", "models", "extended_model", "task_inverse_system",
@@ -218,15 +218,14 @@ class Extended(Formulation):
     def __init__(self, spec, params=None, backend=None, cond_limit=COND_LIMIT, **options):
         self.spec = spec = specification(spec)
         self.params = spec.check_parameters(params)
-        self.model = extended_model(spec, backend, **options)
-        mech = self.model.mechanism
-        self.task_index, self.actuated_index = spec.indices(mech)
+        self.model = model = extended_model(spec, backend, **options)
+        self.task_index, self.actuated_index = spec.indices(model)   # (a loaded model has no description built)
         self.indep = self.task_index if self.independent == "task" else self.actuated_index
-        self.n_indep, self.n_inputs = len(self.indep), len(mech.inputs)
+        self.n_indep, self.n_inputs = len(self.indep), model.n_inputs
         self.n_task, self.n_actuated = len(self.task_index), len(self.actuated_index)
-        self.p = parameter_vector(self.model, spec, self.params)
-        bJ = self.model.constraint_kernel.block("J")
-        self.projection = Projection(mech.n, self.indep, bJ.rows, bJ.cols, mech.k)
+        self.p = parameter_vector(model, spec, self.params)
+        bJ = model.constraint_kernel.block("J")
+        self.projection = Projection(model.n, self.indep, bJ.rows, bJ.cols, model.k)
         self.cond_limit = cond_limit
         self._forces = np.zeros(self.n_inputs)
         self._kinematics = None
@@ -347,8 +346,7 @@ class TaskSpace(Extended):
         super().__init__(spec, params, backend, cond_limit, **options)
         # the compiled right-hand side and inverse dynamics (a ReducedKernel), or None on the numpy path
         if check.flag(compiled, "compiled") and self.projection.solver.batched:
-            self.reduced = task_kernel(self.model, self.projection, self.spec.inverse_kinematics, self.spec.limits(),
-                                       cond_limit)
+            self.reduced = compiled_task_kernel(self.spec, self.model, self.projection, cond_limit)
         else:
             self.reduced = None
         if self.reduced is not None:
@@ -394,8 +392,7 @@ class TaskSpace(Extended):
         :mod:`pmdyn.codegen.driver`, or None (generated on first use)."""
         if self.reduced is None:
             return None
-        s = task_sampler(self.model, self.projection, self.spec.inverse_kinematics, self.task_index,
-                         self.actuated_index, self.spec.limits())
+        s = compiled_task_sampler(self.spec, self.model, self.projection, self.task_index, self.actuated_index)
         if s is None:
             return None
         return s, self.reduced.p, self.reduced.lim

@@ -16,26 +16,29 @@ Each is generated on first use and memoised per process; the runtime classes
 
 from __future__ import annotations
 
-import sympy as sp
+import os
 
-from ..codegen import keys
-from ..codegen.driver import sample_kernel
-from ..codegen.kernel import generate
+from ..lazy import sympy as sp
+from ..codegen import cache, keys
+from ..codegen.driver import Sampler, sample_kernel
+from ..codegen.kernel import Kernel, generate
 from ..codegen.model import Model
-from ..codegen.reduced import ReducedKernel, generate_reduced
+from ..codegen.reduced import ReducedKernel, generate_reduced, load_reduced
 from ..symbolic.inverse import closed_form_rates, inverse_dynamics_system, jets_and_jacobian
+from . import manifest
 from .constrained import COND_LIMIT, Projection
 from .registry import specification
 
-__all__ = ["extended_model", "task_inverse_system", "task_kernel", "task_sampler", "task_projection",
-           "ActuatorKinematicsKernels"]
+__all__ = ["extended_model", "task_inverse_system", "task_kernel", "task_sampler", "compiled_task_kernel",
+           "compiled_task_sampler", "task_projection", "ActuatorKinematicsKernels"]
 
 _MODELS = {}      # (the description's fingerprint, backend) -> its Model
 
 
 def extended_model(spec, backend=None, **options) -> Model:
     """The generated model of a specification's description (kernels loaded once per process, backend and
-    description ``options``, e.g. the 6-RSS's ``coupler``).
+    description ``options``, e.g. the 6-RSS's ``coupler``). A declared model whose kernels are cached loads
+    from its manifest record (:mod:`pmdyn.formulations.manifest`) without building its description.
 
     Examples
     --------
@@ -44,6 +47,28 @@ def extended_model(spec, backend=None, **options) -> Model:
     (9, 6)
     """
     spec = specification(spec)
+    slot = ["model", _requested(backend), keys.text(sorted(options.items()))]
+    warm = (id(spec), tuple(slot))
+    found = _WARM.get(warm)
+    if found is not None and found[0] is spec:
+        return found[1]
+    rec = manifest.lookup(spec, slot)
+    model = None if rec is None else Model.load(rec, lambda: spec.mechanism(**options))
+    if model is None:
+        model = _extended_model(spec, backend, options)
+        manifest.record(spec, slot, model.record())
+    _WARM[warm] = (spec, model)
+    return model
+
+
+_WARM = {}        # (id(specification), slot) -> (the specification, its Model): the manifest's models, per process
+
+
+def _requested(backend):
+    return backend or os.environ.get("PMDYN_BACKEND") or "auto"
+
+
+def _extended_model(spec, backend, options) -> Model:
     built = []
 
     def fingerprint():
@@ -54,6 +79,41 @@ def extended_model(spec, backend=None, **options) -> Model:
     if key not in _MODELS:
         _MODELS[key] = Model(built[0] if built else spec.mechanism(**options), backend=backend)
     return _MODELS[key]
+
+
+def compiled_task_kernel(spec, model: Model, projection: Projection, cond_limit=COND_LIMIT):
+    """:func:`task_kernel` of a specification's model with its closed-form IK and limits, loaded from the
+    manifest record of a declared model whose library is cached (nothing derived), else by the full path
+    (which writes the record)."""
+    slot = ["task-kernel", model.key, model.kernel.kind, list(map(int, projection.indep)), float(cond_limit)]
+    rec = manifest.lookup(spec, slot)
+    if rec is not None:
+        kern = load_reduced(rec["entry"])
+        if kern is not None:
+            return kern
+    kern = task_kernel(model, projection, spec.inverse_kinematics, spec.limits(), cond_limit)
+    if kern is not None:
+        manifest.record(spec, slot, {"entry": kern.entry.name})
+    return kern
+
+
+def compiled_task_sampler(spec, model: Model, projection: Projection, task_index, actuated_index):
+    """:func:`task_sampler` of a specification's model, from its manifest record where there is one (as
+    :func:`compiled_task_kernel`)."""
+    indep, task_index, actuated_index = (list(map(int, a)) for a in (projection.indep, task_index, actuated_index))
+    slot = ["task-sample", model.key, model.kernel.kind, indep, task_index, actuated_index]
+    rec = manifest.lookup(spec, slot)
+    if rec is not None:
+        kern = cache.load_cached(rec["entry"], Kernel)
+        if kern is not None and kern.address is not None and model.energy_kernel.address is not None:
+            sampler = Sampler.from_kernel(kern, model.energy_kernel, model.n, len(indep), task_index,
+                                          actuated_index)
+            sampler.kernel = kern
+            return sampler
+    sampler = task_sampler(model, projection, spec.inverse_kinematics, task_index, actuated_index, spec.limits())
+    if sampler is not None:
+        manifest.record(spec, slot, {"entry": sampler.kernel.entry.name})
+    return sampler
 
 
 # ---- the symbolic inverse dynamics and the compiled right-hand side -------------------------------------

@@ -32,9 +32,11 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
+import json
+import os
 import pkgutil
+import sys
 from dataclasses import dataclass, field
-from importlib.metadata import entry_points
 from typing import Callable
 
 import numpy as np
@@ -43,7 +45,7 @@ from .. import validation as check
 from ..errors import ParameterError
 
 __all__ = ["Specification", "register", "unregister", "specification", "models", "model_names", "discover",
-           "default_model", "ENTRY_POINTS"]
+           "declaration", "default_model", "ENTRY_POINTS"]
 
 #: the entry-point group of installed mechanism packages
 ENTRY_POINTS = "pmdyn.mechanisms"
@@ -199,8 +201,11 @@ class Specification:
         return params
 
     def indices(self, mechanism):
-        """(task indices, actuated indices) of the coordinates in ``mechanism``."""
-        names = [c.name for c in mechanism.coordinates]
+        """(task indices, actuated indices) of the coordinates in ``mechanism`` (a description, or a generated
+        model: its ``coordinate_names``)."""
+        names = getattr(mechanism, "coordinate_names", None)
+        if names is None:
+            names = [c.name for c in mechanism.coordinates]
         missing = [c for c in self.task + self.actuated if c not in names]
         if missing:
             raise ParameterError(f"model {self.name!r}: no coordinate(s) {missing} in {mechanism.name!r}")
@@ -241,7 +246,7 @@ def discover(refresh=False) -> dict:
     for info in sorted(pkgutil.iter_modules(package.__path__, PACKAGE + "."), key=lambda i: i.name):
         if info.ispkg:
             found.update(_declarations(importlib.import_module(info.name), info.name))
-    for ep in sorted(entry_points(group=ENTRY_POINTS), key=lambda e: e.name):
+    for ep in sorted(_entry_points(), key=lambda e: e.name):
         try:
             obj = ep.load()
         except Exception as exc:        # a broken third-party package must not hide the others
@@ -253,6 +258,49 @@ def discover(refresh=False) -> dict:
             found.update(_declarations(obj, f"entry point {ep.name}"))
     _DECLARED = found
     return found
+
+
+class _EntryPoint:
+    """An entry point of the group read back from the cache: its name and value (``module:attribute``)."""
+
+    def __init__(self, name, value):
+        self.name, self.value = name, value
+
+    def load(self):
+        module, _, attrs = self.value.partition(":")
+        obj = importlib.import_module(module.strip())
+        for attr in filter(None, attrs.split("[")[0].strip().split(".")):
+            obj = getattr(obj, attr)
+        return obj
+
+
+def _entry_points():
+    """The entry points of the group ``pmdyn.mechanisms``. Reading every installed distribution's metadata
+    (and importing :mod:`importlib.metadata`) takes a tenth of a second, so the group's entries (name, value)
+    are kept in the cache directory under the state of the import path (each folder and its modification time:
+    installing or removing a distribution changes its folder's), and read again when that changes."""
+    state = []
+    for folder in sys.path:
+        try:
+            state.append((folder, os.stat(folder or ".").st_mtime_ns))
+        except OSError:
+            state.append((folder, None))
+    path = None
+    try:
+        from ..codegen import cache, keys
+        path = cache.cache_dir() / f"entry-points-{keys.fingerprint(ENTRY_POINTS, state)[:32]}.json"
+        return [_EntryPoint(name, value) for name, value in json.loads(path.read_text())]
+    except (OSError, ValueError, TypeError):
+        pass
+    from importlib.metadata import entry_points
+    eps = list(entry_points(group=ENTRY_POINTS))
+    if path is not None:
+        try:
+            from ..files import write_atomic
+            write_atomic(path, lambda fh: json.dump([[ep.name, ep.value] for ep in eps], fh))
+        except OSError:
+            pass
+    return eps
 
 
 def register(spec: Specification, replace=False):
@@ -286,6 +334,20 @@ def _load(name):
                              f"Specification of a model named {name!r}")
     _REGISTRY.setdefault(name, spec)
     return _REGISTRY[name]
+
+
+def declaration(spec: Specification):
+    """(module, attribute, where declared) of a model that is exactly what its package declares (the object the
+    declaring module holds, not a registered copy or replacement), else None: whose source its package's
+    files are (:mod:`pmdyn.formulations.manifest`)."""
+    found = discover().get(spec.name)
+    if found is None:
+        return None
+    path, attr, _ = found
+    module = sys.modules.get(path)
+    if module is None or getattr(module, attr, None) is not spec or _REGISTRY.get(spec.name) is not spec:
+        return None
+    return found
 
 
 def default_model() -> str:

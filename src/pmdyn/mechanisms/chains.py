@@ -6,7 +6,7 @@ The planar mechanisms move in the vertical x-z plane (gravity along -z); a link 
 (cos t, 0, sin t), i.e. its rotation is R_y(-t).
 """
 
-import sympy as sp
+from ..lazy import sympy as sp
 
 from ..description import Body, Mechanism, rot_x, rot_y, rot_z
 

@@ -17,7 +17,7 @@ differentiation along the common-subexpression graph of the closed form, so no J
 
 from __future__ import annotations
 
-import sympy as sp
+from ..lazy import sympy as sp
 
 from .lagrange import Dynamics
 

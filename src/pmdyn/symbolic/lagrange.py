@@ -17,8 +17,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import sympy as sp
-from sympy.core import random as _sympy_random
+from ..lazy import sympy as sp
 
 from ..description.mechanism import Body, Mechanism
 from ..description.rotations import vee
@@ -67,7 +66,8 @@ def simplify_entry(e):
         # factor() (Wang's algorithm) draws random evaluation points from sympy's generator, whose state is
         # whatever earlier code left: its result is unique, but its time is not, and some draws take minutes.
         # A fixed seed makes the time reproducible.
-        _sympy_random.seed(0)
+        from sympy.core import random as sympy_random
+        sympy_random.seed(0)
         s = sp.factor(sp.cancel(sp.together(s)))
     return s if sp.count_ops(s) <= sp.count_ops(e) else e
 

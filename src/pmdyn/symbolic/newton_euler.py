@@ -29,7 +29,7 @@ map, the tip points, the leg Jacobians and the dynamics all come from the descri
 
 from __future__ import annotations
 
-import sympy as sp
+from ..lazy import sympy as sp
 
 from ..description.mechanism import Mechanism
 from ..description.rotations import skew, vee

@@ -22,23 +22,27 @@ a chapter notebook (it runs in ``book/``; ``book/_extra`` is the book's ``html_e
     viz.embed(viz.html_src(page), height=480)        # iframe src "../scenes/fig6-1.html"
 """
 
-from .export import BUNDLE_NAME, embed, export_html, html_src, read_commands, write_bundle
-from .meshcat_scene import LiveViewer, animate, show
-from .scene import (Box, Cylinder, Prism, Scene, SceneObject, Sphere, Triad, homogeneous, link_rotation,
-                    link_transform)
-from .still import still_image
+from ..lazy import exports as _exports
+
+# loaded on first use: a mechanism package's scene module imports pmdyn.viz.scene, which should not load the
+# exporters (and a model loaded to simulate needs none of it)
+_TABLE = {**dict.fromkeys(["BUNDLE_NAME", "embed", "export_html", "html_src", "read_commands", "write_bundle"],
+                          ".export"),
+          **dict.fromkeys(["LiveViewer", "animate", "show"], ".meshcat_scene"),
+          **dict.fromkeys(["Box", "Cylinder", "Prism", "Scene", "SceneObject", "Sphere", "Triad", "homogeneous",
+                           "link_rotation", "link_transform"], ".scene"),
+          "still_image": ".still",
+          # pmdyn.viz.mechanism loads the formulations
+          **dict.fromkeys(["mechanism_scene", "mechanism_frames", "BodyFrames", "register_visuals", "visuals_of"],
+                          ".mechanism")}
 
 __all__ = ["Scene", "SceneObject", "Box", "Sphere", "Cylinder", "Prism", "Triad", "homogeneous", "link_transform",
            "link_rotation", "animate", "show", "LiveViewer",
            "export_html", "write_bundle", "read_commands", "embed", "html_src", "BUNDLE_NAME", "still_image",
            "mechanism_scene", "mechanism_frames", "BodyFrames", "register_visuals", "visuals_of"]
 
-_LAZY = {"mechanism_scene", "mechanism_frames", "BodyFrames", "register_visuals", "visuals_of"}
+__getattr__ = _exports(__name__, _TABLE, globals())
 
 
-def __getattr__(name):
-    if name in _LAZY:                                  # pmdyn.viz.mechanism loads the formulations: on first use
-        from . import mechanism
-
-        return getattr(mechanism, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+def __dir__():
+    return sorted(set(globals()) | set(_TABLE))

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 
 import numpy as np
-import sympy as sp
+from ..lazy import sympy as sp
 
 from ..codegen import keys
 from ..codegen.kernel import generate

@@ -27,10 +27,12 @@ Every mechanical parameter is a symbol. :func:`parameter_values` maps a :class:`
 
 from __future__ import annotations
 
+import sys
+
 from dataclasses import dataclass, field
 
 import numpy as np
-import sympy as sp
+from ...lazy import sympy as sp
 
 from ...description import (Body, Mechanism, indexed_symbols, inertia_symbols, inertia_values, platform_frame,
                              point_symbols, rot_x, rot_y, rot_z)
@@ -216,7 +218,8 @@ def ik_coefficients(d, rho, L, r):
     """(A, B, C) of ``A cos theta + B sin theta + C = 0``, the loop closure ``|d - L w(theta)| = r`` of one leg,
     ``d = p + R a_i - b_i`` (works on sympy and numpy alike)."""
     dx, dy, dz = d[0], d[1], d[2]
-    sin, cos = (sp.sin, sp.cos) if isinstance(rho, sp.Basic) else (np.sin, np.cos)
+    symbolic = "sympy" in sys.modules and isinstance(rho, sp.Basic)     # (numbers need no sympy imported)
+    sin, cos = (sp.sin, sp.cos) if symbolic else (np.sin, np.cos)
     A = -2 * L * dz
     B = -2 * L * (dx * sin(rho) - dy * cos(rho))
     C = dx ** 2 + dy ** 2 + dz ** 2 + L ** 2 - r ** 2

@@ -56,12 +56,13 @@ expression graph directly, each distinct node once, instead of printing the tree
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from functools import cached_property
 
 import numpy as np
-import sympy as sp
+from ...lazy import sympy as sp
 
 from ...codegen import keys
 from ...codegen.driver import mapped, tracked
@@ -184,8 +185,11 @@ def derive_configuration(mech: Mechanism | None = None, timings=None) -> Dynamic
 
 # ---------------------------------------------------------------------------------------------------
 # reference evaluation of large expression graphs
-_FUNCS = {sp.sin: math.sin, sp.cos: math.cos, sp.tan: math.tan, sp.exp: math.exp, sp.log: math.log,
-          sp.Abs: abs, sp.atan2: math.atan2}
+@functools.lru_cache(maxsize=None)
+def _functions():
+    """{sympy function: its math counterpart} (built on first use: sympy is imported only when needed)."""
+    return {sp.sin: math.sin, sp.cos: math.cos, sp.tan: math.tan, sp.exp: math.exp, sp.log: math.log,
+            sp.Abs: abs, sp.atan2: math.atan2}
 
 
 def evaluate_graph(exprs, values):
@@ -221,8 +225,8 @@ def evaluate_graph(exprs, values):
                 v = math.prod(args)
             elif node.is_Pow:
                 v = args[0] ** args[1]
-            elif node.func in _FUNCS:
-                v = _FUNCS[node.func](*args)
+            elif node.func in _functions():
+                v = _functions()[node.func](*args)
             else:
                 raise TypeError(f"evaluate_graph: unsupported node {node.func}")
             memo[node] = float(v)

@@ -49,7 +49,7 @@ by term (the thesis's Table 4.1: 13 MB for M and 748 MB for C in Mathematica).
 from __future__ import annotations
 
 import numpy as np
-import sympy as sp
+from ...lazy import sympy as sp
 
 from ...description import Body, Mechanism
 from ...description import inertia_symbols

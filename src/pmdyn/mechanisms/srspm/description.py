@@ -13,7 +13,7 @@ centre-of-mass offsets of the 13 bodies, and g. :func:`parameter_values` maps an
 
 from __future__ import annotations
 
-import sympy as sp
+from ...lazy import sympy as sp
 
 from ...description import (Body, Mechanism, indexed_symbols, inertia_symbols, inertia_values, platform_frame,
                              point_symbols, rot_x, rot_y)

@@ -26,7 +26,7 @@ import re
 from pathlib import Path
 
 import numpy as np
-import sympy as sp
+from ...lazy import sympy as sp
 
 from ...codegen import cache, keys
 from ...codegen.kernel import Block, lower

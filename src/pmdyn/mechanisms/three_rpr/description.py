@@ -25,7 +25,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
-import sympy as sp
+from ...lazy import sympy as sp
 
 from ...description import Body, Mechanism, rot_z
 from ...errors import KinematicsError, ParameterError
