@@ -334,13 +334,15 @@ class Formulation(abc.ABC):
 
     def rhs(self, t, y):
         """dy/dt = (xdot, xddot) at time t (s) and state y (checked; see :meth:`rhs_unchecked`)."""
-        # the fast check of the common call (a float time and a float array of the state's size): one dot product
-        # covers every entry, as a NaN, an infinity or an overflow makes it non-finite; whatever it does not pass
-        # takes the full checks, which word the error (or accept what the fast check was too strict for)
-        if (isinstance(t, float) and type(y) is np.ndarray and y.dtype is _FLOAT and y.shape == (2 * self.n_indep,)
-                and math.isfinite(t) and math.isfinite(y.dot(y))):
+        # the fast check of the common call (a float time and a float array of the state's size): the sum of the
+        # entries (as Python floats: no floating-point warnings) is non-finite if any entry is NaN or infinite
+        # (or if the sum overflows); whatever it does not pass takes the full checks, which word the error (or
+        # accept what the fast check was too strict for)
+        n = 2 * self.n_indep
+        if (isinstance(t, float) and type(y) is np.ndarray and y.dtype is _FLOAT and y.shape == (n,)
+                and math.isfinite(t) and math.isfinite(sum(y.tolist()))):
             out = self.rhs_unchecked(t, y)
-            if type(out) is np.ndarray and out.dtype is _FLOAT and math.isfinite(out.dot(out)):
+            if type(out) is np.ndarray and out.shape == (n,) and math.isfinite(sum(out.tolist())):
                 return out
             return check.finite(out, "dy/dt", t)
         t, y, _ = self._arguments(t, y, time_required=True)
