@@ -7,7 +7,9 @@ in a temporary cache), the kernel's per-call time (median of many calls), one co
 evaluation, and -- for the SRSPM -- the 1 s free fall with the thesis's RKF45 settings. With THESIS_CPP_DIR set
 (a work tree of the companion repository), the thesis's six C++ free-fall programs are built outside this
 repository and timed here alternately with the matching pmdyn call (benchmarks/companion.py): the `companion`
-section, the only place a ratio to the C++ comes from. The companion's published 1000-run means are context only.
+section, the only place a ratio to the C++ comes from. The `latency` section (benchmarks/latency.py): the warm
+`pmdyn simulate` process against the companion's program, the first call in a fresh process, the per-call
+overhead and (full runs) the cold model-to-trajectory time per mechanism. The companion's published 1000-run means are context only.
 Writes benchmarks/results.json. Tests never assert these timings.
 """
 
@@ -189,6 +191,10 @@ def main(argv=None):
         os.environ["PMDYN_CACHE_DIR"] = saved_cache
     # the thesis's C++ programs, timed in this run (the user's kernel cache, the C++ builds cached by source hash)
     comp = companion.companion_section(args.quick, rhs=rhs)
+    # latency around the compiled paths (benchmarks/latency.py): the warm process, the first call, per-call overhead;
+    # the cold model-to-trajectory times in a full run
+    import latency
+    lat = latency.latency_section(args.quick, with_cold=not args.quick)
     import numpy
     import scipy
     import sympy
@@ -198,7 +204,7 @@ def main(argv=None):
     if "skipped" not in comp:
         comp["machine"] = machine
     out = dict(machine=machine, quick=args.quick, kernels=krows, compiled_task_space=crow, free_fall=frows,
-               rhs_limit_ecs_task=rhs, companion=comp, bench_seconds=time.perf_counter() - t_start)
+               rhs_limit_ecs_task=rhs, companion=comp, latency=lat, bench_seconds=time.perf_counter() - t_start)
     Path(args.output).write_text(json.dumps(out, indent=2))
     print(f"machine: {machine}")
     print(f"\n{'model':24s} {'backend':7s} {'nnz':>5s} {'raw ops':>8s} {'CSE ops':>8s} {'C bytes':>8s} "
@@ -229,6 +235,8 @@ def main(argv=None):
               f"{rhs['kernel_us_c_loop']:.2f} us (the compiled kernel in a C loop) = {rhs['rhs_limit_ms']:.3f} ms; "
               f"through ctypes {rhs['rhs_us_python']:.2f} us per call; integration {rhs['integrate_ms']:.2f} ms")
     companion.print_table(comp)
+    print()
+    latency.print_section(lat)
     print(f"\nbenchmark took {out['bench_seconds']:.0f} s")
     print(f"\nwrote {args.output}")
 

@@ -17,16 +17,24 @@ Beyond the thesis (issue 15):
   (:func:`~pmdyn.control.compiled.compile_law`) and the whole closed loop in C (used by :func:`run_loop`).
 """
 
-from .tracking import (KP, KV, ComputedTorque, ReferenceTrajectory, TrackingResult, circle, error_ode_solution,
-                       lissajous, placed, rectangle, simulate_tracking, task_trajectory)
+from ..lazy import exports as _exports
+
+# loaded on first use: the command line's parser needs only the names of the controllers and references
+# (pmdyn.control.study), and a simulation none of it
+_TABLE = {**dict.fromkeys(["KP", "KV", "ComputedTorque", "ReferenceTrajectory", "TrackingResult", "circle",
+                           "error_ode_solution", "lissajous", "placed", "rectangle", "simulate_tracking",
+                           "task_trajectory"], ".tracking"),
+          **dict.fromkeys(["OperationalSpace", "input_map", "task_model"], ".operational"),
+          **dict.fromkeys(["LoopResult", "input_limit", "perturb", "run_loop", "summary"], ".loop"),
+          "ModelPredictive": ".mpc"}
 
 __all__ = ["ReferenceTrajectory", "task_trajectory", "circle", "lissajous", "rectangle", "placed", "ComputedTorque",
-           "TrackingResult", "simulate_tracking", "error_ode_solution", "KP", "KV"]
+           "TrackingResult", "simulate_tracking", "error_ode_solution", "KP", "KV",
+           "OperationalSpace", "input_map", "task_model", "input_limit", "LoopResult", "perturb", "run_loop",
+           "summary", "ModelPredictive"]
 
-# ---- beyond the thesis ----
-from .operational import OperationalSpace, input_map, task_model  # noqa: E402
-from .loop import LoopResult, input_limit, perturb, run_loop, summary  # noqa: E402
-from .mpc import ModelPredictive  # noqa: E402
+__getattr__ = _exports(__name__, _TABLE, globals())
 
-__all__ += ["OperationalSpace", "input_map", "task_model", "input_limit", "LoopResult", "perturb", "run_loop",
-            "summary", "ModelPredictive"]
+
+def __dir__():
+    return sorted(set(globals()) | set(_TABLE))
