@@ -61,7 +61,9 @@ def extended_model(spec, backend=None, **options) -> Model:
     return model
 
 
-_WARM = {}        # (id(specification), slot) -> (the specification, its Model): the manifest's models, per process
+#: (id(specification), slot) -> (the specification, what it loaded: its Model, its compiled right-hand side, its
+#: sampler), per process; the specification is held, so its id is not reused while the entry lives
+_WARM = {}
 
 
 def _requested(backend):
@@ -86,14 +88,17 @@ def compiled_task_kernel(spec, model: Model, projection: Projection, cond_limit=
     manifest record of a declared model whose library is cached (nothing derived), else by the full path
     (which writes the record)."""
     slot = ["task-kernel", model.key, model.kernel.kind, list(map(int, projection.indep)), float(cond_limit)]
+    memo = (id(spec), keys.text(slot))
+    found = _WARM.get(memo)
+    if found is not None and found[0] is spec:              # this process has it: its own buffers on it
+        return found[1] if found[1] is None else ReducedKernel(found[1].entry, found[1].meta)
     rec = manifest.lookup(spec, slot)
-    if rec is not None:
-        kern = load_reduced(rec["entry"])
+    kern = None if rec is None else load_reduced(rec["entry"])
+    if kern is None:
+        kern = task_kernel(model, projection, spec.inverse_kinematics, spec.limits(), cond_limit)
         if kern is not None:
-            return kern
-    kern = task_kernel(model, projection, spec.inverse_kinematics, spec.limits(), cond_limit)
-    if kern is not None:
-        manifest.record(spec, slot, {"entry": kern.entry.name})
+            manifest.record(spec, slot, {"entry": kern.entry.name})
+    _WARM[memo] = (spec, kern)
     return kern
 
 
@@ -102,6 +107,11 @@ def compiled_task_sampler(spec, model: Model, projection: Projection, task_index
     :func:`compiled_task_kernel`)."""
     indep, task_index, actuated_index = (list(map(int, a)) for a in (projection.indep, task_index, actuated_index))
     slot = ["task-sample", model.key, model.kernel.kind, indep, task_index, actuated_index]
+    memo = (id(spec), keys.text(slot))
+    found = _WARM.get(memo)
+    if found is not None and found[0] is spec:
+        return found[1]
+    sampler = None
     rec = manifest.lookup(spec, slot)
     if rec is not None:
         kern = cache.load_cached(rec["entry"], Kernel)
@@ -109,10 +119,12 @@ def compiled_task_sampler(spec, model: Model, projection: Projection, task_index
             sampler = Sampler.from_kernel(kern, model.energy_kernel, model.n, len(indep), task_index,
                                           actuated_index)
             sampler.kernel = kern
-            return sampler
-    sampler = task_sampler(model, projection, spec.inverse_kinematics, task_index, actuated_index, spec.limits())
-    if sampler is not None:
-        manifest.record(spec, slot, {"entry": sampler.kernel.entry.name})
+    if sampler is None:
+        sampler = task_sampler(model, projection, spec.inverse_kinematics, task_index, actuated_index,
+                               spec.limits())
+        if sampler is not None:
+            manifest.record(spec, slot, {"entry": sampler.kernel.entry.name})
+    _WARM[memo] = (spec, sampler)
     return sampler
 
 

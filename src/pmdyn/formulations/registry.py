@@ -277,14 +277,18 @@ class _EntryPoint:
 def _entry_points():
     """The entry points of the group ``pmdyn.mechanisms``. Reading every installed distribution's metadata
     (and importing :mod:`importlib.metadata`) takes a tenth of a second, so the group's entries (name, value)
-    are kept in the cache directory under the state of the import path (each folder and its modification time:
-    installing or removing a distribution changes its folder's), and read again when that changes."""
+    are kept in the cache directory under the state of the import path (the metadata folders of each of its
+    folders, by name and modification time: installing, reinstalling or removing a distribution changes it),
+    and read again when that changes."""
     state = []
     for folder in sys.path:
         try:
-            state.append((folder, os.stat(folder or ".").st_mtime_ns))
+            with os.scandir(folder or ".") as found:
+                infos = sorted((e.name, e.stat().st_mtime_ns) for e in found
+                               if e.name.endswith((".dist-info", ".egg-info")))
         except OSError:
-            state.append((folder, None))
+            infos = None
+        state.append((folder, infos))
     path = None
     try:
         from ..codegen import cache, keys
