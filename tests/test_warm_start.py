@@ -28,8 +28,9 @@ _BUILT_IN = textwrap.dedent("""
     out = {}
     for model, x0 in (("srspm", [0, 0, 1.1, 0, 0, 0]), ("3rpr", [0.05, -0.05, 0.1]),
                       ("six-rss", [0, 0, 0.3, 0, 0, 0])):
-        traj = pmdyn.simulate(x0, model=model, t_end=0.05, samples=5)
-        out[model] = traj.pose.tolist()
+        for formulation in ("ecs-task", "ecs-actuator"):
+            traj = pmdyn.simulate(x0, model=model, formulation=formulation, t_end=0.05, samples=5)
+            out[f"{model} {formulation}"] = traj.pose.tolist()
     out["sympy"] = "sympy" in sys.modules
     print(json.dumps(out))
 """)
@@ -51,7 +52,7 @@ def test_a_cached_built_in_model_simulates_without_importing_sympy():
     assert second == first              # the same kernels: the same numbers, to the last digit
     # and the same as the full path in this process (the reference numbers of the tests elsewhere)
     here = pmdyn.simulate([0, 0, 1.1, 0, 0, 0], model="srspm", t_end=0.05, samples=5)
-    np.testing.assert_array_equal(here.pose, np.array(second["srspm"]))
+    np.testing.assert_array_equal(here.pose, np.array(second["srspm ecs-task"]))
 
 
 # ---- an edited mechanism source misses the manifest ------------------------------------------------------

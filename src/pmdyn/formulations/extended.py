@@ -39,11 +39,14 @@ import numpy as np
 from ..lazy import sympy as sp
 
 from .. import validation as check
+from ..codegen.cache import load_cached
 from ..codegen.driver import actuated, tracked
+from ..codegen.kernel import Kernel
 from ..codegen.model import Model
 from ..codegen.reduced import BLOCK_SINGULAR, FORCE_MAP_SINGULAR, GUARD, NOT_SPD
 from ..errors import KinematicsError, ParameterError, SingularityError
 from ..kinematics.tracking import newton
+from . import manifest
 from .constrained import COND_LIMIT, Formulation, Projection, consistency, solve_spd
 from .kernels import (ActuatorKinematicsKernels, compiled_task_kernel, compiled_task_sampler, extended_model,
                       task_inverse_system, task_kernel, task_projection, task_sampler)
@@ -54,6 +57,9 @@ __all__ = ["Specification", "register", "specification", "models", "extended_mod
            "Extended", "FORMULATIONS", "parameter_vector", "actuator_parts"]
 
 _VECTORS = weakref.WeakKeyDictionary()    # parameter set -> {model key: its run-time parameter vector}
+#: (id(specification), slot) -> (the specification, content key, Kernel) of the actuator kinematics loaded in this
+#: process (the specification is held, so its id is not reused while the entry lives)
+_KINEMATICS: dict = {}
 
 
 def parameter_vector(model: Model, spec: Specification, params):
@@ -92,21 +98,47 @@ class ActuatorKinematics:
         self.spec = spec = specification(spec)
         self.params = spec.check_parameters(params)
         self.model = model if model is not None else extended_model(spec, backend)
-        mech = self.model.mechanism
-        self.task_index, self.actuated_index = spec.indices(mech)
+        self.task_index, self.actuated_index = spec.indices(self.model)
         self.p = self.model.parameters(spec.parameter_values(self.params)) if p is None else p
         self.lim = np.asarray(spec.limit_values(self.params), dtype=float)
         self._guards = None
-        self._kernels = ActuatorKinematicsKernels(self.model, spec, self.task_index, self.actuated_index)
+        self._generators = None
         #: the content key of the generated kinematics (:mod:`pmdyn.codegen.keys`, :class:`ActuatorKinematicsKernels`)
-        self.key = self._kernels.key
-        self._kin = self._kernels.kernel()
+        self.key, self._kin = self._loaded(("kernel",), lambda kernels: kernels.kernel())
         self._parts = {}
         b = self._kin.blocks
         self._b = [b[k] for k in ("a", "ad", "add", "J", "guards")]
         self._cf = None
         self.n_task, self.n_act = len(self.task_index), len(self.actuated_index)
         self._zero = np.zeros(self.n_task)
+
+    @property
+    def _kernels(self) -> ActuatorKinematicsKernels:
+        """The generators of the kernels (built on first use: a kernel found by the warm path needs none)."""
+        if self._generators is None:
+            self._generators = ActuatorKinematicsKernels(self.model, self.spec, self.task_index, self.actuated_index)
+        return self._generators
+
+    def _loaded(self, what, generate):
+        """(content key, Kernel) of one kernel of these kinematics (``what`` names it): from this process's memo,
+        else from the manifest record of a declared model whose kernel is cached (nothing derived), else
+        ``generate(self._kernels)`` (which records it). Each call gets a Kernel of its own (its own buffers)."""
+        slot = ["actuator-kinematics", self.model.key, self.model.kernel.kind, list(map(int, self.task_index)),
+                list(map(int, self.actuated_index)), list(what)]
+        memo = (id(self.spec), tuple(map(str, slot[1:])))
+        found = _KINEMATICS.get(memo)
+        if found is None or found[0] is not self.spec:
+            found = None
+            rec = manifest.lookup(self.spec, slot)
+            kern = None if rec is None else load_cached(rec["kernel"], Kernel)
+            if kern is not None:
+                found = (self.spec, rec["key"], kern)
+            else:
+                kern = generate(self._kernels)
+                found = (self.spec, self._kernels.key, kern)
+                manifest.record(self.spec, slot, {"key": self._kernels.key, "kernel": kern.entry.name})
+            _KINEMATICS[memo] = found
+        return found[1], Kernel(found[2].entry, found[2].meta)
 
     @property
     def kernel(self):
@@ -124,7 +156,7 @@ class ActuatorKinematics:
             raise ValueError(f"no output {sorted(unknown)} in the actuator kinematics (outputs: "
                              f"{list(self._kin.blocks)})")
         if names not in self._parts:
-            self._parts[names] = self._kernels.part(names)
+            self._parts[names] = self._loaded(("part", *names), lambda kernels: kernels.part(names))[1]
         return self._parts[names]
 
     def _guard_labels(self):
@@ -157,7 +189,7 @@ class ActuatorKinematics:
     def coordinates(self, x):
         """Every coordinate q (the description's order) at the task coordinates x."""
         if self._cf is None:                          # generated on first use (a spec without a numeric IK)
-            self._cf = self._kernels.closed_form()
+            self._cf = self._loaded(("closed-form",), lambda kernels: kernels.closed_form())[1]
             self._cb = [self._cf.blocks[k] for k in ("q", "guards")]
         flat = self._cf(x, self.lim, self.p)
         q, g = (blk.dense(flat) for blk in self._cb)
@@ -604,20 +636,19 @@ class ActuatorSpace(Extended):
         if self.driver_path != "blocks" or self.model.kernel.kind != "c":
             return None
         if self._ac is None:
-            task = task_projection(self.model, self.task_index)
+            task = Projection(self.model.n, self.task_index, *self._pattern(), self.model.k)   # (no description)
             parts = actuator_parts(self)
             if not task.solver.batched or parts is None:
                 return None
             lim = np.asarray(self.spec.limit_values(self.params), dtype=float)
             # one ReducedKernel per content key (its on-disk key, the entry's name); each right-hand side has its
             # own context block of it
-            fast = task_kernel(self.model, task, self.spec.inverse_kinematics, self.spec.limits(), self.cond_limit)
+            fast = compiled_task_kernel(self.spec, self.model, task, self.cond_limit)
             if fast is not None:
                 fast = _TASK_RHS.setdefault(fast.entry.name, fast)
             if fast is None:
                 return None
-            samples = task_sampler(self.model, task, self.spec.inverse_kinematics, self.task_index,
-                                   self.actuated_index, self.spec.limits())
+            samples = compiled_task_sampler(self.spec, self.model, task, self.task_index, self.actuated_index)
             self._ac = actuated(parts, self.p, lim, fast, samples, self.actuated_index, self.model.n, self.tol,
                                 self.max_iter, self.cond_limit)
         return self._ac
