@@ -12,7 +12,8 @@ found: the kernels' on-disk keys and what loading them needs (names, sizes). A r
   the module-level constants and the identities of the functions and classes in the modules of the
   specification's callables (a constant or function replaced at run time is a change); the specification's
   data fields (names, columns, home pose, ...);
-* the versions the kernels' keys contain: sympy's (read without importing it), Python's, the compiler's;
+* the versions the kernels' keys contain: sympy's (read without importing it), Python's, the compiler's (its
+  resolved path, size and modification time);
 * the slot and its options.
 
 Only a model exactly as its package declares it has records (:func:`~pmdyn.formulations.registry.declaration`):
@@ -109,7 +110,8 @@ def _defining_module(fn):
 
 def source_key(spec) -> str | None:
     """The fingerprint of the sources a declared model is made of (see the module's docstring), or None for a
-    model that is not exactly what its package declares (it takes the full path)."""
+    model that is not exactly what its package declares (it takes the full path). The files are read once per
+    process; the modules' constants are compared on every call."""
     found = declaration(spec)
     if found is None:
         return None
@@ -122,7 +124,7 @@ def source_key(spec) -> str | None:
         if module is None:
             return None               # a closure or a nested function: its source does not say what it is
         modules.add(module)
-    here = str(Path(__file__).resolve().parent.parent)
+    here = os.path.realpath(Path(__file__).parent.parent)
     trees, states = {here}, []
     for name in sorted(modules):
         module = sys.modules.get(name) or importlib.import_module(name)
@@ -131,16 +133,42 @@ def source_key(spec) -> str | None:
         folder = _package_folder(name)
         if folder is None:
             return None
-        trees.add(folder)
-        trees.add(str(Path(module.__file__).parent))   # its own folder (a package placed on another's path)
+        trees.add(os.path.realpath(folder))
+        trees.add(os.path.realpath(Path(module.__file__).parent))   # its own folder (placed on another's path)
         states.append((name, _module_state(module)))
+    states = keys.fingerprint(states)
+    memo = _SOURCE_KEYS.get(id(spec))
+    if memo is not None and memo[0] is spec and memo[1] == states:
+        return memo[2]
     if any(not os.path.exists(t) for t in trees):
         return None
+    # a folder inside another is hashed with it
+    trees = sorted(t for t in trees if not any(t != u and t.startswith(u + os.sep) for u in trees))
     data = [(attr, keys.text(_plain(getattr(spec, attr)))) for attr in _DATA]
+    key = keys.fingerprint("manifest", [_tree(t) if os.path.isdir(t) else keys._file_digest(t) for t in trees],
+                           states, data, keys.sympy_version(), sys.version, _compiler_identity(),
+                           os.environ.get("PMDYN_BACKEND") or "auto")
+    _SOURCE_KEYS[id(spec)] = (spec, states, key)
+    return key
+
+
+#: id(specification) -> (the specification, the fingerprint of its modules' constants, its source key)
+_SOURCE_KEYS: dict = {}
+
+
+def _compiler_identity() -> str:
+    """The C compiler that the kernels' keys name (their toolchain, ``cc --version``), identified here by its
+    resolved path, size and modification time (no process started): a new compiler misses every record, and the
+    full path asks the compiler itself."""
     cc = compiler()
-    return keys.fingerprint("manifest", [_tree(t) if os.path.isdir(t) else keys._file_digest(t)
-                                         for t in sorted(trees)], states, data, keys.sympy_version(),
-                            sys.version, keys.toolchain(cc), os.environ.get("PMDYN_BACKEND") or "auto")
+    if cc is None:
+        return "python"
+    real = os.path.realpath(cc)
+    try:
+        st = os.stat(real)
+    except OSError:
+        return f"{cc} (unreadable)"
+    return f"{cc} -> {real} {st.st_size} {st.st_mtime_ns}"
 
 
 def _plain(value):
