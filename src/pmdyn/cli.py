@@ -101,10 +101,10 @@ def load_module(name):
 
 def _spec(args):
     """The model's specification, after the user's modules are imported (the one lookup of a command)."""
-    from .formulations.extended import models, specification
+    from .formulations.registry import model_names, specification
     for name in args.module or ():
         load_module(name)
-    known = models()
+    known = model_names()                       # (the names only: no other model's package is loaded)
     if args.model is None:
         return specification(None)
     if args.model not in known:
