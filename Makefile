@@ -17,7 +17,7 @@ NBVAL := $(BIN)/python -m pytest -p no:cacheprovider --nbval --nbval-current-env
 # The portability pass runs nbval on another floating-point path of this machine: numpy without its run-time
 # SIMD kernels, OpenBLAS with an older core's kernels (tools/portable_env.py says which and why).
 PORTABLE := $(BIN)/python tools/portable_env.py
-UNIT_MARKS := not browser and not executed
+UNIT_MARKS := not browser and not executed and not pdf
 # The unit tests and the portability pass run on JOBS pytest-xdist workers (make test JOBS=1 runs them serially);
 # nbval's cells of one notebook stay in one worker, in order (--dist loadscope).
 JOBS ?= 2
@@ -29,10 +29,11 @@ ROOT_FLAG := $(if $(filter 0,$(shell id -u)),--allow-root,)
 export PYTHONUTF8 := 1
 export PYDEVD_DISABLE_FILE_VALIDATION := 1
 
-.PHONY: help venv peers mathjax scenes book test unit nbval nbval-portable outputs browser chapter bench lab clean
+.PHONY: help venv peers mathjax scenes book pdf test unit nbval nbval-portable outputs browser chapter bench lab clean
 
 help:
 	@echo "make book     create .venv, execute every notebook, build the HTML into _build/html"
+	@echo "make pdf      the whole book as one PDF, _build/pdf/pmdyn-book.pdf (after make book: no notebook runs again)"
 	@echo "make test     unit tests, the strict book build and its outputs, nbval on another FP path, the browser check"
 	@echo "make chapter NB=book/01-introduction.ipynb   execute and build one chapter alone"
 	@echo "make lab      open the notebooks in JupyterLab"
@@ -80,6 +81,13 @@ book: venv peers mathjax scenes
 	@echo
 	@echo "Open the book: $(CURDIR)/_build/html/index.html"
 
+# The whole book as one PDF: the single-page HTML build on the HTML build's environment (so the notebooks executed by
+# `make book` are not executed again), printed by Debian's chromium once MathJax has typeset it. See tools/pdf.py.
+# Output: _build/pdf/pmdyn-book.pdf.
+pdf: venv mathjax
+	@test -f _build/.doctrees/environment.pickle || $(MAKE) --no-print-directory book
+	$(STAGE) "pdf" $(BIN)/python tools/pdf.py
+
 # One chapter alone: executes only NB; the other chapters are rendered from their stored outputs, so the
 # numbering, citations and cross-references are those of the full book (strict, like `make book`).
 # Output: _build/chapter/_build/html. See tools/chapter.py.
@@ -89,12 +97,15 @@ chapter: venv peers mathjax scenes
 
 # ---- tests -----------------------------------------------------------------------------------
 # Every pytest run below fails on exit status 5 ("no tests collected") like on any other failure.
+# The PDF is printed from the book build (make pdf, no notebook executed again) and checked (tests/test_pdf.py).
 # Each chapter is executed twice: once by the book build, whose executions are compared with the stored outputs
 # by nbval's own comparison (tests/test_executed_outputs.py), and once by nbval on another floating-point path.
 test: venv peers mathjax
 	$(STAGE) "unit tests" $(BIN)/python -m pytest tests/ -m "$(UNIT_MARKS)" $(XDIST)
 	$(MAKE) --no-print-directory book
 	$(STAGE) "stored outputs" $(BIN)/python -m pytest tests/test_executed_outputs.py -m executed
+	$(MAKE) --no-print-directory pdf
+	$(STAGE) "pdf check" $(BIN)/python -m pytest tests/test_pdf.py -m pdf
 	$(STAGE) "nbval (portable)" $(PORTABLE) $(NBVAL) $(NBVAL_XDIST) book/
 	$(STAGE) "browser check" $(BIN)/python -m pytest tests/test_browser.py -m browser
 	$(STAGE) "scene browser check" $(BIN)/python -m pytest tests/test_viz_browser.py -m browser

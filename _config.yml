@@ -85,6 +85,7 @@ sphinx:
   # book/_ext on sys.path (relative to this file; tools/chapter.py keeps it so for its copy)
   local_extensions:
     pmdyn_api: book/_ext
+    pmdyn_report: book/_ext
   config:
     # Jupyter Book's default extensions without sphinx_thebe: it points every page at thebe on a CDN and
     # declares THEBE_JS_URL twice per page (a console error). sphinx_comments stays (Jupyter Book always
@@ -106,6 +107,9 @@ sphinx:
       - sphinx.ext.autodoc
       - sphinx.ext.napoleon
       - pmdyn_api
+      # pmdyn_report (book/_ext): a "data (CSV)" link under each figure saved in this build, and each notebook
+      # page's run time on this machine with how to rerun it
+      - pmdyn_report
     # The theme's colour mode when the reader has not chosen one ("" logs "Got invalid theme mode").
     html_context:
       default_mode: light

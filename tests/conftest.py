@@ -54,6 +54,10 @@ def pytest_configure(config):
         "markers",
         "executed: compares the book build's executed notebooks (_build/jupyter_execute) with the stored outputs",
     )
+    config.addinivalue_line(
+        "markers",
+        "pdf: checks the printed book (_build/pdf/pmdyn-book.pdf); `make test` runs it after `make pdf`",
+    )
 
 
 @pytest.fixture(scope="session", autouse=True)
