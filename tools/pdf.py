@@ -86,7 +86,9 @@ def build_singlehtml(args) -> int:
     for option in ("config", "toc", "path_output"):
         value = getattr(args, option)
         if value:
-            command += [f"--{option.replace('_', '-')}", str(value)]
+            # absolute, as tools/chapter.py gives them: the toc's path is part of the configuration, and a
+            # different spelling of it would make Sphinx read (and execute) every page again
+            command += [f"--{option.replace('_', '-')}", str(Path(value).resolve())]
     return subprocess.call(command, cwd=TOP)
 
 

@@ -82,10 +82,17 @@ def plain(text) -> str:
     """
     text = _COMMAND.sub("", str(text)).replace("$", "")
     text = re.sub(r"\\[,;:! ]", " ", text)                 # mathtext's spaces
-    text = re.sub(r"\\([A-Za-z]+)", r" \1 ", text)         # \theta -> theta
+    text = re.sub(r"\\([A-Za-z]+)\s*", _word, text)        # \dot\theta_1 -> dot theta_1, \pi/3 -> pi/3
     text = text.replace("\\", "").replace("{", "").replace("}", "")
-    text = re.sub(r"\s+([_^])", r"\1", text)                # theta _1 -> theta_1
     return re.sub(r"\s+", " ", text).strip()
+
+
+def _word(match) -> str:
+    """A TeX command as its name, spaced from a letter or command on either side."""
+    text, start, end = match.string, match.start(), match.end()
+    before = " " if start > 0 and text[start - 1].isalnum() else ""
+    after = " " if end < len(text) and (text[end].isalpha() or text[end] in "\\{") else ""
+    return before + match.group(1) + after
 
 
 def figure_columns(fig) -> list[tuple[str, np.ndarray]]:
