@@ -106,27 +106,33 @@ def test_page_count_is_within_reason(pdf):
     assert len(empty) <= max(3, n // 10), f"pages without text: {empty[:20]}"
 
 
-def test_every_chapter_title_is_in_the_pdf_in_order(pdf):
+def test_every_document_starts_a_page_with_its_title_in_order(pdf):
+    """Each page of the book (chapter, section page, appendix, reference page) starts a new PDF page with its
+    title (after its number), in the book's order."""
     _, pages = pdf
-    text = squeeze(" ".join(pages))
-    position = 0
-    missing, disordered = [], []
+    starts = [squeeze(text)[:160] for text in pages]
+    found, missing = [], []
     for docname in toc_documents():
         wanted = squeeze(plain_title(title(docname)))
-        found = text.find(wanted, position)
-        if found < 0:
-            (disordered if wanted in text else missing).append(docname)
+        hits = [k for k, start in enumerate(starts) if wanted in start[: len(wanted) + 12]]
+        if hits:
+            found.append((docname, hits))
         else:
-            position = found
-    assert not missing, f"titles not in the PDF: {missing}"
-    assert not disordered, f"titles out of the book's order: {disordered}"
+            missing.append(docname)
+    assert not missing, f"no page starts with the title of {missing}"
+    position = -1
+    for docname, hits in found:
+        later = [k for k in hits if k > position]
+        assert later, f"{docname} starts no page after the previous document's (page {position + 1})"
+        position = later[0]
 
 
 def test_math_is_typeset(pdf):
     """MathJax ran before printing: no TeX source in the text of the PDF (delimiters or environments)."""
     _, pages = pdf
+    # the delimiters MathJax removes; TeX commands alone also appear in printed code (matplotlib labels)
     raw = [(k + 1, m.group(0)) for k, text in enumerate(pages)
-           for m in re.finditer(r"\\begin\{|\\\(|\\\[|\$\$|\\frac\{|\\mathbf\{", text)]
+           for m in re.finditer(r"\\begin\{(?:align|equation|bmatrix|split)|\\\(|\\\[|\$\$", text)]
     assert not raw, f"TeX left untypeset: {raw[:10]}"
 
 
@@ -146,8 +152,8 @@ def test_figures_are_printed(pdf):
         assert pictures >= 0.8 * figures, f"{pictures} pictures in the PDF, {figures} figure files in the book"
     else:
         assert pictures > 0
-    text = " ".join(pages)
-    assert "Data of this figure" in text or "Data of these figures" in text
+    text = squeeze(" ".join(pages))
+    assert squeeze("Data of this figure") in text or squeeze("Data of these figures") in text
 
 
 def test_every_notebook_page_states_its_run_time(pdf):

@@ -41,11 +41,12 @@ CHROMIUM_FLAGS = [
 ]
 REDIRECT = re.compile(r'<meta http-equiv="refresh" content="0; url=([^"]+)"', re.IGNORECASE)
 
-# Before printing: each 3D scene (an iframe) becomes a framed note naming the scene page of the HTML edition; every
-# image loads now (not lazily); MathJax has typeset everything.
-_PREPARE_JS = r"""
-async () => {
-  for (const frame of [...document.querySelectorAll('iframe')]) {
+# As soon as the page's HTML is parsed, each 3D scene (an iframe) becomes a framed note naming the scene page of the
+# HTML edition (software WebGL in nine scenes would only slow the print); then every image loads now (not lazily).
+_SCENES_JS = r"""
+() => {
+  const frames = [...document.querySelectorAll('iframe')];
+  for (const frame of frames) {
     const note = document.createElement('div');
     note.className = 'pmdyn-scene-still';
     const src = frame.getAttribute('src') || '';
@@ -53,10 +54,16 @@ async () => {
       ' in the HTML edition of this book to turn and play it.';
     frame.replaceWith(note);
   }
+  return frames.length;
+}
+"""
+
+_IMAGES_JS = r"""
+async () => {
   const images = [...document.images];
   images.forEach(img => { img.loading = 'eager'; });
   await Promise.all(images.map(img => img.complete ? null : new Promise(done => {
-    img.addEventListener('load', done); img.addEventListener('error', done); setTimeout(done, 30000);
+    img.addEventListener('load', done); img.addEventListener('error', done); setTimeout(done, 60000);
   })));
   return images.filter(img => !(img.complete && img.naturalWidth > 0)).map(img => img.currentSrc || img.src);
 }
@@ -111,12 +118,19 @@ def serve(directory: Path):
 
 
 def entry_page(html: Path) -> str:
-    """The single page (index.html may only redirect to the root document's page)."""
+    """The single page, copied to the top of the build as ``pmdyn-book.html``.
+
+    The root document is ``book/index``, so Sphinx writes the page to ``book/index.html`` (``index.html`` only
+    redirects there) but links its style sheets, scripts, images and downloads relative to the top folder
+    (``_static/...``); from the top folder they resolve."""
     index = html / "index.html"
     if not index.is_file():
         raise SystemExit(f"{index} does not exist: the single-page build failed")
     redirect = REDIRECT.search(index.read_text(encoding="utf-8", errors="replace"))
-    return redirect.group(1) if redirect else "index.html"
+    page = html / (redirect.group(1) if redirect else "index.html")
+    top = html / "pmdyn-book.html"
+    top.write_bytes(page.read_bytes())
+    return top.name
 
 
 def print_pdf(html: Path, out: Path, timeout_s: float = 600.0) -> dict:
@@ -125,26 +139,36 @@ def print_pdf(html: Path, out: Path, timeout_s: float = 600.0) -> dict:
 
     started = time.monotonic()
     report = {}
+
+    def step(what):
+        print(f"[pdf] {time.monotonic() - started:6.1f} s  {what}", flush=True)
     with serve(html) as url, tempfile.TemporaryDirectory(prefix="pmdyn-pdf-") as profile, \
             sync_playwright() as playwright:
         context = playwright.chromium.launch_persistent_context(
             profile, executable_path=chromium(), headless=True, args=CHROMIUM_FLAGS,
             viewport={"width": 1100, "height": 1400}, service_workers="block")
         try:
+            # only the local server; and not the scene pages, which are replaced by notes (loading them would run
+            # nine software-WebGL viewers while the page is typeset)
             context.route("**/*", lambda route, request: route.continue_()
-                          if request.url.startswith(url) or request.url.startswith(("data:", "blob:", "about:"))
+                          if (request.url.startswith(url) and "/scenes/" not in request.url)
+                          or request.url.startswith(("data:", "blob:", "about:"))
                           else route.abort("blockedbyclient"))
             page = context.new_page()
             page.emulate_media(reduced_motion="reduce")
             errors: list[str] = []
             page.on("pageerror", lambda exc: errors.append(str(exc)))
-            page.goto(f"{url}/{entry_page(html)}", wait_until="load", timeout=int(timeout_s * 1000))
+            step("opening the single page")
+            page.goto(f"{url}/{entry_page(html)}", wait_until="domcontentloaded", timeout=int(timeout_s * 1000))
+            report["scenes"] = page.evaluate(_SCENES_JS)
+            step(f"parsed; {report['scenes']} 3D scenes replaced by notes; waiting for MathJax")
             page.wait_for_function("() => window.MathJax && window.MathJax.startup && window.MathJax.startup.promise",
                                    timeout=int(timeout_s * 1000))
             page.evaluate("() => window.MathJax.startup.promise.then(() => true)")
             report["math"] = page.locator("mjx-container").count()
             report["math_errors"] = page.locator("mjx-merror").count()
-            missing = page.evaluate(_PREPARE_JS)
+            step(f"MathJax typeset {report['math']} formulas; loading every image")
+            missing = page.evaluate(_IMAGES_JS)
             report["images"] = page.evaluate("() => document.images.length")
             report["images_missing"] = missing
             page.add_style_tag(content=_STYLE)
@@ -152,6 +176,7 @@ def print_pdf(html: Path, out: Path, timeout_s: float = 600.0) -> dict:
             page.wait_for_timeout(500)
             out.parent.mkdir(parents=True, exist_ok=True)
             partial = out.with_suffix(".pdf.part")
+            step("printing")
             page.pdf(path=str(partial), format="A4", print_background=True, display_header_footer=True,
                      header_template="<div></div>", footer_template=FOOTER,
                      margin={"top": "16mm", "bottom": "16mm", "left": "14mm", "right": "14mm"})
