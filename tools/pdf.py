@@ -5,8 +5,9 @@
    environment, so no notebook is executed again (the pages carry that build's outputs, run times and figure
    data links). A page whose source changed since is read (and executed) again, as in any build.
 2. Debian's chromium (driven by Playwright, never a downloaded browser) opens that page from a local server,
-   waits for MathJax to typeset every formula and for every image, puts a still note in place of each
-   interactive 3D scene, and prints the page to A4 with page numbers.
+   puts a note in place of each interactive 3D scene (never loaded), waits for MathJax to typeset every formula
+   and for every image, and prints the page to A4 with page numbers (about 2 minutes for the whole book on
+   2 cores; the single-page build before it about 1 minute).
 
 Output: ``<build>/pdf/pmdyn-book.pdf``. Options: ``--config``/``--toc``/``--path-output`` as for jupyter-book
 (tools/chapter.py's copy: ``--config _build/chapter/_config.yml --toc _build/chapter/_toc.yml --path-output
@@ -142,6 +143,7 @@ def print_pdf(html: Path, out: Path, timeout_s: float = 600.0) -> dict:
 
     def step(what):
         print(f"[pdf] {time.monotonic() - started:6.1f} s  {what}", flush=True)
+
     with serve(html) as url, tempfile.TemporaryDirectory(prefix="pmdyn-pdf-") as profile, \
             sync_playwright() as playwright:
         context = playwright.chromium.launch_persistent_context(

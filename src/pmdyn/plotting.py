@@ -125,7 +125,8 @@ def figure_columns(fig) -> list[tuple[str, np.ndarray]]:
         points = [c for c in ax.collections if type(c).__name__ in ("PathCollection", "Path3DCollection")]
         for j, coll in enumerate(points):
             xyz = getattr(coll, "_offsets3d", None)  # a 3D scatter keeps its data coordinates only there
-            add(series_name(coll, "points", j), list(xyz) if xyz is not None else list(np.asarray(coll.get_offsets()).T))
+            values = list(xyz) if xyz is not None else list(np.asarray(coll.get_offsets()).T)
+            add(series_name(coll, "points", j), values)
         for j, bars in enumerate(ax.containers):
             rects = [p for p in bars if hasattr(p, "get_height")]
             if rects:
