@@ -115,3 +115,14 @@ def test_header_quotes_commas(tmp_path, bad):
     header, _ = _read(write_figure_data(fig, tmp_path / "f.csv"))
     plt.close(fig)
     assert header[0] == ("a,b: x" if bad else "line 1: x")
+
+
+def test_a_shared_axis_gives_its_label_to_every_panel_and_names_are_utf8(tmp_path):
+    fig, (top, bottom) = plt.subplots(2, 1, sharex=True)
+    top.plot([0.0, 1.0], [1.0, 2.0], label="α = 1 rad")
+    bottom.plot([0.0, 1.0], [3.0, 4.0])
+    bottom.set_xlabel("t (s)")
+    path = write_figure_data(fig, tmp_path / "f.csv")
+    plt.close(fig)
+    header = path.read_bytes().decode("utf-8").splitlines()[0]
+    assert header == "a: α = 1 rad: t (s),a: α = 1 rad: y,b: line 1: t (s),b: line 1: y"

@@ -44,17 +44,18 @@ def check_output(path, name="output") -> None:
         raise InputError(f"cannot write {name} {str(path)!r}: the file is not writable", argument=name)
 
 
-def write_atomic(path, write, newline=None) -> None:
+def write_atomic(path, write, newline=None, encoding=None) -> None:
     """Call ``write(fh)`` on a text file that replaces ``path`` only once it is complete.
 
     The temporary file lives in the same folder (so the rename is atomic) and gets the permissions a plain
     ``open(path, "w")`` would give (the existing file's, else 0666 less the umask). On any failure, including
-    KeyboardInterrupt, the temporary file is removed and ``path`` is untouched."""
+    KeyboardInterrupt, the temporary file is removed and ``path`` is untouched. ``newline`` and ``encoding`` are
+    those of :func:`open` (``None``: the platform's)."""
     p = Path(path)
     folder = p.parent if str(p.parent) else Path(".")
     fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".part", dir=folder)
     try:
-        with os.fdopen(fd, "w", newline=newline) as fh:
+        with os.fdopen(fd, "w", newline=newline, encoding=encoding) as fh:
             write(fh)
             fh.flush()
             os.fsync(fh.fileno())

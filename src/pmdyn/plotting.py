@@ -105,7 +105,7 @@ def figure_columns(fig) -> list[tuple[str, np.ndarray]]:
     axes = [ax for ax in fig.get_axes() if ax.get_label() != "<colorbar>"]
     for k, ax in enumerate(axes):
         panel = plain(ax.get_title()) or (chr(ord("a") + k) if len(axes) > 1 else "")
-        labels = [plain(ax.get_xlabel()) or "x", plain(ax.get_ylabel()) or "y"]
+        labels = [_label(ax, "x") or "x", _label(ax, "y") or "y"]
         zlabel = getattr(ax, "get_zlabel", None)
         if zlabel is not None:
             labels.append(plain(zlabel()) or "z")
@@ -142,6 +142,19 @@ def figure_columns(fig) -> list[tuple[str, np.ndarray]]:
     return _unique(columns)
 
 
+def _label(ax, axis) -> str:
+    """The axis label of ``ax``, else that of an axes sharing the axis (a grid labels only its outer panels)."""
+    own = plain(getattr(ax, f"get_{axis}label")())
+    if own:
+        return own
+    group = getattr(ax, f"get_shared_{axis}_axes")()
+    for other in group.get_siblings(ax):
+        text = plain(getattr(other, f"get_{axis}label")())
+        if text:
+            return text
+    return ""
+
+
 def _numeric(values) -> np.ndarray:
     """Masked points (gaps in a line) as nan."""
     return np.ma.filled(np.ma.asarray(values, dtype=float), np.nan)
@@ -157,14 +170,14 @@ def _unique(columns):
 
 
 def write_figure_data(fig, path) -> Path:
-    """Write the data drawn in ``fig`` (:func:`figure_columns`) as one plain CSV table at ``path``: one column per
-    drawn coordinate, a series shorter than the longest
-    padded with ``nan``; written atomically. Returns ``path``."""
+    """Write the data drawn in ``fig`` (:func:`figure_columns`) as one plain CSV table (UTF-8) at ``path``: one column
+    per drawn coordinate, a series shorter than the longest padded with ``nan``; written atomically. Returns
+    ``path``."""
     columns = figure_columns(fig)
     header = [name for name, _ in columns]
     length = max((len(values) for _, values in columns), default=0)
     table = np.full((length, len(columns)), np.nan)
     for j, (_, values) in enumerate(columns):
         table[: len(values), j] = values
-    write_atomic(path, lambda fh: write_table(fh, header, table), newline="")
+    write_atomic(path, lambda fh: write_table(fh, header, table), newline="", encoding="utf-8")
     return Path(path)
