@@ -6,6 +6,7 @@ A small Sphinx project with one notebook is built (and the notebook executed) in
 from __future__ import annotations
 
 import json
+import os
 import re
 import sys
 from pathlib import Path
@@ -103,6 +104,7 @@ def test_an_executed_page_links_its_figure_data_and_states_its_run_time(tmp_path
     cells = html.split('class="cell docutils container"')
     assert ["fig-t-1-test.csv" in c for c in cells[1:]] == [False, True, False]
     assert (out / links[0]).read_text().splitlines()[:2] == ["height: t (s),height: y", "0.0,1.0"]
+    assert plotting.FIGURE_LOG_ENV not in os.environ     # set only while the page was read
     runtime = _text(re.search(r'<p class="pmdyn-runtime">(.*?)</p>', html, re.DOTALL).group(1))
     assert re.search(r"ran in [\d.]+ s on .+, \d+ cores? when this book was built", runtime)
     assert "make chapter NB=index.ipynb" in runtime

@@ -83,6 +83,11 @@ def _start_log(app, docname, source) -> None:
     os.environ[FIGURE_LOG_ENV] = str(path)
 
 
+def _end_log(app, doctree) -> None:
+    """After the page is read: no later kernel of this process (another page, another build) writes to its log."""
+    os.environ.pop(FIGURE_LOG_ENV, None)
+
+
 def _is_code_cell(node) -> bool:
     return isinstance(node, nodes.container) and node.get("nb_element") == "cell_code"
 
@@ -147,6 +152,7 @@ class RunTime(SphinxTransform):
 
 def setup(app):
     app.connect("source-read", _start_log)
+    app.connect("doctree-read", _end_log)
     app.add_transform(FigureData)
     app.add_transform(RunTime)
     return {"parallel_read_safe": False, "parallel_write_safe": True, "version": "1"}
