@@ -50,7 +50,7 @@ def write_atomic(path, write, newline=None, encoding=None) -> None:
     The temporary file lives in the same folder (so the rename is atomic) and gets the permissions a plain
     ``open(path, "w")`` would give (the existing file's, else 0666 less the umask). On any failure, including
     KeyboardInterrupt, the temporary file is removed and ``path`` is untouched. ``newline`` and ``encoding`` are
-    those of :func:`open` (``None``: the platform's)."""
+    those of ``open`` (``None``: the platform's)."""
     p = Path(path)
     folder = p.parent if str(p.parent) else Path(".")
     fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".part", dir=folder)
