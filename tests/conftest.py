@@ -4,14 +4,11 @@ helpers of the peer tests; and, for every test session, one symbolic derivation 
 
 from __future__ import annotations
 
-import contextlib
-import functools
-import http.server
 import importlib
+import importlib.util
 import os
 import shutil
 import tempfile
-import threading
 from pathlib import Path
 
 import numpy as np
@@ -164,11 +161,6 @@ def chromium_executable() -> str | None:
     return None
 
 
-class _QuietHandler(http.server.SimpleHTTPRequestHandler):
-    def log_message(self, format, *args):  # noqa: A002 - the signature of the base class
-        pass
-
-
 @pytest.fixture(scope="session")
 def html_dir() -> Path:
     if not (HTML_DIR / "index.html").is_file():
@@ -176,19 +168,17 @@ def html_dir() -> Path:
     return HTML_DIR
 
 
-@contextlib.contextmanager
-def serve_directory(directory):
-    """Serve a directory with http.server on 127.0.0.1 (a free port) from a background thread; yields the URL."""
-    handler = functools.partial(_QuietHandler, directory=str(directory))
-    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
-    thread = threading.Thread(target=server.serve_forever, name="test-server", daemon=True)
-    thread.start()
-    try:
-        yield f"http://127.0.0.1:{server.server_address[1]}"
-    finally:
-        server.shutdown()
-        server.server_close()
-        thread.join(timeout=5)
+def _load_tool(name):
+    """A module of tools/ (not a package), loaded from its file."""
+    spec = importlib.util.spec_from_file_location(f"pmdyn_tools_{name}", TOP / "tools" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+#: Serve a directory on 127.0.0.1 (a free port) from a background thread, yielding its URL: the server that prints
+#: the book (tools/pdf.py), so the browser check reads the pages as the printed book does.
+serve_directory = _load_tool("pdf").serve
 
 
 @pytest.fixture(scope="session")

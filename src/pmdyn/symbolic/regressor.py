@@ -145,12 +145,14 @@ def groups(mech: Mechanism, shared=True):
 
     Examples
     --------
+    Two equal point masses on one turning bar share their parameters:
+
     >>> import sympy as sp
     >>> from pmdyn.description import Body, Mechanism, rot_y
     >>> th, m, g = sp.symbols("theta m g")
-    >>> bob = Body("bob", m, sp.zeros(3), sp.Matrix([sp.sin(th), 0, -sp.cos(th)]), rot_y(th))
-    >>> [grp.name for grp in groups(Mechanism("pendulum", (th,), (bob,), sp.Matrix([0, 0, -g])))]
-    ['bob']
+    >>> bobs = [Body(f"bob{k}", m, sp.zeros(3), rot_y(th) * sp.Matrix([0, 0, -k]), rot_y(th)) for k in (1, 2)]
+    >>> [(grp.name, grp.bodies) for grp in groups(Mechanism("bar", (th,), tuple(bobs), sp.Matrix([0, 0, -g])))]
+    [('bob', ('bob1', 'bob2'))]
     """
     frames = {f.body: f for f in body_frames(mech)}
     found = {}
