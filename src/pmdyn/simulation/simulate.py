@@ -14,7 +14,9 @@ True
 from __future__ import annotations
 
 import io
+import threading
 import time
+from collections import OrderedDict
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -221,6 +223,56 @@ def _build(constructor, params, backend, compiled):
     return cls(*bound, params, backend=backend)
 
 
+#: Formulations that :func:`simulate` built, kept for its next call with the same model, formulation, parameter
+#: set, backend and path: building one takes about a quarter of a millisecond, a tenth of a short compiled run.
+#: Only immutable parameter sets are keys. A call takes its formulation out while it runs, so nested and concurrent calls never share one; the last
+#: KEPT keys are kept, at most two formulations each.
+_BUILT: OrderedDict = OrderedDict()
+_BUILT_LOCK = threading.Lock()
+KEPT = 8
+
+
+def _kept_key(spec, name, params, backend, compiled):
+    """The key under which a formulation is kept, or None for a parameter set that could change under it (only
+    a frozen dataclass with a hash is a key: pmdyn's parameter sets are, and their arrays are read-only)."""
+    if not getattr(getattr(type(params), "__dataclass_params__", None), "frozen", False):
+        return None
+    key = (spec, name, params, backend, compiled)
+    try:
+        hash(key)
+    except TypeError:
+        return None
+    return key
+
+
+def _take(spec, name, constructor, params, backend, compiled):
+    """(key, formulation): a kept one, reset (no warm start, no inputs), or a new one."""
+    key = _kept_key(spec, name, params, backend, compiled)
+    if key is None:
+        return None, _build(constructor, params, backend, compiled)
+    with _BUILT_LOCK:
+        kept = _BUILT.get(key)
+        form = kept.pop() if kept else None
+    if form is None:
+        return key, _build(constructor, params, backend, compiled)
+    form.reset()
+    if hasattr(form, "inputs"):
+        form.inputs = np.zeros(form.n_inputs)
+    return key, form
+
+
+def _give_back(key, form):
+    if key is None:
+        return
+    with _BUILT_LOCK:
+        kept = _BUILT.setdefault(key, [])
+        _BUILT.move_to_end(key)
+        if len(kept) < 2:
+            kept.append(form)
+        while len(_BUILT) > KEPT:
+            _BUILT.popitem(last=False)
+
+
 def _sizes(form):
     """(number of task coordinates, number of actuated coordinates) of a formulation's outputs."""
     return form.n_task, form.n_actuated
@@ -326,7 +378,17 @@ def simulate(x0, xdot0=None, *, model=None, formulation="ecs-task", t_end=1.0, s
         if h0 is not None:
             h0 = check.number(h0, "h0", low=0.0, low_open=True, unit="s")
         rtol, atol = check.tolerances(rtol, atol, float(np.max(np.abs(x0))))   # the state's scale: the pose's
-    form = _build(table[formulation], params, backend, compiled)
+    key, form = _take(spec, formulation, table[formulation], params, backend, compiled)
+    try:
+        return _run(spec, form, formulation, params, x0, xdot0, t_end, samples, method, rtol, atol, h0, dt, checks,
+                    compiled, inputs)
+    finally:
+        _give_back(key, form)
+
+
+def _run(spec, form, formulation, params, x0, xdot0, t_end, samples, method, rtol, atol, h0, dt, checks, compiled,
+         inputs):
+    """The run of :func:`simulate` on its checked arguments and formulation."""
     if inputs is not None:
         if not hasattr(form, "inputs"):
             raise check.InputError(f"formulation {formulation!r} takes no inputs", argument="inputs")
