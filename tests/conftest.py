@@ -178,7 +178,8 @@ def _load_tool(name):
 
 #: Serve a directory on 127.0.0.1 (a free port) from a background thread, yielding its URL: the server that prints
 #: the book (tools/pdf.py), so the browser check reads the pages as the printed book does.
-serve_directory = _load_tool("pdf").serve
+PDF_TOOL = _load_tool("pdf")
+serve_directory = PDF_TOOL.serve
 
 
 @pytest.fixture(scope="session")

@@ -27,7 +27,7 @@ from urllib.parse import urljoin, urlsplit
 import pytest
 from playwright.sync_api import Error as PlaywrightError
 
-from conftest import HTML_DIR
+from conftest import HTML_DIR, PDF_TOOL
 
 pytestmark = pytest.mark.browser
 
@@ -199,16 +199,7 @@ _RAW_TEX_JS = r"""
 }
 """
 
-_IMAGES_JS = """
-async () => {
-  const images = [...document.images];
-  images.forEach(img => { img.loading = 'eager'; });
-  await Promise.all(images.map(img => img.complete ? null : new Promise(done => {
-    img.addEventListener('load', done); img.addEventListener('error', done); setTimeout(done, 15000);
-  })));
-  return images.filter(img => !(img.complete && img.naturalWidth > 0)).map(img => img.currentSrc || img.src);
-}
-"""
+_IMAGES_JS = PDF_TOOL.IMAGES_JS           # the printed book waits for its images the same way
 
 
 @pytest.mark.parametrize("rel", PAGES or [NO_BUILD])

@@ -59,7 +59,8 @@ _SCENES_JS = r"""
 }
 """
 
-_IMAGES_JS = r"""
+#: every image of the page loaded eagerly and awaited; returns those that did not load (also the browser check's)
+IMAGES_JS = r"""
 async () => {
   const images = [...document.images];
   images.forEach(img => { img.loading = 'eager'; });
@@ -170,7 +171,7 @@ def print_pdf(html: Path, out: Path, timeout_s: float = 600.0) -> dict:
             report["math"] = page.locator("mjx-container").count()
             report["math_errors"] = page.locator("mjx-merror").count()
             step(f"MathJax typeset {report['math']} formulas; loading every image")
-            missing = page.evaluate(_IMAGES_JS)
+            missing = page.evaluate(IMAGES_JS)
             report["images"] = page.evaluate("() => document.images.length")
             report["images_missing"] = missing
             page.add_style_tag(content=_STYLE)
