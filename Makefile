@@ -12,6 +12,7 @@ NB     ?= book/01-introduction.ipynb
 # Strict build: any Sphinx warning (-W), unresolved reference (-n) or notebook error fails it;
 # --keep-going reports all the warnings of a build, not just the first.
 JB_FLAGS := -W -n --keep-going
+BOOK_CONFIG := _build/config/_config.yml
 NBVAL := $(BIN)/python -m pytest -p no:cacheprovider --nbval --nbval-current-env \
          --nbval-sanitize-with tests/nbval_sanitize.cfg
 # The portability pass runs nbval on another floating-point path of this machine: numpy without its run-time
@@ -75,9 +76,12 @@ scenes: venv
 	@$(BIN)/python -c 'from pmdyn.viz import write_bundle; write_bundle("book/_extra/scenes")'
 
 # ---- the book --------------------------------------------------------------------------------
+# tools/execute.py executes every notebook afresh on JOBS workers into a notebook cache made new for this build;
+# the build then reads the executions from it (its copy of _config.yml, BOOK_CONFIG, is in cache mode).
 book: venv peers mathjax scenes
 	rm -rf _build
-	$(STAGE) "book build" $(BIN)/jupyter-book build . $(JB_FLAGS)
+	$(STAGE) "execute" $(BIN)/python tools/execute.py --jobs $(JOBS)
+	$(STAGE) "book build" $(BIN)/jupyter-book build . --config $(BOOK_CONFIG) $(JB_FLAGS)
 	@echo
 	@echo "Open the book: $(CURDIR)/_build/html/index.html"
 
@@ -86,7 +90,7 @@ book: venv peers mathjax scenes
 # Output: _build/pdf/pmdyn-book.pdf.
 pdf: venv mathjax
 	@test -f _build/.doctrees/environment.pickle || $(MAKE) --no-print-directory book
-	$(STAGE) "pdf" $(BIN)/python tools/pdf.py
+	$(STAGE) "pdf" $(BIN)/python tools/pdf.py $$(test -f $(BOOK_CONFIG) && echo --config $(BOOK_CONFIG))
 
 # One chapter alone: executes only NB; the other chapters are rendered from their stored outputs, so the
 # numbering, citations and cross-references are those of the full book (strict, like `make book`).
@@ -107,7 +111,7 @@ test: venv peers mathjax
 	$(MAKE) --no-print-directory pdf
 	$(STAGE) "pdf check" $(BIN)/python -m pytest tests/test_pdf.py -m pdf
 	$(STAGE) "nbval (portable)" $(PORTABLE) $(NBVAL) $(NBVAL_XDIST) book/
-	$(STAGE) "browser check" $(BIN)/python -m pytest tests/test_browser.py -m browser
+	$(STAGE) "browser check" $(BIN)/python -m pytest tests/test_browser.py -m browser $(XDIST)
 	$(STAGE) "scene browser check" $(BIN)/python -m pytest tests/test_viz_browser.py -m browser
 
 unit: venv

@@ -372,5 +372,46 @@ def test_concurrent_generation_is_safe(tmp_path):
     outs = [p.communicate(timeout=120)[0] for p in procs]
     assert all(p.returncode == 0 for p in procs) and all("done" in o for o in outs)
     entries = [d for d in tmp_path.iterdir() if d.is_dir()]
-    assert len(entries) == 3                                        # dynamics, energy, constraints: once each
+    # the derivation and the dynamics, energy and constraint kernels: once each
+    assert sorted(len(d.name) for d in entries) == [64, 64, 64, 64 + len("-dynamics")]
     assert all((d / cache.COMPLETE).is_file() for d in entries)
+
+
+# ---- the derivation kept in the cache -------------------------------------------------------------------
+def test_a_remembered_derivation_equals_a_fresh_one_and_is_not_derived_again(monkeypatch):
+    import pmdyn.codegen.model as model_module
+
+    mech, _ = four_bar()
+    first = Model(mech, backend="python").dynamics          # derived here and stored
+    calls = []
+    monkeypatch.setattr(model_module, "derive", lambda *a, **k: calls.append(1) or derive(*a, **k))
+    again = Model(mech, backend="python").dynamics          # a new model of the same description: loaded
+    assert calls == []
+    fresh = derive(mech)
+    for name in ("M", "h", "G", "Q", "J", "gamma", "eta"):
+        assert sp.srepr(getattr(again, name)) == sp.srepr(getattr(fresh, name)) == sp.srepr(getattr(first, name))
+    assert sp.srepr(again.T) == sp.srepr(fresh.T) and again.mechanism is not None
+
+
+def test_a_changed_description_is_derived_again(monkeypatch):
+    import pmdyn.codegen.model as model_module
+
+    th, m, g, l = sp.symbols("theta m g l")
+    bob = Body("bob", m, sp.zeros(3), l * sp.Matrix([sp.sin(th), 0, -sp.cos(th)]), rot_y(th))
+    Model(Mechanism("pendulum-remembered", (th,), (bob,), sp.Matrix([0, 0, -g])), backend="python").dynamics
+    calls = []
+    monkeypatch.setattr(model_module, "derive", lambda *a, **k: calls.append(1) or derive(*a, **k))
+    longer = Body("bob", m, sp.zeros(3), 2 * l * sp.Matrix([sp.sin(th), 0, -sp.cos(th)]), rot_y(th))
+    d = Model(Mechanism("pendulum-remembered", (th,), (longer,), sp.Matrix([0, 0, -g])), backend="python").dynamics
+    assert calls == [1] and d.M[0, 0] == 4 * l ** 2 * m
+
+
+def test_remember_rebuilds_a_corrupt_value_once(tmp_path, monkeypatch):
+    monkeypatch.setenv("PMDYN_CACHE_DIR", str(tmp_path))
+    made = []
+    assert cache.remember("r" * 64, lambda: made.append(1) or {"a": sp.Symbol("x") + 1}, "test value") == {
+        "a": sp.Symbol("x") + 1}
+    (tmp_path / ("r" * 64) / cache.VALUE).write_bytes(b"not a pickle")
+    with pytest.warns(Warning, match="rebuilding it"):
+        assert cache.remember("r" * 64, lambda: made.append(1) or 7, "test value") == 7
+    assert len(made) == 2

@@ -1,13 +1,15 @@
 """The book build's executions, compared with the stored outputs exactly as nbval compares them.
 
-`make book` executes every chapter from scratch (``execute_notebooks: force``) and keeps each executed notebook
-in ``_build/jupyter_execute/``. Executing them a second time for nbval would double the cost of `make test`, so
-this check reuses those executions: for every code cell it applies nbval's own comparison
+`make book` executes every chapter from scratch (tools/execute.py, on several workers) and keeps each executed
+notebook, as the kernel left it, in ``_build/executed/book/``; the HTML build reads the same executions from its
+notebook cache. Executing them a second time for nbval would double the cost of `make test`, so this check reuses
+those executions: for every code cell it applies nbval's own comparison
 (``nbval.plugin.IPyNbCell.compare_outputs``: the same output keys skipped, PNG/JPEG not compared, streams
 coalesced, the sanitizers of ``tests/nbval_sanitize.cfg`` applied to both sides) and honours the same markers
-(``# NBVAL_IGNORE_OUTPUT``, ``# NBVAL_SKIP`` and their tags). MyST-NB moves the ``glue`` outputs of an executed
-notebook into ``NAME.glue.json``; they are compared there, key by key, with the stored cell's glue outputs
-(split off by MyST-NB's own function). `make nbval` still runs nbval itself, and `make nbval-portable`
+(``# NBVAL_IGNORE_OUTPUT``, ``# NBVAL_SKIP`` and their tags). The ``glue`` outputs are split off both cells by
+MyST-NB's own function and compared key by key (a build that executed the notebooks itself, such as a plain
+``jupyter-book build .`` in ``_build/jupyter_execute``, keeps them in ``NAME.glue.json``: read too, with
+``PMDYN_EXECUTED_DIR`` pointing there). `make nbval` still runs nbval itself, and `make nbval-portable`
 re-executes every chapter under nbval on another floating-point path.
 
     make book && .venv/bin/python -m pytest tests/test_executed_outputs.py -m executed
@@ -30,7 +32,7 @@ from nbval import plugin as nbval_plugin
 
 TOP = Path(__file__).resolve().parents[1]
 BOOK = TOP / "book"
-EXECUTED = Path(os.environ.get("PMDYN_EXECUTED_DIR", TOP / "_build" / "jupyter_execute" / "book")).resolve()
+EXECUTED = Path(os.environ.get("PMDYN_EXECUTED_DIR", TOP / "_build" / "executed" / "book")).resolve()
 SANITIZE = TOP / "tests" / "nbval_sanitize.cfg"
 
 pytestmark = pytest.mark.executed
@@ -115,8 +117,9 @@ def test_executed_outputs_match_stored(name):
             if ref.execution_count is None and ref.outputs:
                 failures.append(f"Cell {number}: unrun reference cell has outputs")
             continue
-        ref = copy.deepcopy(ref)
-        stored_glue = extract_glue_data_cell(ref)          # as the build did to the executed cell
+        ref, test = copy.deepcopy(ref), copy.deepcopy(test)
+        stored_glue = extract_glue_data_cell(ref)          # as the build does to the executed cell
+        executed_glue.update((key, output) for key, output in extract_glue_data_cell(test))
         cell = _Cell(patterns)
         if not cell.compare(nbval_plugin.coalesce_streams(list(test.outputs)),
                             nbval_plugin.coalesce_streams(list(ref.outputs))):

@@ -510,7 +510,9 @@ def _child(cache_dir, **env_extra):
 
 
 def _entries(cache_dir):
-    return [d for d in Path(cache_dir).iterdir() if d.is_dir() and (d / "meta.json").is_file()]
+    # the kernels' entries (the cache also keeps the pendulum's derivation, which loading them does not read)
+    return [d for d in Path(cache_dir).iterdir() if d.is_dir() and (d / "meta.json").is_file()
+            and (d / "kernel.so").is_file()]
 
 
 @pytest.fixture(scope="module")

@@ -20,6 +20,7 @@ import fcntl
 import hashlib
 import json
 import os
+import pickle
 import shutil
 import tempfile
 import time
@@ -240,3 +241,27 @@ def load_cached(key: str, loader):
         return loader(entry, meta)
     except Exception:                 # noqa: BLE001 - the full path rebuilds (and reports) a broken entry
         return None
+
+
+VALUE = "value.pickle"
+
+
+def remember(key: str, compute, what: str):
+    """The value of ``compute()`` -- a picklable object, e.g. a symbolic derivation -- kept in the cache entry
+    ``key``: computed and stored if the entry is missing, else loaded from it (checksums verified, a corrupt
+    entry rebuilt once, as for any entry). ``key`` must be computed from everything the value depends on
+    (:mod:`pmdyn.codegen.keys`), as every other key is; the value computed here is returned as it is."""
+    made = []
+
+    def build(tmp: Path) -> dict:
+        value = compute()
+        (tmp / VALUE).write_bytes(pickle.dumps(value, protocol=pickle.HIGHEST_PROTOCOL))
+        made.append(value)
+        return {"kind": "value", "what": what}
+
+    def loader(entry: Path, meta: dict):
+        if made:
+            return made[-1]
+        return pickle.loads((entry / VALUE).read_bytes())
+
+    return load(key, build, loader, what)

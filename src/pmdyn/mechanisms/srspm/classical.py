@@ -244,8 +244,8 @@ def route_tag():
 class ConfigurationModel(Model):
     """The generated configuration-space model (fast path: one jointly CSE'd kernel, cached on disk).
 
-    ``dynamics`` is derived by :func:`derive_configuration` (on first use; a cache hit skips it);
-    ``derivation_seconds`` records its steps. :meth:`reference` evaluates the plain symbolic expressions.
+    ``dynamics`` is derived by :func:`derive_configuration` on first use and kept in the cache (a later process
+    loads it); ``derivation_seconds`` records its steps when it is derived in this process. :meth:`reference` evaluates the plain symbolic expressions.
     """
 
     def __init__(self, backend=None):
@@ -254,10 +254,13 @@ class ConfigurationModel(Model):
 
     @cached_property
     def dynamics(self) -> Dynamics:
-        t0 = time.perf_counter()
-        d = derive_configuration(self.mechanism, timings=self.derivation_seconds)
-        self.derivation_seconds["total"] = time.perf_counter() - t0
-        return d
+        def derivation():
+            t0 = time.perf_counter()
+            d = derive_configuration(self.mechanism, timings=self.derivation_seconds)
+            self.derivation_seconds["total"] = time.perf_counter() - t0
+            return d
+
+        return self._remembered(derivation)
 
     def _values(self, q, qd, u, p):
         m = self.mechanism
