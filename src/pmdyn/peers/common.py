@@ -250,3 +250,26 @@ def run_rk4(f, y, *, t_end, dt, samples, record, after_step=None):
             t0 = time.perf_counter()
     seconds += time.perf_counter() - t0
     return y, np.linspace(0.0, n * dt, samples + 1), seconds, n
+
+
+def sampled_rk4(f, y0, nq, *, t_end, dt, samples, outputs, after_step=None, actuated="legs") -> RK4Result:
+    """:func:`run_rk4` of a peer's state ``y = (q, v)`` (``nq`` configuration entries), with its outputs as an
+    :class:`RK4Result`: ``outputs(q, v) -> (pose, actuators, violation)`` at each of the ``samples + 1`` output
+    times, ``actuated`` the peer's name of its actuated coordinates ("legs", "cranks").
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> run = sampled_rk4(lambda t, y: np.r_[y[1], -y[0]], np.array([1.0, 0.0]), 1, t_end=0.2, dt=0.1, samples=2,
+    ...                   outputs=lambda q, v: (q, -q, abs(v)), actuated="cranks")
+    >>> run.pose.shape, run.cranks[:, 0].tolist() == (-run.pose[:, 0]).tolist(), run.steps
+    ((3, 1), True, 2)
+    """
+    rows = []
+
+    def record(k, y):
+        rows.append(tuple(np.asarray(a, dtype=float) for a in outputs(y[:nq], y[nq:])))
+
+    y, T, seconds, n = run_rk4(f, y0, t_end=t_end, dt=dt, samples=samples, record=record, after_step=after_step)
+    pose, act, viol = (np.array([r[i] for r in rows]) for i in range(3))
+    return RK4Result(T, pose, act, viol, y[:nq].copy(), y[nq:].copy(), seconds, dt, n, actuated)

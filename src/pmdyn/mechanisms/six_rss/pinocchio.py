@@ -47,7 +47,7 @@ import numpy as np
 from ...kinematics.rotations import cayley, cayley_rate_body, rot_x, rot_y, rot_z, skew
 from .description import SixRSSParameters, ik
 from ...peers.common import (ClosedLoop, RK4Result, available, constraint_solver, normalize_quaternion, optional,
-                     quaternion_rate, require, run_rk4)
+                     quaternion_rate, require, sampled_rk4)
 
 pin, IMPORT_ERROR = optional("pinocchio")
 
@@ -352,15 +352,6 @@ def simulate_rk4(sys: PinocchioSixRSS, x0, xdot0=None, *, t_end=1.0, dt=1e-3, to
         qd[rest_q] = v[rest_v]
         return np.concatenate([qd, a])
 
-    K = samples + 1
-    pose, th, viol = np.zeros((K, 6)), np.zeros((K, 6)), np.zeros((K, 2))
-
-    def record(k, y):
-        pose[k] = from_pinocchio(sys, y[:nq])
-        th[k] = y[:nq][sys.q_theta]
-        viol[k] = loop_closure(sys, y[:nq], y[nq:])
-
-    y0 = np.concatenate(to_pinocchio(sys, x0, xdot0))
-    y, T, seconds, n = run_rk4(f, y0, t_end=t_end, dt=dt, samples=samples, record=record,
-                               after_step=normalize)
-    return RK4Result(T, pose, th, viol, y[:nq].copy(), y[nq:].copy(), seconds, dt, n, "cranks")
+    return sampled_rk4(f, np.concatenate(to_pinocchio(sys, x0, xdot0)), nq, t_end=t_end, dt=dt, samples=samples,
+                       outputs=lambda q, v: (from_pinocchio(sys, q), q[sys.q_theta], loop_closure(sys, q, v)),
+                       after_step=normalize, actuated="cranks")

@@ -37,7 +37,7 @@ from ...kinematics.rotations import cayley, cayley_rate_body, skew
 from .kinematics import ik_state
 from .parameters import SRSPMParameters
 from ...peers.common import (ClosedLoop, RK4Result, available, constraint_solver, normalize_quaternion, optional,
-                     quaternion_rate, require, run_rk4)
+                     quaternion_rate, require, sampled_rk4)
 
 pin, IMPORT_ERROR = optional("pinocchio")
 
@@ -264,14 +264,6 @@ def simulate_rk4(sys: PinocchioSRSPM, x0, xdot0=None, *, t_end=1.0, dt=1e-3, for
         qd[legs_q] = v[legs_v]
         return np.concatenate([qd, a])
 
-    K = samples + 1
-    pose, L, viol = np.zeros((K, 6)), np.zeros((K, 6)), np.zeros((K, 2))
-
-    def record(k, y):
-        pose[k] = from_pinocchio(sys, y[:nq])
-        L[k] = y[:nq][sys.q_l]
-        viol[k] = loop_closure(sys, y[:nq], y[nq:])
-
     def after_step(y):
         normalize_quaternion(y, h0)
         if projection:
@@ -279,9 +271,9 @@ def simulate_rk4(sys: PinocchioSRSPM, x0, xdot0=None, *, t_end=1.0, dt=1e-3, for
             y = np.concatenate([qq, vv])
         return y
 
-    y, T, seconds, n = run_rk4(f, np.concatenate(to_pinocchio(sys, x0, xdot0)), t_end=t_end, dt=dt,
-                               samples=samples, record=record, after_step=after_step)
-    return RK4Result(T, pose, L, viol, y[:nq].copy(), y[nq:].copy(), seconds, dt, n, "legs")
+    return sampled_rk4(f, np.concatenate(to_pinocchio(sys, x0, xdot0)), nq, t_end=t_end, dt=dt, samples=samples,
+                       outputs=lambda q, v: (from_pinocchio(sys, q), q[sys.q_l], loop_closure(sys, q, v)),
+                       after_step=after_step, actuated="legs")
 
 
 class Plant:

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .description import ThreeRPRParameters, ik, ik_velocity
-from ...peers.common import ClosedLoop, RK4Result, available, constraint_solver, optional, require, run_rk4
+from ...peers.common import ClosedLoop, RK4Result, available, constraint_solver, optional, require, sampled_rk4
 
 pin, IMPORT_ERROR = optional("pinocchio")
 
@@ -128,12 +128,5 @@ def simulate_rk4(sys: PinocchioThreeRPR, x0, xdot0=None, *, t_end=0.5, dt=1e-3, 
         u = forces(t) if callable(forces) else forces
         return np.concatenate([y[nq:], forward_dynamics(sys, y[:nq], y[nq:], u)])
 
-    K = samples + 1
-    pose, legs, viol = np.zeros((K, 3)), np.zeros((K, 3)), np.zeros(K)
-
-    def record(k, y):
-        pose[k], legs[k], viol[k] = y[sys.pose], y[sys.rho], loop_closure(sys, y[:nq])
-
-    y, T, seconds, n = run_rk4(f, np.concatenate(to_pinocchio(sys, x0, xdot0)), t_end=t_end, dt=dt,
-                               samples=samples, record=record)
-    return RK4Result(T, pose, legs, viol, y[:nq].copy(), y[nq:].copy(), seconds, dt, n, "legs")
+    return sampled_rk4(f, np.concatenate(to_pinocchio(sys, x0, xdot0)), nq, t_end=t_end, dt=dt, samples=samples,
+                       outputs=lambda q, v: (q[sys.pose], q[sys.rho], loop_closure(sys, q)), actuated="legs")
