@@ -14,21 +14,10 @@ from pathlib import Path
 
 import yaml
 
+from execute import absolute_extensions, toc_files as _toc_files
+
 TOP = Path(__file__).resolve().parents[1]
 OUT = TOP / "_build" / "chapter"
-
-
-def _toc_files(node) -> list[str]:
-    files = []
-    if isinstance(node, dict):
-        if "file" in node:
-            files.append(node["file"])
-        for value in node.values():
-            files += _toc_files(value)
-    elif isinstance(node, list):
-        for item in node:
-            files += _toc_files(item)
-    return files
 
 
 def main(argv: list[str]) -> int:
@@ -45,10 +34,7 @@ def main(argv: list[str]) -> int:
     config = yaml.safe_load((TOP / "_config.yml").read_text(encoding="utf-8"))
     others = sorted(p.relative_to(TOP).as_posix() for p in (TOP / "book").glob("*.ipynb") if p != notebook)
     config.setdefault("execute", {})["exclude_patterns"] = others
-    # the copy lives in _build/chapter: its local extensions' folders stay those of the top _config.yml
-    local = config.get("sphinx", {}).get("local_extensions") or {}
-    for name, folder in local.items():
-        local[name] = str((TOP / folder).resolve())
+    absolute_extensions(config)          # the copy lives in _build/chapter
 
     toc = yaml.safe_load((TOP / "_toc.yml").read_text(encoding="utf-8"))
     if docname not in _toc_files(toc):

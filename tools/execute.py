@@ -91,6 +91,12 @@ def build_config(config: dict) -> dict:
     execute = config.setdefault("execute", {})
     execute["execute_notebooks"] = "cache"
     execute["cache"] = str(CACHE)
+    return absolute_extensions(config)
+
+
+def absolute_extensions(config: dict) -> dict:
+    """``config`` (a parsed _config.yml) with its local extensions' folders made absolute, for a copy of it that
+    lives in another folder (they are read relative to the configuration file)."""
     local = config.get("sphinx", {}).get("local_extensions") or {}
     for name, folder in local.items():
         local[name] = str((TOP / folder).resolve())
