@@ -78,3 +78,21 @@ def test_a_case_of_another_model_runs_in_its_own_workspace_and_units():
     row = run_case({**case, "arrays": True})
     assert row["desired"].shape == (100, 3) and row["max_error"] < 5e-3
     assert "model" not in perturbed_cases(1)[0]                          # the thesis's cases are as they were
+
+
+def test_versions_are_the_installed_metadata():
+    """The provenance's versions, read from the dist-info folders directly, are what importlib.metadata says
+    (and pmdyn's is the version its pyproject.toml declares)."""
+    import re
+    from importlib import metadata
+    from pathlib import Path
+
+    import pmdyn
+    from pmdyn.files import installed_version, versions
+
+    found = versions()
+    for name in ("numpy", "scipy", "sympy"):
+        assert found[name] == metadata.version(name)
+    assert installed_version("no-such-distribution-pmdyn") is None
+    pyproject = (Path(pmdyn.__file__).parents[2] / "pyproject.toml").read_text()
+    assert found["pmdyn"] == re.search(r'^version = "([^"]+)"', pyproject, re.M).group(1)

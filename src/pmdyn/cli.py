@@ -141,7 +141,7 @@ def _output(p, required=True, what="CSV"):
 def parser():
     """The ``pmdyn`` argument parser (every command)."""
     from .ode import METHODS
-    from .control.study import CONTROLLERS, REFERENCES
+    from .control.names import CONTROLLERS, REFERENCES
     ap = argparse.ArgumentParser(prog="pmdyn", description="Lagrangian dynamics of parallel manipulators")
     sub = ap.add_subparsers(dest="command", required=True)
 

@@ -106,15 +106,63 @@ def provenance_path(path) -> Path:
 
 
 def versions() -> dict:
-    """The versions that produced a result: Python, pmdyn, numpy, scipy, sympy (None where not installed)."""
-    from importlib import metadata
-    out = {"python": sys.version.split()[0]}
-    for name in ("pmdyn", "numpy", "scipy", "sympy"):
-        try:
-            out[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            out[name] = None
+    """The versions that produced a result: Python, pmdyn (its ``__version__``), numpy, scipy, sympy (None where
+    not installed; read from their installed metadata, :func:`installed_version`)."""
+    from . import __version__
+    out = {"python": sys.version.split()[0], "pmdyn": __version__}       # (the running source's own)
+    for name in ("numpy", "scipy", "sympy"):
+        out[name] = installed_version(name)
     return out
+
+
+_VERSIONS: dict = {}
+
+
+def installed_version(name: str) -> str | None:
+    """The version of the installed distribution ``name`` (None if it is not installed): the ``Version`` of the
+    ``<name>-<version>.dist-info`` folder beside the package that ``import name`` finds, read without importing
+    it or :mod:`importlib.metadata` (a tenth of a second in a short process); anything else (an egg, a zip, two
+    such folders) is asked of :mod:`importlib.metadata`."""
+    if name not in _VERSIONS:
+        _VERSIONS[name] = _dist_info_version(name) or _metadata_version(name)
+    return _VERSIONS[name]
+
+
+def _dist_info_version(name):
+    import importlib.util
+    try:
+        spec = importlib.util.find_spec(name)
+    except (ImportError, ValueError):
+        return None
+    if spec is None or not spec.origin or not os.path.isfile(spec.origin):
+        return None
+    site = os.path.dirname(os.path.dirname(spec.origin)) if spec.submodule_search_locations else \
+        os.path.dirname(spec.origin)
+    prefix = name.lower().replace("-", "_") + "-"
+    try:
+        found = [d for d in os.listdir(site) if d.lower().startswith(prefix) and d.endswith(".dist-info")]
+    except OSError:
+        return None
+    if len(found) != 1:
+        return None
+    try:
+        with open(os.path.join(site, found[0], "METADATA"), encoding="utf-8") as fh:
+            for line in fh:
+                if line.startswith("Version:"):
+                    return line.split(":", 1)[1].strip()
+                if not line.strip():
+                    break                 # the end of the headers
+    except OSError:
+        pass
+    return None
+
+
+def _metadata_version(name):
+    from importlib import metadata
+    try:
+        return metadata.version(name)
+    except metadata.PackageNotFoundError:
+        return None
 
 
 def write_provenance(path, record) -> Path:

@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import cache, keys
+from . import cache, keys, probes
 from ..errors import CompilerError
 from .kernel import CFLAGS, compile_c, compiler, generate
 
@@ -43,15 +43,16 @@ _LIB: dict = {}           # "lib": the loaded driver, or None (probed once per p
 
 
 def _gsl_flags():
-    """(compile flags, link flags) from gsl-config if present, else the plain library names."""
+    """(compile flags, link flags, version) from gsl-config if present (its answers kept per gsl-config script,
+    :func:`pmdyn.codegen.probes.answer`), else the plain library names."""
     cfg = shutil.which("gsl-config")
     if cfg:
         try:
-            cflags = subprocess.run([cfg, "--cflags"], capture_output=True, text=True, check=True).stdout.split()
-            libs = subprocess.run([cfg, "--libs"], capture_output=True, text=True, check=True).stdout.split()
-            version = subprocess.run([cfg, "--version"], capture_output=True, text=True, check=True).stdout.strip()
+            cflags = probes.answer([cfg, "--cflags"]).split()
+            libs = probes.answer([cfg, "--libs"]).split()
+            version = probes.answer([cfg, "--version"]).strip()
             return cflags, libs, version
-        except (OSError, subprocess.CalledProcessError):
+        except (OSError, subprocess.SubprocessError):
             pass
     return [], ["-lgsl", "-lgslcblas", "-lm"], "unknown"
 

@@ -52,6 +52,7 @@ from importlib import resources
 
 import numpy as np
 from ..lazy import sympy as sp
+from . import probes
 
 __all__ = ["text", "fingerprint", "sources", "toolchain", "sympy_version", "key", "key_of", "ik_fingerprint"]
 
@@ -233,13 +234,15 @@ def sympy_version() -> str:
 
 @functools.lru_cache(maxsize=None)
 def toolchain(cc=None) -> str:
-    """The compiler's identity: its path and the output of ``cc --version`` (computed once per process), or
-    ``"python"`` for the Python kernels (``cc`` None)."""
+    """The compiler's identity: its path and the output of ``cc --version`` (asked once per compiler binary and
+    locale, :func:`pmdyn.codegen.probes.answer`, and once per process), or ``"python"`` for the Python kernels
+    (``cc`` None)."""
     if cc is None:
         return "python"
     try:
-        res = subprocess.run([cc, "--version"], capture_output=True, text=True, timeout=60)
-        version = res.stdout.strip() or res.stderr.strip()
+        version = probes.answer([cc, "--version"]).strip()
+    except subprocess.CalledProcessError as exc:     # (not kept: asked again next time)
+        version = (exc.stdout or "").strip() or (exc.stderr or "").strip()
     except (OSError, subprocess.SubprocessError) as exc:
         version = f"unknown ({type(exc).__name__})"
     return f"{cc}\n{version}"

@@ -29,11 +29,12 @@ import numpy as np
 
 from ..formulations.registry import default_model
 from .loop import input_limit, run_loop, summary
+from .names import CONTROLLERS, REFERENCES        # (one list of names: the command line reads it too)
 
 __all__ = ["run_case", "sweep", "perturbed_cases", "REFERENCES", "CONTROLLERS", "reference", "controller"]
 
-REFERENCES = ("circle", "lissajous", "square4", "square2")
-CONTROLLERS = ("ctc", "osc", "mpc")
+
+
 def reference(name, task=None):
     """The reference called ``name`` (:data:`REFERENCES`) placed in the workspace of ``task``'s model
     (:func:`pmdyn.control.tracking.placed` in :func:`pmdyn.control.workspace.workspace`); ``task`` None: the
