@@ -169,6 +169,42 @@ def per_call(pairs: int, inner: int) -> dict:
                 state_finite=bool(np.isfinite(y).all()))
 
 
+def rhs_against_pinocchio(pairs: int, inner: int) -> dict | None:
+    """One checked ``ExtendedTask().rhs`` call against one Pinocchio ``constraintDynamics`` of the same SRSPM (24
+    dof, six loop constraints) at the same moving state, alternating: None without Pinocchio (``make peers``)."""
+    try:
+        import pinocchio as pin
+    except ImportError:
+        return None
+    import numpy as np
+
+    from pmdyn.mechanisms.srspm import pinocchio as ps
+    from pmdyn.mechanisms.srspm.specification import ExtendedTask
+
+    peer = ps.build()
+    form = ExtendedTask()
+    x = np.array([0, 0, 1.1, 0, 0, 0]) + np.array([0.02, -0.03, 0.05, 0.03, -0.02, 0.05])
+    xd = np.array([0.1, -0.2, 0.3, 0.2, 0.1, -0.3])
+    q, v = ps.to_pinocchio(peer, x, xd)
+    y = np.concatenate([x, xd])
+    tau = np.zeros(peer.model.nv)
+    m, d, cm, cd, prox = peer.model, peer.data, peer.cmodels, peer.cdatas, peer.prox
+    rhs = form.rhs
+    rhs(0.0, y)
+    ours, theirs = [], []
+    for _ in range(pairs):
+        t0 = time.perf_counter()
+        for _ in range(inner):
+            rhs(0.0, y)
+        ours.append((time.perf_counter() - t0) / inner)
+        t0 = time.perf_counter()
+        for _ in range(inner):
+            pin.constraintDynamics(m, d, q, v, tau, cm, cd, prox)
+        theirs.append((time.perf_counter() - t0) / inner)
+    return dict(rhs_checked_us=spread(ours, 1e6), pinocchio_constraintDynamics_us=spread(theirs, 1e6),
+                ratio=spread([a / b for a, b in zip(ours, theirs)]))
+
+
 _COLD = """
 import json, sys, time
 model, x0 = sys.argv[1], json.loads(sys.argv[2])
@@ -197,7 +233,8 @@ def cold(log=print) -> dict:
 def latency_section(quick=False, with_cold=False, log=print) -> dict:
     pairs = 5 if quick else 15
     sec = dict(warm_process=warm_process(pairs, log), first_call=first_call(3 if quick else 9),
-               per_call=per_call(pairs, 200 if quick else 2000))
+               per_call=per_call(pairs, 200 if quick else 2000),
+               rhs_against_pinocchio=rhs_against_pinocchio(pairs, 200 if quick else 2000))
     if with_cold:
         sec["cold"] = cold(log)
     return sec
@@ -223,6 +260,13 @@ def print_section(sec, print=print):
           f"{p['integration_ms']['median']:.2f} ms, overhead {p['overhead_ms']['median']:.2f} ms; rhs checked "
           f"{p['rhs_checked_us']['median']:.2f} us vs unchecked {p['rhs_unchecked_us']['median']:.2f} us "
           f"(checks {p['checks_us']['median']:.2f} us, {p['checks_us']['min']:.2f}-{p['checks_us']['max']:.2f})")
+    r = sec.get("rhs_against_pinocchio")
+    if r is None:
+        print("latency: Pinocchio is not installed: the rhs call was not compared with constraintDynamics")
+    else:
+        print(f"latency: checked rhs {r['rhs_checked_us']['median']:.2f} us vs Pinocchio constraintDynamics "
+              f"{r['pinocchio_constraintDynamics_us']['median']:.1f} us: ratio {r['ratio']['median']:.3f} "
+              f"({r['ratio']['min']:.3f}-{r['ratio']['max']:.3f})")
     if "cold" in sec:
         print("latency: cold " + ", ".join(f"{m} {s:.1f} s" for m, s in sec["cold"]["seconds"].items()))
 

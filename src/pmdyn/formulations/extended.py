@@ -41,6 +41,7 @@ from ..lazy import sympy as sp
 from .. import validation as check
 from ..codegen.cache import load_cached
 from ..codegen.driver import actuated, tracked
+from ..codegen.fastcall import bind
 from ..codegen.kernel import Kernel
 from ..codegen.model import Model
 from ..codegen.reduced import BLOCK_SINGULAR, FORCE_MAP_SINGULAR, GUARD, NOT_SPD
@@ -428,6 +429,28 @@ class TaskSpace(Extended):
         if s is None:
             return None
         return s, self.reduced.p, self.reduced.lim
+
+    _checked = None             # the checked call in C (codegen.fastcall), bound on the first rhs; False: none
+
+    def rhs(self, t, y):
+        """dy/dt = (xdot, xddot) at time t (s) and state y (checked; see :meth:`rhs_unchecked`). The common call
+        (a finite float time, a finite float64 state) is checked and evaluated in C; whatever that does not pass
+        (other types, a non-finite number, a failure of the kernel) takes the full checks, which word the error."""
+        checked = self._checked
+        if checked is None:
+            checked = self._checked = self._bind()
+        if checked and "rhs_unchecked" not in self.__dict__:       # (an instance's own replacement is called)
+            out = checked(t, y)
+            if out is not None:
+                return out
+        return super().rhs(t, y)
+
+    def _bind(self):
+        fast = self.reduced
+        if fast is None or type(self).rhs_unchecked is not TaskSpace.rhs_unchecked:
+            return False
+        address = ctypes.cast(fast.call_rhs, ctypes.c_void_p).value
+        return bind(address, fast.y, fast.out, fast.ctx, keep=fast) or False
 
     def rhs_unchecked(self, t, y):
         fast = self.reduced
