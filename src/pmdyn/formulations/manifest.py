@@ -37,8 +37,10 @@ from __future__ import annotations
 
 import functools
 import importlib
+import json
 import os
 import sys
+import time
 import types
 from pathlib import Path
 
@@ -58,10 +60,67 @@ _SIMPLE = (int, float, str, bool, type(None))
 
 @functools.lru_cache(maxsize=None)
 def _tree(folder: str) -> str:
-    """The fingerprint of every source file under a folder (by relative path and content; once per process)."""
-    root = Path(folder)
-    files = sorted(p for p in root.rglob("*") if p.suffix in _SUFFIXES and "__pycache__" not in p.parts)
-    return keys.fingerprint([(str(p.relative_to(root)), keys._file_digest(str(p))) for p in files])
+    """The fingerprint of every source file under a folder (by relative path and content; once per process).
+    The files' digests are kept between processes by their status (:func:`_digests`)."""
+    files = []
+    stack = [folder]
+    while stack:
+        here = stack.pop()
+        with os.scandir(here) as entries:
+            for e in entries:
+                if e.is_dir(follow_symlinks=False):
+                    if e.name != "__pycache__":
+                        stack.append(e.path)
+                elif e.name.endswith(_SUFFIXES) and e.is_file():
+                    files.append(e.path)
+    files.sort(key=lambda p: Path(p).relative_to(folder).parts)       # (the order of Path.rglob's sorted paths)
+    digests = _digests(folder, files)
+    return keys.fingerprint([(str(Path(p).relative_to(folder)), digests[p]) for p in files])
+
+
+#: a file's status changed this recently (s) is hashed again next time: an edit within the same clock tick as
+#: the status recorded would otherwise keep its old digest
+_SETTLED = 2.0
+
+
+def _digests(folder: str, files) -> dict:
+    """{path: sha256 of its content} of the files, each read only if its status (size, modification and
+    change times in ns, inode, device) differs from the one recorded with its digest in the cache (like git's
+    index: any write to a file changes its change time, which no program can set back); the record is rewritten
+    atomically when anything was hashed."""
+    record_path = cache.configured_dir() / "trees" / (keys.fingerprint("tree", folder)[:32] + ".json")
+    try:
+        with open(record_path, encoding="utf-8") as fh:
+            known = json.load(fh)
+        if not isinstance(known, dict):
+            known = {}
+    except (OSError, ValueError):
+        known = {}
+    out, fresh, changed = {}, {}, False
+    now = time.time_ns()
+    for path in files:
+        st = os.stat(path)
+        status = [st.st_size, st.st_mtime_ns, st.st_ctime_ns, st.st_ino, st.st_dev]
+        old = known.get(path)
+        if isinstance(old, list) and len(old) == 2 and old[0] == status and isinstance(old[1], str):
+            out[path] = old[1]
+        else:
+            out[path] = keys._file_digest(path)
+            changed = True
+        if now - max(st.st_mtime_ns, st.st_ctime_ns) > _SETTLED * 1e9:
+            fresh[path] = [status, out[path]]
+        else:
+            changed = True
+    if changed or len(fresh) != len(known):
+        try:
+            record_path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = record_path.with_name(f".{record_path.name}.{os.getpid()}.tmp")
+            with open(tmp, "w", encoding="utf-8") as fh:
+                json.dump(fresh, fh)
+            os.replace(tmp, record_path)
+        except OSError:
+            pass                      # a read-only cache: every file is read in every process
+    return out
 
 
 def _package_folder(module_name: str) -> str | None:
