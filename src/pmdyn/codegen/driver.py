@@ -290,7 +290,7 @@ class Tracked:
         i32 = lambda a: np.ascontiguousarray(a, dtype=np.int32)     # noqa: E731
         self.indep, self.dep = i32(indep), i32(dep)
         self.p = np.ascontiguousarray(p, dtype=float).copy()
-        self.u = np.zeros(max(len(model.mechanism.inputs), 1))
+        self.u = np.zeros(max(model.n_inputs, 1))
         self.guess = np.zeros(max(len(dep), 1))
         self.info = np.zeros(4)
         self.cflat, self.dflat = np.zeros(max(ck.n_out, 1)), np.zeros(max(dk.n_out, 1))
