@@ -146,3 +146,32 @@ def test_a_changed_constant_or_function_of_a_mechanism_module_changes_the_source
     monkeypatch.setattr(module, "coordinates", coordinates)
     assert manifest.source_key(spec) != before
 
+
+
+# ---- the warm command line ---------------------------------------------------------------------------------
+_CLI = textwrap.dedent("""
+    import json, subprocess, sys
+    started = []
+    real = subprocess.Popen.__init__
+    def record(self, args, *a, **k):
+        started.append(str(args))
+        real(self, args, *a, **k)
+    subprocess.Popen.__init__ = record
+    from pmdyn.cli import main
+    code = main(["simulate", "--x0", "0", "0", "1.1", "0", "0", "0", "--t-end", "0.1", "--samples", "10",
+                 "--output", sys.argv[1]])
+    heavy = [m for m in ("sympy", "scipy", "matplotlib", "importlib.metadata", "pmdyn.control.study")
+             if m in sys.modules]
+    print(json.dumps(dict(code=code, heavy=heavy, started=started)))
+""")
+
+
+@needs_cc
+def test_the_warm_command_line_imports_and_asks_nothing_it_does_not_need(tmp_path):
+    """With the kernels cached, ``pmdyn simulate`` imports no sympy, scipy, matplotlib or importlib.metadata
+    and starts no process (the compiler's and GSL's answers are kept, pmdyn.codegen.probes)."""
+    out = tmp_path / "run.csv"
+    _run(_CLI, out)                     # writes what is missing
+    warm = _run(_CLI, out)
+    assert warm == dict(code=0, heavy=[], started=[])
+    assert json.loads(out.with_name("run.csv.json").read_text())["versions"]["numpy"] == np.__version__
