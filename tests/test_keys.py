@@ -315,17 +315,8 @@ def test_driver_library_key_follows_its_sources_flags_and_compiler(monkeypatch):
     variants.append(key())
     monkeypatch.setattr(driver, "compiler", lambda: sys.executable)
     variants.append(key())
-    real = driver.resources.files
-
-    class Edited:
-        def __init__(self, root):
-            self.root = root
-
-        def joinpath(self, name):
-            inner = self.root.joinpath(name)
-            return type("F", (), {"read_text": lambda _self: inner.read_text() + ("\n/* edited */" if
-                                                                                 name == "tracked.c" else "")})()
-    monkeypatch.setattr(driver.resources, "files", lambda pkg: Edited(real(pkg)))
+    real = driver._source
+    monkeypatch.setattr(driver, "_source", lambda name: real(name) + ("\n/* edited */" if name == "tracked.c" else ""))
     variants.append(key())
     assert len({base, *variants}) == 1 + len(variants)
 

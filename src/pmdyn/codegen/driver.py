@@ -23,7 +23,6 @@ import ctypes
 import shutil
 import subprocess
 import time
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -81,6 +80,11 @@ class Driver:
         self.loop.argtypes = [P, P, P, P, L]
 
 
+def _source(name) -> str:
+    """The text of one of this package's C files (beside this module: read without importlib.resources)."""
+    return (Path(__file__).parent / name).read_text()
+
+
 def library():
     """The driver library (:class:`Driver`), or None without a C compiler or GSL (probed once per process;
     :func:`unavailable` says why)."""
@@ -90,8 +94,7 @@ def library():
     if cc is None:
         _LIB.update(lib=None, why="no C compiler")
         return None
-    here = resources.files("pmdyn.codegen")
-    texts = {name: here.joinpath(name).read_text() for name in SOURCES}
+    texts = {name: _source(name) for name in SOURCES}
     cflags, libs, version = _gsl_flags()
     key = keys.key("driver", [list(texts.items()), cflags, libs, version], generators=(__name__,), cc=cc,
                    flags=CFLAGS)

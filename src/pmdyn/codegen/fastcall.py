@@ -15,7 +15,6 @@ import importlib.util
 import os
 import sysconfig
 import time
-from importlib import resources
 from pathlib import Path
 
 from . import cache, keys
@@ -43,7 +42,7 @@ def module():
     cc, headers = compiler(), _headers()
     if cc is None or headers is None:
         return None
-    text = resources.files("pmdyn.codegen").joinpath("fastcall.c").read_text()
+    text = Path(__file__).with_name("fastcall.c").read_text()
     suffix = sysconfig.get_config_var("EXT_SUFFIX") or ".so"
     key = keys.key("fastcall", [text, *headers, suffix], generators=(__name__,), cc=cc, flags=CFLAGS)
     so = _NAME + suffix

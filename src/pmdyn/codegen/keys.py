@@ -48,7 +48,6 @@ import re
 import subprocess
 import sys
 import types
-from importlib import resources
 
 import numpy as np
 from ..lazy import sympy as sp
@@ -165,7 +164,7 @@ def _module_file(thing):
     """The file of a module, of a function's or class's module, or a file of this package (``"tracked.c"``)."""
     if isinstance(thing, str):
         if thing.endswith((".c", ".h")):
-            return str(resources.files("pmdyn.codegen").joinpath(thing))
+            return os.path.join(os.path.dirname(__file__), thing)     # (this package's folder)
         spec = importlib.util.find_spec(thing)
         if spec is None or spec.origin is None:
             raise ValueError(f"no source for {thing!r}")

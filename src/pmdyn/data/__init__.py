@@ -23,7 +23,6 @@ Examples
 from __future__ import annotations
 
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -56,7 +55,7 @@ TIMED_PROGRAMS = {
 
 def companion_file(name: str) -> Path:
     """The path of a shipped companion file, e.g. ``companion_file("task-space-freefall-q.dat")``."""
-    path = Path(str(resources.files(__name__).joinpath("companion", name)))
+    path = Path(__file__).parent / "companion" / name      # (beside this module: no importlib.resources)
     if not path.is_file():
         known = sorted(p.name for p in path.parent.iterdir() if p.suffix in (".csv", ".dat"))
         raise FileNotFoundError(f"no companion file {name!r} in {path.parent}; shipped: {', '.join(known)}")
