@@ -125,3 +125,15 @@ def test_a_kernel_failure_or_a_non_finite_result_is_passed_on(form, y0):
             np.testing.assert_array_equal(out, np.concatenate([y0[:-1], [value]]))
         else:
             assert out is None
+
+
+def test_without_the_c_call_the_python_path_checks(monkeypatch, y0):
+    from pmdyn.codegen import fastcall
+    monkeypatch.setattr(fastcall, "_MODULE", {"module": None})       # (no compiler or no Python headers)
+    form = TaskSpace("3rpr")
+    np.testing.assert_array_equal(form.rhs(0.25, y0), form.rhs_unchecked(0.25, y0))
+    assert form._checked is False
+    y = y0.copy()
+    y[4] = np.nan
+    with pytest.raises(InputError, match=r"y\[4\] must be finite"):
+        form.rhs(0.0, y)

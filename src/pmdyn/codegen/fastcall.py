@@ -18,7 +18,7 @@ import time
 from pathlib import Path
 
 from . import cache, keys
-from ..errors import CompilerError
+from ..errors import CacheError, CompilerError
 from .kernel import CFLAGS, compile_c, compiler
 
 _MODULE: dict = {}          # "module": the loaded extension, or None (probed once per process)
@@ -30,6 +30,8 @@ def _headers():
     import numpy as np
     include = sysconfig.get_paths().get("include")
     if not include or not os.path.isfile(os.path.join(include, "Python.h")):
+        return None
+    if not os.path.isfile(os.path.join(np.get_include(), "numpy", "arrayobject.h")):
         return None
     return include, np.get_include(), np.__version__
 
@@ -64,7 +66,7 @@ def module():
 
     try:
         _MODULE["module"] = cache.load(key, build, load, "the checked call of compiled right-hand sides")
-    except CompilerError:
+    except (CompilerError, CacheError, ImportError, OSError):
         pass                        # (the Python path: slower, the same numbers and errors)
     return _MODULE["module"]
 
