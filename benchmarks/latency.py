@@ -13,7 +13,8 @@ Every row is the 1 s SRSPM free fall (ECS -> task space, the thesis's RKF45 sett
   pmdyn`` plus the first ``pmdyn.simulate`` call, then of a second call, and whether sympy was imported.
 * ``per_call``: in this process, ``pmdyn.simulate`` against its integration alone (the trajectory's ``seconds``),
   alternating: the overhead of building the formulation and the outputs; ``ExtendedTask().rhs`` (checked) against
-  ``rhs_unchecked`` (the same compiled call), alternating: what the argument and result checks cost.
+  ``rhs_unchecked`` (the same kernel through ctypes), alternating: the checked call runs in C
+  (:mod:`pmdyn.codegen.fastcall`), so it can be the faster of the two.
 * ``cold`` (``--cold``): model to first trajectory with an empty cache, per mechanism, in a fresh process each
   (the derivation, generation and compilation a new mechanism gets).
 
@@ -234,7 +235,8 @@ def latency_section(quick=False, with_cold=False, log=print) -> dict:
     pairs = 5 if quick else 15
     sec = dict(warm_process=warm_process(pairs, log), first_call=first_call(3 if quick else 9),
                per_call=per_call(pairs, 200 if quick else 2000),
-               rhs_against_pinocchio=rhs_against_pinocchio(pairs, 200 if quick else 2000))
+               rhs_against_pinocchio=rhs_against_pinocchio(4 * pairs, 50 if quick else 500))   # (short, many pairs: a
+               # load burst spoils few of them)
     if with_cold:
         sec["cold"] = cold(log)
     return sec
