@@ -23,12 +23,11 @@ import ctypes
 import shutil
 import subprocess
 import time
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
-from . import cache, keys
+from . import cache, keys, probes
 from ..errors import CompilerError
 from .kernel import CFLAGS, compile_c, compiler, generate
 
@@ -43,15 +42,16 @@ _LIB: dict = {}           # "lib": the loaded driver, or None (probed once per p
 
 
 def _gsl_flags():
-    """(compile flags, link flags) from gsl-config if present, else the plain library names."""
+    """(compile flags, link flags, version) from gsl-config if present (its answers kept per gsl-config script,
+    :func:`pmdyn.codegen.probes.answer`), else the plain library names."""
     cfg = shutil.which("gsl-config")
     if cfg:
         try:
-            cflags = subprocess.run([cfg, "--cflags"], capture_output=True, text=True, check=True).stdout.split()
-            libs = subprocess.run([cfg, "--libs"], capture_output=True, text=True, check=True).stdout.split()
-            version = subprocess.run([cfg, "--version"], capture_output=True, text=True, check=True).stdout.strip()
+            cflags = probes.answer([cfg, "--cflags"]).split()
+            libs = probes.answer([cfg, "--libs"]).split()
+            version = probes.answer([cfg, "--version"]).strip()
             return cflags, libs, version
-        except (OSError, subprocess.CalledProcessError):
+        except (OSError, subprocess.SubprocessError):
             pass
     return [], ["-lgsl", "-lgslcblas", "-lm"], "unknown"
 
@@ -80,6 +80,11 @@ class Driver:
         self.loop.argtypes = [P, P, P, P, L]
 
 
+def _source(name) -> str:
+    """The text of one of this package's C files (beside this module: read without importlib.resources)."""
+    return (Path(__file__).parent / name).read_text()
+
+
 def library():
     """The driver library (:class:`Driver`), or None without a C compiler or GSL (probed once per process;
     :func:`unavailable` says why)."""
@@ -89,8 +94,7 @@ def library():
     if cc is None:
         _LIB.update(lib=None, why="no C compiler")
         return None
-    here = resources.files("pmdyn.codegen")
-    texts = {name: here.joinpath(name).read_text() for name in SOURCES}
+    texts = {name: _source(name) for name in SOURCES}
     cflags, libs, version = _gsl_flags()
     key = keys.key("driver", [list(texts.items()), cflags, libs, version], generators=(__name__,), cc=cc,
                    flags=CFLAGS)
@@ -289,7 +293,7 @@ class Tracked:
         i32 = lambda a: np.ascontiguousarray(a, dtype=np.int32)     # noqa: E731
         self.indep, self.dep = i32(indep), i32(dep)
         self.p = np.ascontiguousarray(p, dtype=float).copy()
-        self.u = np.zeros(max(len(model.mechanism.inputs), 1))
+        self.u = np.zeros(max(model.n_inputs, 1))
         self.guess = np.zeros(max(len(dep), 1))
         self.info = np.zeros(4)
         self.cflat, self.dflat = np.zeros(max(ck.n_out, 1)), np.zeros(max(dk.n_out, 1))

@@ -48,10 +48,10 @@ import re
 import subprocess
 import sys
 import types
-from importlib import resources
 
 import numpy as np
 from ..lazy import sympy as sp
+from . import probes
 
 __all__ = ["text", "fingerprint", "sources", "toolchain", "sympy_version", "key", "key_of", "ik_fingerprint"]
 
@@ -164,7 +164,7 @@ def _module_file(thing):
     """The file of a module, of a function's or class's module, or a file of this package (``"tracked.c"``)."""
     if isinstance(thing, str):
         if thing.endswith((".c", ".h")):
-            return str(resources.files("pmdyn.codegen").joinpath(thing))
+            return os.path.join(os.path.dirname(__file__), thing)     # (this package's folder)
         spec = importlib.util.find_spec(thing)
         if spec is None or spec.origin is None:
             raise ValueError(f"no source for {thing!r}")
@@ -233,13 +233,15 @@ def sympy_version() -> str:
 
 @functools.lru_cache(maxsize=None)
 def toolchain(cc=None) -> str:
-    """The compiler's identity: its path and the output of ``cc --version`` (computed once per process), or
-    ``"python"`` for the Python kernels (``cc`` None)."""
+    """The compiler's identity: its path and the output of ``cc --version`` (asked once per compiler binary and
+    locale, :func:`pmdyn.codegen.probes.answer`, and once per process), or ``"python"`` for the Python kernels
+    (``cc`` None)."""
     if cc is None:
         return "python"
     try:
-        res = subprocess.run([cc, "--version"], capture_output=True, text=True, timeout=60)
-        version = res.stdout.strip() or res.stderr.strip()
+        version = probes.answer([cc, "--version"]).strip()
+    except subprocess.CalledProcessError as exc:     # (not kept: asked again next time)
+        version = (exc.stdout or "").strip() or (exc.stderr or "").strip()
     except (OSError, subprocess.SubprocessError) as exc:
         version = f"unknown ({type(exc).__name__})"
     return f"{cc}\n{version}"
