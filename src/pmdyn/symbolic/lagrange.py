@@ -44,6 +44,19 @@ def reduce_trig(e):
     return e
 
 
+def has_denominator(e) -> bool:
+    """Whether an expression has a negative power (a denominator) anywhere.
+
+    Examples
+    --------
+    >>> import sympy as sp
+    >>> x = sp.Symbol("x")
+    >>> has_denominator(x + 1 / (x + 1)), has_denominator(x ** 2)
+    (True, False)
+    """
+    return any(isinstance(a, sp.Pow) and a.exp.is_negative for a in sp.preorder_traversal(e))
+
+
 def simplify_entry(e):
     """Cheap, predictable simplification of one entry: trigonometric reduction (sin^2 + cos^2 = 1),
     rational cancelling, then collecting; the smaller of the result and the input is returned.
@@ -62,7 +75,7 @@ def simplify_entry(e):
     if s.has(sp.sin, sp.cos):
         s = reduce_trig(s)
         s = sp.factor_terms(sp.collect(s, sorted(s.atoms(sp.cos, sp.sin), key=sp.default_sort_key)))
-    if any(isinstance(a, sp.Pow) and a.exp.is_negative for a in sp.preorder_traversal(s)):
+    if has_denominator(s):
         # factor() (Wang's algorithm) draws random evaluation points from sympy's generator, whose state is
         # whatever earlier code left: its result is unique, but its time is not, and some draws take minutes.
         # A fixed seed makes the time reproducible.
@@ -176,9 +189,12 @@ def acceleration_bias(exprs, q, qd):
         second[w1] = w2
         defs += [(w, f), (w1, f1), (w2, f2)]
     out = [dt(dt(r)) for r in reduced]
-    for w, f in reversed(defs):
-        out = [e.xreplace({w: f}) for e in out]
-    return sp.Matrix(out)
+    # substitute back in one pass: each definition uses only earlier ones, so resolving them in order leaves
+    # every one free of intermediates (one xreplace per definition instead of one per definition and output)
+    resolved = {}
+    for w, f in defs:
+        resolved[w] = f.xreplace(resolved)
+    return sp.Matrix([e.xreplace(resolved) for e in out])
 
 
 def _cse_cost(exprs):
@@ -224,6 +240,11 @@ class Dynamics:
 def derive(mech: Mechanism, angular="rotation", simplify_mass=True) -> Dynamics:
     """Derive M, h, G, Q, J_eta, gamma, T and V of a mechanism.
 
+    The bodies fall into groups that share coordinates (a leg: the bodies moved by that leg's coordinates).
+    A group's contributions -- its block of M, its part of h and G, T and V -- are derived on its own
+    coordinates only, and once per distinct form: a group that is another one with its coordinates, speeds
+    and parameters renamed (the legs of a parallel manipulator) gets the first one's result, renamed.
+
     Parameters
     ----------
     angular : "rotation" or "three_point", the angular-velocity Jacobian method
@@ -243,7 +264,6 @@ def derive(mech: Mechanism, angular="rotation", simplify_mass=True) -> Dynamics:
     q = mech.coordinates
     qd = mech.speeds()
     n = len(q)
-    qdv = sp.Matrix(qd)
     M = sp.zeros(n, n)
     h = sp.zeros(n, 1)
     G = sp.zeros(n, 1)
@@ -251,11 +271,142 @@ def derive(mech: Mechanism, angular="rotation", simplify_mass=True) -> Dynamics:
     V = sp.Integer(0)
     g = sp.Matrix(mech.gravity)
     Jvs, Jws = {}, {}
-    for body in mech.bodies:
+    derived = {}                  # canonical form of a group -> (its renaming to placeholders, its contributions)
+    for cols, bodies in body_groups(mech.bodies, q):
+        qs, qds = [q[k] for k in cols], [qd[k] for k in cols]
+        form, canon = canonical_group(bodies, qs, qds, g.free_symbols)
+        if form in derived:
+            first, part = derived[form]
+            back = {ph: s for s, ph in canon.items()}
+            part = part.renamed({s: back[ph] for s, ph in first.items()}, [b.name for b in bodies])
+        else:
+            part = _derive_group(bodies, qs, qds, g, angular, simplify_mass)
+            derived[form] = (canon, part)
+        for i, ci in enumerate(cols):
+            h[ci] += part.h[i]
+            G[ci] += part.G[i]
+            for j, cj in enumerate(cols):
+                M[ci, cj] += part.M[i, j]
+        T += part.T
+        V += part.V
+        for name in part.Jv:
+            Jvs[name], Jws[name] = _widen(part.Jv[name], cols, n), _widen(part.Jw[name], cols, n)
+    eta = sp.Matrix(mech.constraints)
+    if eta.shape[0]:
+        J = eta.jacobian(list(q))
+        gamma = acceleration_bias(eta, q, qd)
+    else:
+        J = sp.zeros(0, n)
+        gamma = sp.zeros(0, 1)
+    return Dynamics(mech, q, qd, M, h, G, sp.Matrix(mech.forces), J, gamma, eta, T, V, Jvs, Jws)
+
+
+def body_groups(bodies, q):
+    """The bodies in groups that share coordinates (connected through common coordinates), each with the
+    indices of its coordinates in ``q`` (ascending); groups in the order of their first body.
+
+    Examples
+    --------
+    >>> import sympy as sp
+    >>> from pmdyn.description import Body, rot_z
+    >>> a, b = sp.symbols("a b")
+    >>> arm = lambda name, th: Body(name, 1, sp.zeros(3), sp.Matrix([sp.cos(th), sp.sin(th), 0]), rot_z(th))
+    >>> [(cols, [x.name for x in group]) for cols, group in body_groups([arm("A", a), arm("B", b), arm("C", a)], [a, b])]
+    [((0,), ['A', 'C']), ((1,), ['B'])]
+    """
+    index = {s: k for k, s in enumerate(q)}
+    groups = []                    # [set of coordinate indices, list of bodies]
+    for body in bodies:
+        deps = {index[s] for s in _body_symbols(body) if s in index}
+        joined = [gr for gr in groups if gr[0] & deps]
+        merged = [deps, []]
+        for gr in joined:
+            merged[0] |= gr[0]
+            merged[1] += gr[1]
+            groups.remove(gr)
+        merged[1].append(body)
+        groups.append(merged)
+    order = {id(b): k for k, b in enumerate(bodies)}
+    groups.sort(key=lambda gr: min(order[id(b)] for b in gr[1]))
+    return [(tuple(sorted(cols)), sorted(group, key=lambda b: order[id(b)])) for cols, group in groups]
+
+
+def _body_symbols(body):
+    out = set(body.mass.free_symbols) | body.inertia.free_symbols | body.position.free_symbols
+    out |= body.rotation.free_symbols
+    if body.points is not None:
+        out |= body.points.free_symbols
+    return out
+
+
+def canonical_group(bodies, qs, qds, fixed=()):
+    """A group of bodies with its coordinates, speeds and parameters renamed to placeholders.
+
+    Coordinates and speeds become ``_q0, _q1, ...`` and ``_qd0, ...`` in the order given, the other symbols
+    (parameters; those in ``fixed`` excepted) ``_p0, _p1, ...`` in sorted order; each placeholder keeps its
+    symbol's assumptions. Returns ``(form, renaming)``: two groups with equal forms have the same dynamics up
+    to renaming (the form is the renamed bodies themselves, so equal forms are equal expressions).
+    """
+    def placeholder(name, s):
+        return sp.Symbol(name, **s.assumptions0)
+
+    canon = {s: placeholder(f"_q{k}", s) for k, s in enumerate(qs)}
+    canon.update({s: placeholder(f"_qd{k}", s) for k, s in enumerate(qds)})
+    fixed = set(fixed)
+    params = set().union(*(_body_symbols(b) for b in bodies)) - set(qs) - fixed
+    canon.update({s: placeholder(f"_p{k}", s) for k, s in enumerate(sorted(params, key=sp.default_sort_key))})
+    form = []
+    for b in bodies:
+        parts = [sp.ImmutableMatrix([b.mass]), b.inertia, b.position, b.rotation]
+        if b.points is not None:
+            parts.append(b.points)
+        form.append(tuple(x.xreplace(canon) for x in parts) + (b.points is None,))
+    return tuple(form), canon
+
+
+@dataclass
+class _GroupPart:
+    """What a group of bodies contributes, on its own coordinates (k of them)."""
+
+    M: sp.Matrix       # k x k
+    h: sp.Matrix       # k
+    G: sp.Matrix       # k
+    T: sp.Expr
+    V: sp.Expr
+    Jv: dict           # body name -> 3 x k
+    Jw: dict
+
+    def renamed(self, rep, names):
+        """The same contributions with the symbols replaced by ``rep`` and the bodies named ``names``."""
+        def r(x):
+            return x.xreplace(rep)
+        return _GroupPart(r(self.M), r(self.h), r(self.G), r(self.T), r(self.V),
+                          {new: r(J) for new, J in zip(names, self.Jv.values())},
+                          {new: r(J) for new, J in zip(names, self.Jw.values())})
+
+
+def _widen(J, cols, n):
+    out = sp.zeros(J.shape[0], n)
+    for j, c in enumerate(cols):
+        out[:, c] = J[:, j]
+    return out
+
+
+def _derive_group(bodies, q, qd, g, angular, simplify_mass) -> _GroupPart:
+    k = len(q)
+    qdv = sp.Matrix(qd)
+    M, h, G = sp.zeros(k, k), sp.zeros(k, 1), sp.zeros(k, 1)
+    T = V = sp.Integer(0)
+    Jvs, Jws = {}, {}
+    for body in bodies:
+        m, I = body.mass, sp.Matrix(body.inertia)
+        V += -m * (g.T * sp.Matrix(body.position))[0]
+        if not k:
+            Jvs[body.name], Jws[body.name] = sp.zeros(3, 0), sp.zeros(3, 0)
+            continue
         Jv = linear_jacobian(body, q)
         Jw = angular_jacobian(body, q, angular)
         Jvs[body.name], Jws[body.name] = Jv, Jw
-        m, I = body.mass, sp.Matrix(body.inertia)
         M += m * Jv.T * Jv + Jw.T * I * Jw
         v = Jv * qdv
         w = Jw * qdv
@@ -267,23 +418,18 @@ def derive(mech: Mechanism, angular="rotation", simplify_mass=True) -> Dynamics:
         hb = m * Jv.T * a_bias + Jw.T * (I * alpha_bias + w.cross(Iw))
         if simplify_mass:
             # each body touches few coordinates: simplifying its own contribution is cheap, but expanding
-            # can undo the structure (w x I w) that CSE shares; keep the form that is smaller after CSE
-            hs = hb.applyfunc(simplify_entry)
+            # can undo the structure (w x I w) that CSE shares; keep the form that is smaller after CSE.
+            # An entry with a denominator is kept as derived: brought over one denominator it loses that
+            # structure (the SRSPM platform's: 804 operations after CSE against 106 as derived), at the
+            # cost of a multivariate factorisation
+            hs = hb.applyfunc(lambda e: e if has_denominator(e) else simplify_entry(e))
             hb = hs if _cse_cost(hs) <= _cse_cost(hb) else hb
         h += hb
         G += -m * Jv.T * g
         T += (m * (v.T * v)[0] + (w.T * Iw)[0]) / 2
-        V += -m * (g.T * sp.Matrix(body.position))[0]
     if simplify_mass:
         M = M.applyfunc(simplify_entry)
-    eta = sp.Matrix(mech.constraints)
-    if eta.shape[0]:
-        J = eta.jacobian(list(q))
-        gamma = acceleration_bias(eta, q, qd)
-    else:
-        J = sp.zeros(0, n)
-        gamma = sp.zeros(0, 1)
-    return Dynamics(mech, q, qd, M, h, G, sp.Matrix(mech.forces), J, gamma, eta, T, V, Jvs, Jws)
+    return _GroupPart(M, h, G, T, V, Jvs, Jws)
 
 
 def christoffel_coriolis(M, q, qd):
