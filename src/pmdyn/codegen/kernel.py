@@ -88,7 +88,7 @@ def _layout(outputs, first_input):
     first = set(first_input)
     for name, mat, symmetric in outputs:
         mat = sp.Matrix(mat)
-        rows, cols, const = [], [], []
+        rows, cols, picked = [], [], []
         for i in range(mat.rows):
             for j in range(mat.cols):
                 if symmetric and j < i:
@@ -98,8 +98,11 @@ def _layout(outputs, first_input):
                     continue
                 rows.append(i)
                 cols.append(j)
-                const.append(not (e.free_symbols & first))
-                exprs.append(e)
+                picked.append(e)
+        # symbols found on the expression graph (shared sub-trees once), not by walking every tree
+        from ..symbolic.graph import free_symbols_each
+        const = [not (syms & first) for syms in free_symbols_each(picked)]
+        exprs += picked
         blocks.append(Block(name, mat.shape, np.array(rows, dtype=np.intp), np.array(cols, dtype=np.intp),
                             offset, bool(symmetric), np.array(const, dtype=bool)))
         offset += len(rows)
@@ -277,9 +280,12 @@ def lower(name, inputs, outputs, func="kernel", prologue=()):
         new = sp.Symbol(f"v_{k}", real=True)
         pro.append((new, sp.sympify(e).xreplace(mapping)))
         mapping[sym] = new
-    exprs = [e.xreplace(mapping) for e in exprs]
-    pro_ops = int(sum(sp.count_ops(e) for _, e in pro))
-    raw_ops = int(sum(sp.count_ops(e) for e in exprs)) + pro_ops
+    # substituted and counted on the expression graph: the same expressions and tree counts as xreplace and
+    # count_ops, without walking each shared sub-tree once per path (composed derivations share many)
+    from ..symbolic.graph import replace_all, tree_ops
+    exprs = replace_all(exprs, mapping)
+    pro_ops = tree_ops(e for _, e in pro)
+    raw_ops = tree_ops(exprs) + pro_ops
     t1 = time.perf_counter()
     with stage(f"common-subexpression elimination of {name!r} ({len(exprs)} nonzeros)"):
         subexprs, results = sp.cse([e for _, e in pro] + exprs, symbols=sp.numbered_symbols("w"), order=CSE_ORDER)
@@ -289,7 +295,7 @@ def lower(name, inputs, outputs, func="kernel", prologue=()):
         results = results[len(pro):]
         subexprs = _topological(list(subexprs) + [(s, e) for (s, _), e in zip(pro, results_pro)], results)
     t_cse = time.perf_counter() - t1
-    cse_ops = int(sum(sp.count_ops(e) for _, e in subexprs) + sum(sp.count_ops(e) for e in results))
+    cse_ops = tree_ops([e for _, e in subexprs] + list(results))
     t2 = time.perf_counter()
     with stage(f"printing {name!r}"):
         py_src = _emit_py(func, inputs, decls, subexprs, results)

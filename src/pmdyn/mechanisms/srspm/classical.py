@@ -78,6 +78,7 @@ from .configuration import (LENGTHS, check_platform_frame, configuration_mechani
 from .description import inverse_kinematics, parameter_values, stroke_symbols
 from .parameters import SRSPMParameters
 from ... import validation as check
+from ...symbolic.graph import free_symbols_all
 from ...symbolic.inverse import jets
 from ...symbolic.lagrange import Dynamics, derive, time_derivative_times
 from ...numerics import condition_number
@@ -170,7 +171,7 @@ def derive_composed(mech: Mechanism, poses, intermediates, simplify=True, timing
         tim[f"{body.name}-compose"] = time.perf_counter() - t2
     allowed = set(q) | set(qd) | set(mech.parameters) | set(mech.inputs)
     for name, mat in (("M", M), ("h", h), ("G", G)):
-        stray = set().union(*(e.free_symbols for e in mat)) - allowed
+        stray = free_symbols_all(mat) - allowed          # on the graph: the trees share sub-trees many times
         if stray:                                      # pragma: no cover - a bug in the composition
             raise AssertionError(f"{name} still contains intermediate symbols {sorted(map(str, stray))}")
     return Dynamics(mech, q, qd, M, h, G, d.Q, d.J, d.gamma, d.eta, T, V, Jv, Jw)
