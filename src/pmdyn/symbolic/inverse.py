@@ -128,6 +128,41 @@ def closed_form_rates(values, x, xd, prefix="_cfr"):
     return defs, dict(zip(coords, vals)), dict(zip(coords, firsts))
 
 
+def block_inverse_parts(Jy, solved=None):
+    """``(adj(Jy)^T, det(Jy))`` of a square block, the determinant by Berkowitz's method.
+
+    ``solved`` (a dict kept between calls) holds the blocks already done, each under its form with every
+    symbol renamed to a placeholder (in sorted order, assumptions kept): a block that is an earlier one with its
+    symbols renamed (another leg's) gets that one's result renamed instead of a new adjugate and determinant.
+
+    Examples
+    --------
+    >>> import sympy as sp
+    >>> a, b = sp.symbols("a b")
+    >>> solved = {}
+    >>> block_inverse_parts(sp.Matrix([[a, 1], [0, a]]), solved)
+    (Matrix([
+    [ a, 0],
+    [-1, a]]), a**2)
+    >>> block_inverse_parts(sp.Matrix([[b, 1], [0, b]]), solved)[1], len(solved)
+    (b**2, 1)
+    """
+    Jy = sp.Matrix(Jy)
+    syms = sorted(Jy.free_symbols, key=sp.default_sort_key)
+    canon = {s: sp.Symbol(f"_y{k}", **s.assumptions0) for k, s in enumerate(syms)}
+    form = sp.ImmutableMatrix(Jy).xreplace(canon)
+    if solved is not None and form in solved:
+        first, adjT, det = solved[form]
+        back = {ph: s for s, ph in canon.items()}
+        rename = {s: back[ph] for s, ph in first.items()}
+        return adjT.xreplace(rename), det.xreplace(rename)
+    adjT = Jy.adjugate().T
+    det = Jy.det(method="berkowitz")
+    if solved is not None:
+        solved[form] = (canon, adjT, det)
+    return adjT, det
+
+
 def inverse_dynamics_system(dyn: Dynamics, closed_form: dict, indep, blocks, input_matrix, accel_symbols):
     """The symbolic inverse-dynamics system ``H u = r`` of a mechanism reduced to independent coordinates.
 
@@ -166,11 +201,11 @@ def inverse_dynamics_system(dyn: Dynamics, closed_form: dict, indep, blocks, inp
     H = -B.extract(ix, list(range(B.shape[1])))
     r = -tau.extract(ix, [0])
     dets = []
+    solved = {}
     for rows, cols in blocks:
         Jy = J.extract(list(rows), list(cols))
         Jx = J.extract(list(rows), ix)
-        adjT = Jy.adjugate().T
-        det = Jy.det(method="berkowitz")
+        adjT, det = block_inverse_parts(Jy, solved)
         dets.append(det)
         # J_y^-T v = adj(J_y)^T v / det: one division per block, shared by r and H
         inv_det = 1 / det
@@ -179,4 +214,4 @@ def inverse_dynamics_system(dyn: Dynamics, closed_form: dict, indep, blocks, inp
     return prologue, H, r, sp.Matrix(dets), tau
 
 
-__all__ = ["jets", "jets_and_jacobian", "closed_form_rates", "inverse_dynamics_system"]
+__all__ = ["jets", "jets_and_jacobian", "closed_form_rates", "block_inverse_parts", "inverse_dynamics_system"]
