@@ -9,7 +9,9 @@ evaluation, and -- for the SRSPM -- the 1 s free fall with the thesis's RKF45 se
 repository and timed here alternately with the matching pmdyn call (benchmarks/companion.py): the `companion`
 section, the only place a ratio to the C++ comes from. The `latency` section (benchmarks/latency.py): the warm
 `pmdyn simulate` process against the companion's program, the first call in a fresh process, the per-call
-overhead and (full runs) the cold model-to-trajectory time per mechanism. The companion's published 1000-run means are context only.
+overhead and (full runs) the cold model-to-trajectory time per mechanism. The `generation` section (benchmarks/generation.py,
+full runs): per model and per kernel, the derivation, generation and compile seconds of a fresh process with an empty
+cache. The companion's published 1000-run means are context only.
 Writes benchmarks/results.json. Tests never assert these timings.
 """
 
@@ -195,6 +197,10 @@ def main(argv=None):
     # the cold model-to-trajectory times in a full run
     import latency
     lat = latency.latency_section(args.quick, with_cold=not args.quick)
+    # what a new mechanism costs (benchmarks/generation.py): per model and kernel, derivation, generation and
+    # compile seconds in fresh processes with empty caches (full runs only: minutes)
+    import generation
+    gen = generation.generation_section() if not args.quick else dict(skipped="full runs only")
     import numpy
     import scipy
     import sympy
@@ -204,7 +210,7 @@ def main(argv=None):
     if "skipped" not in comp:
         comp["machine"] = machine
     out = dict(machine=machine, quick=args.quick, kernels=krows, compiled_task_space=crow, free_fall=frows,
-               rhs_limit_ecs_task=rhs, companion=comp, latency=lat, bench_seconds=time.perf_counter() - t_start)
+               rhs_limit_ecs_task=rhs, companion=comp, latency=lat, generation=gen, bench_seconds=time.perf_counter() - t_start)
     Path(args.output).write_text(json.dumps(out, indent=2))
     print(f"machine: {machine}")
     print(f"\n{'model':24s} {'backend':7s} {'nnz':>5s} {'raw ops':>8s} {'CSE ops':>8s} {'C bytes':>8s} "
@@ -237,6 +243,11 @@ def main(argv=None):
     companion.print_table(comp)
     print()
     latency.print_section(lat)
+    print()
+    if "skipped" in gen:
+        print(f"generation: skipped ({gen['skipped']})")
+    else:
+        generation.print_section(gen)
     print(f"\nbenchmark took {out['bench_seconds']:.0f} s")
     print(f"\nwrote {args.output}")
 

@@ -128,3 +128,23 @@ def test_srspm_leg_reused_equals_its_direct_derivation(leg):
     sub = Mechanism("one-leg", tuple(mech.coordinates[k] for k in cols), bodies, mech.gravity)
     alone = derive(sub)
     assert _block(d, cols) == (alone.M, alone.h, alone.G)
+
+
+def test_a_renamed_block_inverse_is_its_direct_one():
+    from pmdyn.symbolic.inverse import block_inverse_parts
+    x, y = sp.symbols("x y", real=True)
+
+    def block(i):
+        a, b = sp.symbols(f"a{i} b{i}", real=True)
+        return sp.Matrix([[sp.cos(x) * a, b, 1], [y, a * b, sp.sin(y)], [a + x, 0, b ** 2]])
+
+    solved = {}
+    first = block_inverse_parts(block(1), solved)
+    second = block_inverse_parts(block(12), solved)            # numbered past 9: same natural order
+    assert len(solved) == 1
+    direct = block_inverse_parts(block(12))
+    assert second[0] == direct[0] and second[1] == direct[1]
+    assert first[1] != second[1]
+    other = block(3).xreplace({x: y, y: x})                    # the shared symbols in other roles: a new form
+    assert block_inverse_parts(other, solved)[1] == block_inverse_parts(other)[1]
+    assert len(solved) == 2

@@ -17,6 +17,8 @@ differentiation along the common-subexpression graph of the closed form, so no J
 
 from __future__ import annotations
 
+import re
+
 from ..lazy import sympy as sp
 
 from .lagrange import Dynamics
@@ -128,11 +130,17 @@ def closed_form_rates(values, x, xd, prefix="_cfr"):
     return defs, dict(zip(coords, vals)), dict(zip(coords, firsts))
 
 
+def _natural(s):
+    parts = re.split(r"(\d+)", s.name)
+    return [(0, int(x), "") if x.isdigit() else (1, 0, x) for x in parts], sp.default_sort_key(s)
+
+
 def block_inverse_parts(Jy, solved=None):
     """``(adj(Jy)^T, det(Jy))`` of a square block, the determinant by Berkowitz's method.
 
     ``solved`` (a dict kept between calls) holds the blocks already done, each under its form with every
-    symbol renamed to a placeholder (in sorted order, assumptions kept): a block that is an earlier one with its
+    symbol renamed to a placeholder (in natural order of names, numbers compared as numbers, so that
+    numbered intermediates keep their order; assumptions kept): a block that is an earlier one with its
     symbols renamed (another leg's) gets that one's result renamed instead of a new adjugate and determinant.
 
     Examples
@@ -148,7 +156,7 @@ def block_inverse_parts(Jy, solved=None):
     (b**2, 1)
     """
     Jy = sp.Matrix(Jy)
-    syms = sorted(Jy.free_symbols, key=sp.default_sort_key)
+    syms = sorted(Jy.free_symbols, key=_natural)
     canon = {s: sp.Symbol(f"_y{k}", **s.assumptions0) for k, s in enumerate(syms)}
     form = sp.ImmutableMatrix(Jy).xreplace(canon)
     if solved is not None and form in solved:
