@@ -11,6 +11,11 @@ The Coriolis/centripetal vector h is formed in body-Jacobian form,
 which equals C(q, qdot) qdot of the Christoffel form (thesis Eq. 4.6) without ever building the
 n x n x n tensor of partial derivatives of M. The Christoffel form is kept for small systems and for the
 expression-size comparisons of the thesis's Tables 4.1, 4.2 and 5.1.
+
+The bodies are taken in groups that share coordinates (a leg of a parallel manipulator: the bodies its own
+coordinates move), each on its own coordinates only, and each distinct group once: the legs of a symmetric
+mechanism are one group renamed (their coordinates, speeds and parameters), so the first leg's result is
+renamed for the others -- the same expressions a derivation of each leg gives.
 """
 
 from __future__ import annotations
