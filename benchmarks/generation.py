@@ -58,7 +58,9 @@ def kernel_records(cache_dir: Path) -> list:
         generator = d.get("generator", "")
         name = d.get("name") or generator.rsplit(".", 1)[-1]
         derive = sec.get("derive", 0.0)
-        generate = sec.get("generate", 0.0) + sec.get("cse", 0.0) + sec.get("print", 0.0)
+        # a kernel's whole lowering (layout, substitution, counts, CSE, printing) where recorded, else its CSE
+        # and printing
+        generate = sec.get("generate", 0.0) + sec.get("lower", sec.get("cse", 0.0) + sec.get("print", 0.0))
         rows.append(dict(kernel=name, generator=generator, derive_s=derive, generate_s=generate,
                          compile_s=sec.get("compile", 0.0)))
     return rows

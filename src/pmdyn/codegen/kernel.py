@@ -366,7 +366,9 @@ def _generate(key, name, inputs, outputs, kind, cc, prologue=()):
         outs = outputs() if callable(outputs) else outputs
         pro = prologue() if callable(prologue) else prologue
         t_derive = time.perf_counter() - t0
+        t1 = time.perf_counter()
         low = lower(name, inputs, outs, func, prologue=pro)
+        t_lower = time.perf_counter() - t1
         (tmp / "kernel.py").write_text(low["py_src"])
         (tmp / "kernel.c").write_text(low["c_src"])
         blocks, c_src, py_src = low["blocks"], low["c_src"], low["py_src"]
@@ -384,7 +386,7 @@ def _generate(key, name, inputs, outputs, kind, cc, prologue=()):
                     inputs=[[g, len(s)] for g, s in inputs], blocks=[b.to_json() for b in blocks],
                     n_out=len(exprs), raw_ops=raw_ops, cse_ops=cse_ops, n_subexpressions=len(subexprs),
                     c_bytes=len(c_src.encode()), py_bytes=len(py_src.encode()),
-                    seconds=dict(derive=t_derive, cse=t_cse, print=t_print, compile=t_compile))
+                    seconds=dict(derive=t_derive, cse=t_cse, print=t_print, lower=t_lower, compile=t_compile))
 
     return cache.load(full_key, build, Kernel, f"kernel {name!r}")
 
