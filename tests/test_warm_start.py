@@ -55,6 +55,28 @@ def test_a_cached_built_in_model_simulates_without_importing_sympy():
     np.testing.assert_array_equal(here.pose, np.array(second["srspm ecs-task"]))
 
 
+_CLASSICAL = textwrap.dedent("""
+    import json, sys
+    import pmdyn
+    out = {}
+    for formulation, t_end in (("configuration", 0.05), ("actuator", 0.05), ("task", 0.05)):
+        traj = pmdyn.simulate([0, 0, 1.1, 0, 0, 0], formulation=formulation, t_end=t_end, samples=5)
+        out[formulation] = traj.pose.tolist()
+    out["sympy"] = "sympy" in sys.modules
+    print(json.dumps(out))
+""")
+
+
+@needs_cc
+def test_the_classical_formulations_load_without_importing_sympy():
+    """The SRSPM's configuration, actuator and task spaces (thesis Ch. 4) take the warm path too."""
+    first = _run(_CLASSICAL)
+    second = _run(_CLASSICAL)
+    assert second.pop("sympy") is False, "the warm path of the classical formulations imported sympy"
+    first.pop("sympy")
+    assert second == first
+
+
 # ---- an edited mechanism source misses the manifest ------------------------------------------------------
 _PLACED = textwrap.dedent("""
     import json, sys

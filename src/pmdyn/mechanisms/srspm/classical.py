@@ -58,15 +58,16 @@ from __future__ import annotations
 
 import functools
 import math
+import os
 import time
 from functools import cached_property
 
 import numpy as np
 from ...lazy import sympy as sp
 
-from ...codegen import keys
+from ...codegen import cache, keys
 from ...codegen.driver import mapped, tracked
-from ...codegen.kernel import generate
+from ...codegen.kernel import Kernel, generate
 from ...codegen.model import Model, Terms
 from ...description import Body, Mechanism
 from ...errors import SingularityError
@@ -82,6 +83,7 @@ from ...symbolic.graph import free_symbols_all
 from ...symbolic.inverse import jets
 from ...symbolic.lagrange import Dynamics, derive, time_derivative_times
 from ...numerics import condition_number
+from ...formulations import manifest
 from ...formulations.constrained import COND_LIMIT, Formulation, Projection, consistency, multipliers, solve_spd
 
 __all__ = ["CLASSICAL", "Actuator", "Configuration", "ConfigurationModel", "Task", "configuration_model",
@@ -295,13 +297,23 @@ _MODELS = {}
 
 
 def configuration_model(backend=None) -> ConfigurationModel:
-    """The generated configuration-space model (kernels loaded once per process and backend)."""
-    # the description's content (fingerprinted once per process) and the backend
-    key = (keys.once_per_callable(configuration_mechanism, (), lambda: configuration_mechanism().fingerprint()),
-           backend or "default")
-    if key not in _MODELS:
-        _MODELS[key] = ConfigurationModel(backend=backend)
-    return _MODELS[key]
+    """The generated configuration-space model (kernels loaded once per process and backend): from the SRSPM's
+    manifest record when its kernels are cached (no description built, no sympy imported,
+    :mod:`pmdyn.formulations.manifest`), else by the full path (which writes the record)."""
+    from .specification import SPEC
+
+    slot = ["classical-configuration-model", backend or os.environ.get("PMDYN_BACKEND") or "auto"]
+    memo = tuple(slot)
+    if memo not in _MODELS:
+        rec = manifest.lookup(SPEC, slot)
+        model = None if rec is None else ConfigurationModel.load(rec, configuration_mechanism)
+        if model is None:
+            model = ConfigurationModel(backend=backend)
+            manifest.record(SPEC, slot, model.record())
+        else:
+            model.derivation_seconds = {}
+        _MODELS[memo] = model
+    return _MODELS[memo]
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -650,9 +662,19 @@ def task_map_kernel(model: ConfigurationModel):
     """The generated closed-form map of the task space (x, xd, p, stroke) -> q, S = dq/dx, c = (dS/dt) xd and the
     IK's guards, from the symbolic IK of the legs (:func:`pmdyn.mechanisms.srspm.description.inverse_kinematics`; c by
     forward-mode jets along its expression graph, :func:`pmdyn.symbolic.inverse.jets`). None without C."""
+    from .specification import SPEC
+
+    slot = ["classical-task-map", model.key, model.kernel.kind]
+    memo = tuple(slot)
+    if memo not in _TASK_MAPS:
+        rec = manifest.lookup(SPEC, slot)       # the warm path: the cached kernel without its symbolic key
+        kern = None if rec is None else cache.load_cached(rec["entry"], Kernel)
+        if kern is not None:
+            _TASK_MAPS[memo] = kern if kern.address is not None else None
+            return _TASK_MAPS[memo]
     content = keys.key("classical-task-map", [model.key, keys.ik_fingerprint(inverse_kinematics),
                                               list(stroke_symbols())], generators=(__name__, "pmdyn.symbolic.inverse"))
-    key = (content, model.kernel.kind)
+    key = memo
     if key not in _TASK_MAPS:
         mech = model.mechanism
         x = list(sp.symbols("x y z c1 c2 c3", real=True))
@@ -671,6 +693,7 @@ def task_map_kernel(model: ConfigurationModel):
         kern = generate(content, "srspm-classical-task-map", [("x", x), ("xd", xd), ("p", mech.parameters),
                                                      ("lim", list(stroke_symbols()))],
                         outputs, model.kernel.kind, prologue=lambda: memo["defs"])
+        manifest.record(SPEC, slot, {"entry": kern.entry.name})
         _TASK_MAPS[key] = kern if kern.address is not None else None
     return _TASK_MAPS[key]
 
