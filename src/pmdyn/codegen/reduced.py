@@ -7,14 +7,19 @@ translation unit that does the whole right-hand side in a single foreign call:
 
 1. the dependent coordinates from a closed-form map ``y = y(x)`` (e.g. the SRSPM's inverse kinematics),
    generated from its symbolic expressions like any kernel, with *guards* (expressions that must be
-   positive where the map is valid); the closed form is substituted into the model's expressions, so
-   that e.g. sin(atan2(a, b)) becomes a / sqrt(a^2 + b^2) and no trigonometric function is called;
-2. the constraint Jacobian J at q (generated with the map) and, per block of the dependent part J_y (found from the sparsity
-   pattern, e.g. one 3x3 block per leg), its inverse with an infinity-norm condition check;
-3. S = [I; -J_y^-1 J_x], qdot = S xdot, then M, h, G, Q and gamma at (x, qdot) (the model's expressions with
-   the closed form substituted, one joint CSE);
+   positive where the map is valid);
+2. the constraint Jacobian J at the numeric q = (x, y(x)) from the model's own constraint kernel and, per block
+   of the dependent part J_y (found from the sparsity pattern, e.g. one 3x3 block per leg), its inverse with an
+   infinity-norm condition check;
+3. S = [I; -J_y^-1 J_x], qdot = S xdot, then M, h, G, Q and gamma at (q, qdot) from the model's own dynamics
+   kernel;
 4. c = [0; -J_y^-1 gamma], M_x = S^T M S, b_x = S^T (Q - h - G - M c), a Cholesky factorisation of M_x
    and the solve for xddot.
+
+Only the map (and the inverse dynamics) is generated here: the model's kernels, generated once for every
+formulation of the model, are called through function pointers bound when the library is loaded. Substituting
+the closed form into the model's expressions instead (so that e.g. sin(atan2(a, b)) becomes a / sqrt(a^2 + b^2))
+saves the trigonometric calls but makes a kernel several times larger to generate and to compile.
 
 The generated model expressions come only from the kernels (their C sources are compiled into the same
 library); what this module writes itself is generic dense linear algebra with the kernels' sparsity
@@ -56,8 +61,19 @@ _DRIVER = r"""
 #include <string.h>
 
 void @MAP@(const double *restrict x, const double *restrict p, const double *restrict lim, double *restrict out);
-void @DYN@(const double *restrict x, const double *restrict qd, const double *restrict u, const double *restrict p,
-           double *restrict out);
+
+/* the model's own compiled kernels (pmdyn.codegen.model), bound once per process by @NAME@_bind: the dynamics
+   (q, qd, u, p) -> M, h, G, Q, gamma and the constraints (q, p) -> eta, J */
+typedef void (*dynamics_fn)(const double *, const double *, const double *, const double *, double *);
+typedef void (*constraints_fn)(const double *, const double *, double *);
+static dynamics_fn dynamics_kernel;
+static constraints_fn constraints_kernel;
+
+void @NAME@_bind(void *dynamics, void *constraints)
+{
+    dynamics_kernel = (dynamics_fn)dynamics;
+    constraints_kernel = (constraints_fn)constraints;
+}
 
 /* inverse of the s x s matrix A (row-major) by Gauss-Jordan with partial pivoting; returns det (0 if singular) */
 static double inv_small(int s, const double *A, double *Ainv)
@@ -138,16 +154,20 @@ static void m_times_add(const reduced_t *r, const double *w, double *v)
 static int prepare(const double *y, const double *u, const double *p, const double *lim, reduced_t *r,
                    double *info)
 {
-    double mo[NMAP_OUT], dy[NDYN_OUT];
+    double mo[NMAP_OUT], co[NCON_OUT], dy[NDYN_OUT], q[N];
     double J[K * N];
     double Binv[NB][BS * BS];
     @MAP@(y, p, lim, mo);
     for (int g = 0; g < NGUARD; g++)
         if (!(mo[guard_off + g] > 0.0)) { info[0] = g; return GUARD_CODE; }
 
-    /* J_eta at q comes with the map (same expression graph as the closed form) */
+    /* q = (x, y(x)) numerically, then J_eta at q from the model's constraint kernel */
+    memset(q, 0, sizeof q);
+    for (int i = 0; i < NX; i++) q[indep[i]] = y[i];
+    for (int k = 0; k < NDEP; k++) q[dep_rows[k]] = mo[dep_off + k];
+    constraints_kernel(q, p, co);
     memset(J, 0, sizeof J);
-    for (int k = 0; k < NJ_MAP; k++) J[jm_rows[k] * N + jm_cols[k]] = mo[jm_off + k];
+    for (int k = 0; k < NJ; k++) J[jc_rows[k] * N + jc_cols[k]] = co[jc_off + k];
 
     /* per-block inverses of J_y with their condition numbers */
     double worst = 0.0; int worst_b = -1;
@@ -184,7 +204,7 @@ static int prepare(const double *y, const double *u, const double *p, const doub
         r->qd[i] = s;
     }
 
-    @DYN@(y, r->qd, u, p, dy);
+    dynamics_kernel(q, r->qd, u, p, dy);
     for (int k = 0; k < NM; k++) r->Mv[k] = dy[m_off + k];
     double gam[K];
     memset(r->h, 0, sizeof r->h); memset(r->G, 0, sizeof r->G); memset(r->Q, 0, sizeof r->Q);
@@ -358,10 +378,6 @@ def ops_by_type(low):
 _ops_by_type = ops_by_type
 
 
-def _merge(a, b):
-    return {k: a.get(k, 0) + b.get(k, 0) for k in sorted(set(a) | set(b))}
-
-
 def solve_flops(n):
     """Multiplications/divisions and additions of a dense n x n solve by Gaussian elimination (LU and two
     triangular solves): n^3/3 + n^2 - n/3 and n^3/3 + n^2/2 - 5n/6 (Golub & Van Loan)."""
@@ -379,6 +395,7 @@ class ReducedKernel:
         self.has_inverse = meta["has_inverse"]
         lib = ctypes.CDLL(str(self.entry / "reduced.so"))
         self._lib = lib
+        _bind(lib, self.entry, meta)
         self._rhs = getattr(lib, meta["func"] + "_rhs_ctx")
         #: the address of ``int rhs_qdd(y, out, ctx, qdd)``: the right-hand side and every coordinate's
         #: acceleration (N) into qdd
@@ -421,22 +438,39 @@ class ReducedKernel:
         return code, self.out.copy()
 
 
-def closed_form_graph(mapping, q_symbols):
-    """The closed-form dependent coordinates as an expression graph: (definitions, substitution), the CSE nodes of
-    the values and {dependent coordinate: its value in those nodes}. Substituted (not defined as symbols),
-    functions of the coordinates simplify on construction, e.g. sin(atan2(a, b)) = a / sqrt(a^2 + b^2), so the
-    generated code calls no trigonometric function for them."""
-    subs, values = sp.cse([e for _, e in mapping], symbols=sp.numbered_symbols("_cf"), order="canonical")
-    return list(subs), {q_symbols[i]: v for (i, _), v in zip(mapping, values)}
-
-
 #: the loaded libraries of this process by their content key (the on-disk key)
 _LOADED: dict = {}
+#: the model kernels a reduced library calls, by their on-disk key (registered by :func:`generate_reduced`; others
+#: are loaded from the cache), and the libraries of this process already bound to them (path -> those kernels)
+_KERNELS: dict = {}
+_BOUND: dict = {}
 
 
-def generate_reduced(name, key, mapping, guards, x_symbols, p_symbols, lim_symbols, *, q_symbols, qd_symbols,
-                     u_symbols, jacobian, dynamics, n, indep, block_rows, block_cols, inverse=None, inverse_key="",
-                     cond_limit=1e12, backend=None):
+def _model_kernel(key):
+    kern = _KERNELS.get(key)
+    if kern is None:
+        kern = cache.load_cached(key, Kernel)
+        if kern is None or kern.address is None:
+            raise LookupError(f"the model kernel {key} that this library calls is not in the cache")
+        _KERNELS[key] = kern
+    return kern
+
+
+def _bind(lib, entry, meta):
+    """Point the library at the model's compiled dynamics and constraint kernels (once per process)."""
+    path = str(entry)
+    if path in _BOUND:
+        return
+    dyn, con = _model_kernel(meta["dynamics_kernel"]), _model_kernel(meta["constraints_kernel"])
+    fn = getattr(lib, meta["func"] + "_bind")
+    fn.restype, fn.argtypes = None, [ctypes.c_void_p, ctypes.c_void_p]
+    fn(dyn.address, con.address)
+    _BOUND[path] = (dyn, con)            # kept loaded while the library may call them
+
+
+def generate_reduced(name, key, mapping, guards, x_symbols, p_symbols, lim_symbols, *, q_symbols, u_symbols,
+                     dynamics_kernel, constraints_kernel, n, indep, block_rows, block_cols, inverse=None,
+                     inverse_key="", cond_limit=1e12, backend=None):
     """Generate (or fetch from the cache) the reduced right-hand side of a model.
 
     Parameters
@@ -444,60 +478,68 @@ def generate_reduced(name, key, mapping, guards, x_symbols, p_symbols, lim_symbo
     mapping : list of (coordinate index in q, sympy expression in x_symbols and p_symbols): the closed-form
         dependent coordinates
     guards : list of (label, expression) that must be positive where the mapping is valid
-    q_symbols, qd_symbols, u_symbols : the coordinates, their rates and the inputs of the model
-    jacobian : callable returning the constraint Jacobian J_eta(q); dynamics : callable returning the model's
-        outputs [("M", M, True), ("h", ...), ("G", ...), ("Q", ...), ("gamma", ...)] in q, qd, u. Both are
-        generated with the closed form substituted (:func:`closed_form_graph`), called only on generation
+    q_symbols, u_symbols : the coordinates and the inputs of the model
+    dynamics_kernel, constraints_kernel : the model's compiled kernels (:class:`~pmdyn.codegen.kernel.Kernel` of
+        :class:`~pmdyn.codegen.model.Model`): the dynamics (q, qd, u, p) -> M, h, G, Q, gamma and the
+        constraints (q, p) -> eta, J. The library calls them at the numeric q = (x, y(x)); only the map is
+        generated here.
     n : number of coordinates; indep : indices of the independent coordinates (x) in q
     block_rows, block_cols : (nb, s) constraint rows and q indices of the blocks of J_y
     inverse : None or a callable returning (prologue, H, r, dets, xd_symbols, xdd_symbols): the symbolic
         inverse-dynamics system H u = r of :func:`pmdyn.symbolic.inverse.inverse_dynamics_system` (called only
         when the library is generated); the guards are evaluated with it. ``inverse_key`` (part of the cache
         key) is the content key of the derivation that produces it (:mod:`pmdyn.codegen.keys`)
-    key : the content key of the model whose ``jacobian`` and ``dynamics`` these are (its ``Model.key``)
+    key : the content key of the model whose kernels these are (its ``Model.key``)
 
-    The library's key (:func:`pmdyn.codegen.keys.key`) is made of all of these: the model's key, every value and
-    guard expression, the symbols, the index tables, the condition limit, the inverse dynamics' key, this
-    module's and the lowering's source, the compiler and its flags. The loaded library is kept per process under
-    the same key; each call returns its own :class:`ReducedKernel` (buffers) on it.
+    The library's key (:func:`pmdyn.codegen.keys.key`) is made of all of these: the model's key and its
+    kernels' on-disk keys, every value and guard expression, the symbols, the index tables, the condition
+    limit, the inverse dynamics' key, this module's and the lowering's source, the compiler and its flags. The
+    loaded library is kept per process under the same key; each call returns its own :class:`ReducedKernel`
+    (buffers) on it.
     """
     cc = compiler()
     if cc is None or (backend or os.environ.get("PMDYN_BACKEND") or "auto") == "python":
         return None
+    if dynamics_kernel.address is None or constraints_kernel.address is None:
+        return None                     # the model's kernels are Python: the numpy path runs
     block_rows, block_cols = np.asarray(block_rows), np.asarray(block_cols)
     nb, bs = block_rows.shape
     nx = len(indep)
     nu = len(u_symbols)
+    dyn_key, con_key = dynamics_kernel.entry.name, constraints_kernel.entry.name
     full_key = keys.key("reduced", [
         key, name, [[int(i), e] for i, e in mapping], [[g, e] for g, e in guards], list(x_symbols),
-        list(p_symbols), list(lim_symbols), list(q_symbols), list(qd_symbols), list(u_symbols), int(n),
+        list(p_symbols), list(lim_symbols), list(q_symbols), list(u_symbols), int(n),
         list(map(int, indep)), block_rows.tolist(), block_cols.tolist(), float(cond_limit),
-        inverse_key if inverse is not None else None],
+        inverse_key if inverse is not None else None, dyn_key, con_key],
         generators=(__name__, "pmdyn.codegen.kernel"), cc=cc, flags=CFLAGS + DRIVER_FLAGS)
+    _KERNELS.setdefault(dyn_key, dynamics_kernel)
+    _KERNELS.setdefault(con_key, constraints_kernel)
     if full_key in _LOADED:
         kern = _LOADED[full_key]
         return ReducedKernel(kern.entry, kern.meta)
     func = "pmdyn_" + "".join(ch if ch.isalnum() else "_" for ch in name)
+    covered = sorted([int(i) for i, _ in mapping] + list(map(int, indep)))
+    if covered != list(range(n)):
+        raise ValueError(f"{name}: the closed form and the independent coordinates must give every coordinate "
+                         "exactly once")
 
     def build(tmp: Path):
         t0 = time.perf_counter()
-        graph, closed = closed_form_graph(mapping, q_symbols)
-        # the dependent coordinates themselves are not needed: J and the dynamics use their closed form
-        outs = [("guard", sp.Matrix([e for _, e in guards]), False),
-                ("J", sp.Matrix(jacobian()).xreplace(closed), False)]
+        # the map: the dependent coordinates and the guards, one joint CSE
+        outs = [("y", sp.Matrix([e for _, e in mapping]), False),
+                ("guard", sp.Matrix([e for _, e in guards]), False)]
         low = lower(f"{name}-map", [("x", x_symbols), ("p", p_symbols), ("lim", lim_symbols)], outs,
-                    func + "_map", prologue=graph)
-        dyn_outs = [(nm, sp.Matrix(m).xreplace(closed), sym) for nm, m, sym in dynamics()]
-        dyn_low = lower(f"{name}-dynamics", [("x", x_symbols), ("qd", qd_symbols), ("u", u_symbols),
-                                             ("p", p_symbols)], dyn_outs, func + "_dyn", prologue=graph)
+                    func + "_map")
         mb = {b.name: b for b in low["blocks"]}
-        # every value and guard must be stored (an identically zero one would be dropped by the sparse layout)
+        # every guard must be stored (an identically zero one would be dropped by the sparse layout)
         if mb["guard"].size != len(guards):
             raise ValueError(f"{name}: a guard is identically zero")
-        bd = {b.name: b for b in dyn_low["blocks"]}
-        n_dyn = sum(b.size for b in dyn_low["blocks"])
-        Jc = mb["J"]
+        by = mb["y"]
+        dep_rows = [int(mapping[int(r)][0]) for r in by.rows]     # q index of each stored value
+        bd, bc = dynamics_kernel.blocks, constraints_kernel.blocks
         bM, bh, bG, bQ, bg = (bd[k] for k in ("M", "h", "G", "Q", "gamma"))
+        Jc = bc["J"]
         id_defs, id_low = [f"#define HAS_ID {int(inverse is not None)}"], None
         if inverse is not None:
             prologue, H, r, dets, xd_syms, xdd_syms = inverse()
@@ -519,16 +561,19 @@ def generate_reduced(name, key, mapping, guards, x_symbols, p_symbols, lim_symbo
                         f"static const int id_guard_off = {ib['guard'].offset};"]
         defs = [f"#define N {n}", f"#define K {len(block_rows.ravel())}", f"#define NX {nx}", f"#define NB {nb}",
                 f"#define BS {bs}", f"#define MAXS {max(bs, nx)}", f"#define NU {nu}",
-                f"#define NMAP_OUT {sum(b.size for b in low['blocks'])}",
+                f"#define NMAP_OUT {max(sum(b.size for b in low['blocks']), 1)}",
                 f"#define NP {len(p_symbols)}", f"#define NLIM {len(lim_symbols)}", f"#define NUB {max(nu, 1)}",
-                f"#define NGUARD {len(guards)}",
-                f"#define NDYN_OUT {n_dyn}", f"#define NJ_MAP {Jc.size}", f"#define NM {bM.size}", f"#define NH {bh.size}",
+                f"#define NGUARD {len(guards)}", f"#define NDEP {by.size}",
+                f"#define NDYN_OUT {max(dynamics_kernel.n_out, 1)}",
+                f"#define NCON_OUT {max(constraints_kernel.n_out, 1)}", f"#define NJ {Jc.size}",
+                f"#define NM {bM.size}", f"#define NH {bh.size}",
                 f"#define NG {bG.size}", f"#define NQ {bQ.size}", f"#define NGAM {bg.size}",
                 f"#define COND_LIMIT {cond_limit!r}",
                 f"#define GUARD_CODE {GUARD}", f"#define BLOCK_CODE {BLOCK_SINGULAR}",
                 f"#define NOT_SPD_CODE {NOT_SPD}", f"#define FORCE_CODE {FORCE_MAP_SINGULAR}",
                 _ints("indep", indep),
-                _ints("jm_rows", Jc.rows), _ints("jm_cols", Jc.cols), f"static const int jm_off = {Jc.offset};",
+                _ints("dep_rows", dep_rows), f"static const int dep_off = {by.offset};",
+                _ints("jc_rows", Jc.rows), _ints("jc_cols", Jc.cols), f"static const int jc_off = {Jc.offset};",
                 f"static const int guard_off = {mb['guard'].offset};",
                 _ints("blk_rows", block_rows), _ints("blk_cols", block_cols),
                 _ints("m_rows", bM.rows), _ints("m_cols", bM.cols), f"static const int m_off = {bM.offset};",
@@ -537,24 +582,25 @@ def generate_reduced(name, key, mapping, guards, x_symbols, p_symbols, lim_symbo
                 _ints("q_rows", bQ.rows), f"static const int q_off = {bQ.offset};",
                 _ints("gam_rows", bg.rows), f"static const int gam_off = {bg.offset};"] + id_defs
         driver = ("/* made by pmdyn.codegen.reduced; do not edit */\n" + "\n".join(defs) + "\n"
-                  + _DRIVER.replace("@MAP@", func + "_map")
-                  .replace("@DYN@", func + "_dyn").replace("@NAME@", func)
+                  + _DRIVER.replace("@MAP@", func + "_map").replace("@NAME@", func)
                   .replace("@ID@", func + "_id"))
         (tmp / "map.c").write_text(low["c_src"])
-        (tmp / "dynamics.c").write_text(dyn_low["c_src"])
         (tmp / "driver.c").write_text(driver)
         if id_low is not None:
             (tmp / "inverse.c").write_text(id_low["c_src"])
         t_gen = time.perf_counter() - t0
         t1 = time.perf_counter()
-        sources = [tmp / "driver.c", tmp / "map.c", tmp / "dynamics.c"] + ([tmp / "inverse.c"] if id_low is not None else [])
+        sources = [tmp / "driver.c", tmp / "map.c"] + ([tmp / "inverse.c"] if id_low is not None else [])
         with stage(f"compiling the reduced right-hand side {name!r}"):
             compile_c([cc, *CFLAGS, *DRIVER_FLAGS, "-o", str(tmp / "reduced.so"), *map(str, sources), "-lm"],
                       f"the reduced right-hand side {name!r}")
         return dict(generator=__name__, name=name, func=func, nx=nx, nu=nu, np=len(p_symbols),
                     nlim=len(lim_symbols), guards=[g for g, _ in guards], has_inverse=id_low is not None,
-                    map_raw_ops=low["raw_ops"], map_cse_ops=low["cse_ops"], dynamics_cse_ops=dyn_low["cse_ops"],
-                    rhs_ops_by_type=_merge(ops_by_type(low), ops_by_type(dyn_low)),
+                    dynamics_kernel=dyn_key, constraints_kernel=con_key,
+                    map_raw_ops=low["raw_ops"], map_cse_ops=low["cse_ops"],
+                    dynamics_cse_ops=dynamics_kernel.meta.get("cse_ops"),
+                    constraints_cse_ops=constraints_kernel.meta.get("cse_ops"),
+                    map_ops_by_type=ops_by_type(low),
                     inverse_raw_ops=id_low["raw_ops"] if id_low else None,
                     inverse_cse_ops=id_low["cse_ops"] if id_low else None,
                     inverse_ops_by_type=ops_by_type(id_low) if id_low else None,

@@ -158,7 +158,7 @@ _REDUCED = {}      # content key of the inputs (keys.key) -> the loaded ReducedK
 
 def task_kernel(model: Model, projection: Projection, inverse_kinematics, limits=(), cond_limit=COND_LIMIT):
     """The compiled ECS -> task-space right-hand side and inverse dynamics of the model
-    (:mod:`pmdyn.codegen.reduced`): the symbolic closed-form IK, the model's constraint Jacobian and dynamics
+    (:mod:`pmdyn.codegen.reduced`): the symbolic closed-form IK, the model's constraint and dynamics kernels
     and the per-leg block reduction in one C function, with the inverse dynamics of
     :func:`task_inverse_system`. ``limits``: the run-time symbols of the IK's guards. None without a C backend.
     Each call returns its own buffers (parameters, inputs) on the one loaded library, which is kept per process
@@ -189,8 +189,8 @@ def task_kernel(model: Model, projection: Projection, inverse_kinematics, limits
     kern = _REDUCED[content] = generate_reduced(
         f"{mech.name}-task-rhs", model.key, mapping, [(f"leg {i} {why}", e) for i, why, e in guards],
         [mech.coordinates[i] for i in indep], mech.parameters, limits, q_symbols=mech.coordinates,
-        qd_symbols=mech.speeds(), u_symbols=mech.inputs, jacobian=lambda: model.dynamics.J,
-        dynamics=model.dynamics_outputs, n=mech.n, indep=indep, backend=model.kernel.kind,
+        u_symbols=mech.inputs, dynamics_kernel=model.kernel, constraints_kernel=model.constraint_kernel,
+        n=mech.n, indep=indep, backend=model.kernel.kind,
         block_rows=solver.block_rows, block_cols=projection.dep[solver.block_cols], inverse=inverse,
         inverse_key=keys.sources(__name__, "pmdyn.symbolic.inverse"), cond_limit=cond_limit)
     return kern
