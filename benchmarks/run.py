@@ -120,12 +120,12 @@ def compiled_rows(quick):
         sol = run()
         row[f"free_fall_{label}_ms"] = median_time(run, 5 if quick else 21) * 1e3
         row["free_fall_rhs_calls"] = sol.nfev
-    meta = fast.reduced.meta
+    meta, inv = fast.reduced.meta, fast.reduced.inverse_meta
     from pmdyn.codegen.reduced import solve_flops
     solve = solve_flops(6)
-    by_type = meta["inverse_ops_by_type"] or {}
-    row.update(inverse_kernel_cse_ops=meta["inverse_cse_ops"], inverse_ops_by_type=by_type,
-               inverse_solve_flops=solve, inverse_total_ops=meta["inverse_cse_ops"] + solve["mul"] + solve["add"],
+    by_type = inv["inverse_ops_by_type"] or {}
+    row.update(inverse_kernel_cse_ops=inv["inverse_cse_ops"], inverse_ops_by_type=by_type,
+               inverse_solve_flops=solve, inverse_total_ops=inv["inverse_cse_ops"] + solve["mul"] + solve["add"],
                khalil_guegan_ops=KHALIL_GUEGAN_OPS)
     row["inverse_target_met"] = row["inverse_total_ops"] < KHALIL_GUEGAN_OPS
     row.update(generate_s=meta["seconds"]["generate"], compile_s=meta["seconds"]["compile"],

@@ -55,25 +55,9 @@ def _ints(name, values):
     return f"static const int {name}[{max(len(values), 1)}] = {{{', '.join(map(str, values)) or '0'}}};"
 
 
-_DRIVER = r"""
-/* --- generic reduction to independent coordinates (pmdyn.codegen.reduced) --- */
+_LINALG = r"""
 #include <math.h>
 #include <string.h>
-
-void @MAP@(const double *restrict x, const double *restrict p, const double *restrict lim, double *restrict out);
-
-/* the model's own compiled kernels (pmdyn.codegen.model), bound once per process by @NAME@_bind: the dynamics
-   (q, qd, u, p) -> M, h, G, Q, gamma and the constraints (q, p) -> eta, J */
-typedef void (*dynamics_fn)(const double *, const double *, const double *, const double *, double *);
-typedef void (*constraints_fn)(const double *, const double *, double *);
-static dynamics_fn dynamics_kernel;
-static constraints_fn constraints_kernel;
-
-void @NAME@_bind(void *dynamics, void *constraints)
-{
-    dynamics_kernel = (dynamics_fn)dynamics;
-    constraints_kernel = (constraints_fn)constraints;
-}
 
 /* inverse of the s x s matrix A (row-major) by Gauss-Jordan with partial pivoting; returns det (0 if singular) */
 static double inv_small(int s, const double *A, double *Ainv)
@@ -135,7 +119,27 @@ static double norm_inf(int s, const double *A)
     return m;
 }
 
-/* state shared by the right-hand side and the inverse dynamics */
+"""
+
+_DRIVER = r"""
+/* --- generic reduction to independent coordinates (pmdyn.codegen.reduced) --- */
+
+void @MAP@(const double *restrict x, const double *restrict p, const double *restrict lim, double *restrict out);
+
+/* the model's own compiled kernels (pmdyn.codegen.model), bound once per process by @NAME@_bind: the dynamics
+   (q, qd, u, p) -> M, h, G, Q, gamma and the constraints (q, p) -> eta, J */
+typedef void (*dynamics_fn)(const double *, const double *, const double *, const double *, double *);
+typedef void (*constraints_fn)(const double *, const double *, double *);
+static dynamics_fn dynamics_kernel;
+static constraints_fn constraints_kernel;
+
+void @NAME@_bind(void *dynamics, void *constraints)
+{
+    dynamics_kernel = (dynamics_fn)dynamics;
+    constraints_kernel = (constraints_fn)constraints;
+}
+
+@LINALG@/* state shared by the right-hand side and the inverse dynamics */
 typedef struct {
     double qd[N], S[N * NX], c[N], Mv[NM], h[N], G[N], Q[N];   /* M kept sparse: its NM stored entries */
 } reduced_t;
@@ -319,9 +323,12 @@ int @NAME@_rhs_qdd_ctx(const double *restrict y, double *restrict out, double *r
     return rhs_qdd(y, ctx + NP + NLIM, ctx, ctx + NP, out, ctx + NP + NLIM + NUB, qdd);
 }
 
-/* inverse dynamics from the generated system H u = r (pmdyn.symbolic.inverse): out = (Q_x, u), Q_x = -r the
+"""
+
+_INVERSE_DRIVER = r"""
+/* --- the inverse dynamics of a reduced model (pmdyn.codegen.reduced) --- */
+@LINALG@/* inverse dynamics from the generated system H u = r (pmdyn.symbolic.inverse): out = (Q_x, u), Q_x = -r the
    task-space generalised force S^T (M qdd + h + G), u the inputs (e.g. actuator forces) */
-#if HAS_ID
 void @ID@(const double *restrict x, const double *restrict xd, const double *restrict xdd, const double *restrict p,
           const double *restrict lim, double *restrict out);
 
@@ -359,7 +366,6 @@ int @NAME@_inverse_ctx(const double *restrict y, const double *restrict xdd, dou
 {
     return @NAME@_inverse(y, xdd, ctx, ctx + NP, out, ctx + NP + NLIM + NUB);
 }
-#endif
 """
 
 
@@ -392,7 +398,6 @@ class ReducedKernel:
         self.entry, self.meta = Path(entry), meta
         self.nx, self.nu = meta["nx"], meta["nu"]
         self.guards = meta["guards"]
-        self.has_inverse = meta["has_inverse"]
         lib = ctypes.CDLL(str(self.entry / "reduced.so"))
         self._lib = lib
         _bind(lib, self.entry, meta)
@@ -401,9 +406,7 @@ class ReducedKernel:
         #: acceleration (N) into qdd
         self.rhs_qdd_address = ctypes.cast(getattr(lib, meta["func"] + "_rhs_qdd_ctx"), ctypes.c_void_p).value
         self._rhs.restype, self._rhs.argtypes = ctypes.c_int, [ctypes.c_void_p] * 3
-        self._inv = getattr(lib, meta["func"] + "_inverse_ctx") if self.has_inverse else None
-        if self._inv is not None:
-            self._inv.restype, self._inv.argtypes = ctypes.c_int, [ctypes.c_void_p] * 4
+        self._inv = None              # the inverse dynamics' library is loaded (or generated) on first use
         self.y = np.zeros(2 * self.nx)
         self.xdd = np.zeros(self.nx)
         self.out = np.zeros(2 * self.nx)
@@ -415,7 +418,7 @@ class ReducedKernel:
         self.info = self.ctx[n_p + n_lim + n_u:]
         self._a_rhs = [b.ctypes.data for b in (self.y, self.out, self.ctx)]
         self._a_inv = [b.ctypes.data for b in (self.y, self.xdd, self.out, self.ctx)]
-        self._call_rhs, self._call_inv = self._rhs, self._inv
+        self._call_rhs = self._rhs
         #: the foreign right-hand side and its argument addresses (y, out, ctx): ``call_rhs(*rhs_arguments)``
         #: is :meth:`rhs` without the copies, for an integrator's inner loop
         self.call_rhs, self.rhs_arguments = self._rhs, self._a_rhs
@@ -431,11 +434,87 @@ class ReducedKernel:
         code = self._call_rhs(*self._a_rhs)
         return code, self.out.copy()
 
+    @property
+    def has_inverse(self) -> bool:
+        """Whether the compiled inverse dynamics is available: generated (or loaded) on the first question; False
+        where it was not asked for or its compilation failed (the numpy path runs, as without a compiler)."""
+        if self._inv is not None:
+            return True
+        if not self.meta["has_inverse"]:
+            return False
+        try:
+            self._inv = _inverse(self.meta).function
+        except CompilerError as exc:
+            cc = compiler()
+            if cc is not None:
+                compiler_failed(cc, exc, "the numpy path for the inverse dynamics (several times slower)")
+            self.meta = dict(self.meta, has_inverse=False)
+            return False
+        return True
+
+    @property
+    def inverse_library(self) -> Path:
+        """The path of the inverse dynamics' shared library (``<func>_inverse``, ``<func>_inverse_ctx``), generated
+        on first use: a simulation does not need it, so a cold start does not wait for it."""
+        return _inverse(self.meta).entry / "inverse.so"
+
+    @property
+    def inverse_meta(self) -> dict:
+        """The record of the generated inverse dynamics (operation counts, seconds), generated on first use."""
+        return _inverse(self.meta).meta
+
     def inverse(self, y, xdd):
+        if self._inv is None:
+            self._inv = _inverse(self.meta).function
         self.y[:] = y
         self.xdd[:] = xdd
-        code = self._call_inv(*self._a_inv)
+        code = self._inv(*self._a_inv)
         return code, self.out.copy()
+
+
+class _InverseLibrary:
+    """A loaded inverse-dynamics library of a reduced model."""
+
+    def __init__(self, entry: Path, meta: dict):
+        self.entry, self.meta = Path(entry), meta
+        self._lib = ctypes.CDLL(str(self.entry / "inverse.so"))
+        self.function = getattr(self._lib, meta["func"] + "_inverse_ctx")
+        self.function.restype, self.function.argtypes = ctypes.c_int, [ctypes.c_void_p] * 4
+
+
+#: how to generate an inverse-dynamics library, by its on-disk key: registered by :func:`generate_reduced` (the
+#: symbolic system is derived only when the library is built) or by :func:`provide_inverse` (a caller that
+#: loaded the right-hand side from the cache and can take the full path); and the loaded ones
+_INVERSE_BUILDS: dict = {}
+_INVERSE_PROVIDERS: dict = {}
+_INVERSES: dict = {}
+
+
+def provide_inverse(kern: "ReducedKernel", full_path):
+    """Say how to get the generator of ``kern``'s inverse dynamics if it is not in the cache: ``full_path()``
+    generates the right-hand side again (e.g. :func:`pmdyn.formulations.kernels.task_kernel`), which registers it."""
+    key = kern.meta.get("inverse_entry")
+    if key is not None:
+        _INVERSE_PROVIDERS.setdefault(key, full_path)
+
+
+def _inverse(meta) -> _InverseLibrary:
+    key = meta.get("inverse_entry")
+    if key is None:
+        raise LookupError(f"the reduced right-hand side {meta['name']!r} has no inverse dynamics")
+    lib = _INVERSES.get(key)
+    if lib is None:
+        lib = cache.load_cached(key, _InverseLibrary)
+        if lib is None:
+            if key not in _INVERSE_BUILDS and key in _INVERSE_PROVIDERS:
+                _INVERSE_PROVIDERS[key]()
+            build = _INVERSE_BUILDS.get(key)
+            if build is None:
+                raise LookupError(f"the inverse dynamics of {meta['name']!r} is not in the cache and this process "
+                                  "cannot generate it")
+            lib = cache.load(key, build, _InverseLibrary, f"inverse dynamics of {meta['name']!r}")
+        _INVERSES[key] = lib
+    return lib
 
 
 #: the loaded libraries of this process by their content key (the on-disk key)
@@ -513,6 +592,10 @@ def generate_reduced(name, key, mapping, guards, x_symbols, p_symbols, lim_symbo
         list(map(int, indep)), block_rows.tolist(), block_cols.tolist(), float(cond_limit),
         inverse_key if inverse is not None else None, dyn_key, con_key],
         generators=(__name__, "pmdyn.codegen.kernel"), cc=cc, flags=CFLAGS + DRIVER_FLAGS)
+    # the inverse dynamics is its own library, generated on first use (a simulation does not need it)
+    inverse_entry = None if inverse is None else keys.key(
+        "reduced-inverse", [full_key, inverse_key], generators=(__name__, "pmdyn.codegen.kernel"), cc=cc,
+        flags=CFLAGS)
     _KERNELS.setdefault(dyn_key, dynamics_kernel)
     _KERNELS.setdefault(con_key, constraints_kernel)
     if full_key in _LOADED:
@@ -540,25 +623,6 @@ def generate_reduced(name, key, mapping, guards, x_symbols, p_symbols, lim_symbo
         bd, bc = dynamics_kernel.blocks, constraints_kernel.blocks
         bM, bh, bG, bQ, bg = (bd[k] for k in ("M", "h", "G", "Q", "gamma"))
         Jc = bc["J"]
-        id_defs, id_low = [f"#define HAS_ID {int(inverse is not None)}"], None
-        if inverse is not None:
-            prologue, H, r, dets, xd_syms, xdd_syms = inverse()
-            if H.shape != (nx, nx):
-                raise ValueError(f"{name}: the inverse dynamics needs as many inputs as independent coordinates")
-            id_low = lower(f"{name}-inverse", [("x", x_symbols), ("xd", xd_syms), ("xdd", xdd_syms),
-                                               ("p", p_symbols), ("lim", lim_symbols)],
-                           [("H", H, False), ("r", r, False), ("det", dets, False),
-                            ("guard", sp.Matrix([e for _, e in guards]), False)], func + "_id", prologue=prologue)
-            ib = {b.name: b for b in id_low["blocks"]}
-            if ib["det"].size != nb or ib["guard"].size != len(guards):
-                raise ValueError(f"{name}: a block determinant or guard of the inverse dynamics is identically zero")
-            id_defs += [f"#define NID_OUT {sum(b.size for b in id_low['blocks'])}", f"#define NID_H {ib['H'].size}",
-                        f"#define NID_R {ib['r'].size}",
-                        _ints("id_h_rows", ib["H"].rows), _ints("id_h_cols", ib["H"].cols),
-                        f"static const int id_h_off = {ib['H'].offset};",
-                        _ints("id_r_rows", ib["r"].rows), f"static const int id_r_off = {ib['r'].offset};",
-                        f"static const int id_det_off = {ib['det'].offset};",
-                        f"static const int id_guard_off = {ib['guard'].offset};"]
         defs = [f"#define N {n}", f"#define K {len(block_rows.ravel())}", f"#define NX {nx}", f"#define NB {nb}",
                 f"#define BS {bs}", f"#define MAXS {max(bs, nx)}", f"#define NU {nu}",
                 f"#define NMAP_OUT {max(sum(b.size for b in low['blocks']), 1)}",
@@ -580,32 +644,66 @@ def generate_reduced(name, key, mapping, guards, x_symbols, p_symbols, lim_symbo
                 _ints("h_rows", bh.rows), f"static const int h_off = {bh.offset};",
                 _ints("g_rows", bG.rows), f"static const int g_off = {bG.offset};",
                 _ints("q_rows", bQ.rows), f"static const int q_off = {bQ.offset};",
-                _ints("gam_rows", bg.rows), f"static const int gam_off = {bg.offset};"] + id_defs
+                _ints("gam_rows", bg.rows), f"static const int gam_off = {bg.offset};"]
         driver = ("/* made by pmdyn.codegen.reduced; do not edit */\n" + "\n".join(defs) + "\n"
-                  + _DRIVER.replace("@MAP@", func + "_map").replace("@NAME@", func)
-                  .replace("@ID@", func + "_id"))
+                  + _DRIVER.replace("@LINALG@", _LINALG).replace("@MAP@", func + "_map").replace("@NAME@", func))
         (tmp / "map.c").write_text(low["c_src"])
         (tmp / "driver.c").write_text(driver)
-        if id_low is not None:
-            (tmp / "inverse.c").write_text(id_low["c_src"])
         t_gen = time.perf_counter() - t0
         t1 = time.perf_counter()
-        sources = [tmp / "driver.c", tmp / "map.c"] + ([tmp / "inverse.c"] if id_low is not None else [])
+        sources = [tmp / "driver.c", tmp / "map.c"]
         with stage(f"compiling the reduced right-hand side {name!r}"):
             compile_c([cc, *CFLAGS, *DRIVER_FLAGS, "-o", str(tmp / "reduced.so"), *map(str, sources), "-lm"],
                       f"the reduced right-hand side {name!r}")
         return dict(generator=__name__, name=name, func=func, nx=nx, nu=nu, np=len(p_symbols),
-                    nlim=len(lim_symbols), guards=[g for g, _ in guards], has_inverse=id_low is not None,
-                    dynamics_kernel=dyn_key, constraints_kernel=con_key,
+                    nlim=len(lim_symbols), guards=[g for g, _ in guards], has_inverse=inverse is not None,
+                    inverse_entry=inverse_entry, dynamics_kernel=dyn_key, constraints_kernel=con_key,
                     map_raw_ops=low["raw_ops"], map_cse_ops=low["cse_ops"],
                     dynamics_cse_ops=dynamics_kernel.meta.get("cse_ops"),
                     constraints_cse_ops=constraints_kernel.meta.get("cse_ops"),
-                    map_ops_by_type=ops_by_type(low),
-                    inverse_raw_ops=id_low["raw_ops"] if id_low else None,
-                    inverse_cse_ops=id_low["cse_ops"] if id_low else None,
-                    inverse_ops_by_type=ops_by_type(id_low) if id_low else None,
-                    c_bytes=len(driver.encode()) + low["c_bytes"] + (id_low["c_bytes"] if id_low else 0),
+                    map_ops_by_type=ops_by_type(low), c_bytes=len(driver.encode()) + low["c_bytes"],
                     seconds=dict(generate=t_gen, compile=time.perf_counter() - t1))
+
+    def build_inverse(tmp: Path):
+        t0 = time.perf_counter()
+        prologue, H, r, dets, xd_syms, xdd_syms = inverse()
+        if H.shape != (nx, nx):
+            raise ValueError(f"{name}: the inverse dynamics needs as many inputs as independent coordinates")
+        id_low = lower(f"{name}-inverse", [("x", x_symbols), ("xd", xd_syms), ("xdd", xdd_syms),
+                                           ("p", p_symbols), ("lim", lim_symbols)],
+                       [("H", H, False), ("r", r, False), ("det", dets, False),
+                        ("guard", sp.Matrix([e for _, e in guards]), False)], func + "_id", prologue=prologue)
+        ib = {b.name: b for b in id_low["blocks"]}
+        if ib["det"].size != nb or ib["guard"].size != len(guards):
+            raise ValueError(f"{name}: a block determinant or guard of the inverse dynamics is identically zero")
+        defs = [f"#define NX {nx}", f"#define NB {nb}", f"#define MAXS {max(bs, nx)}",
+                f"#define NP {len(p_symbols)}", f"#define NLIM {len(lim_symbols)}", f"#define NUB {max(nu, 1)}",
+                f"#define NGUARD {len(guards)}", f"#define COND_LIMIT {cond_limit!r}",
+                f"#define GUARD_CODE {GUARD}", f"#define BLOCK_CODE {BLOCK_SINGULAR}",
+                f"#define FORCE_CODE {FORCE_MAP_SINGULAR}",
+                f"#define NID_OUT {sum(b.size for b in id_low['blocks'])}", f"#define NID_H {ib['H'].size}",
+                f"#define NID_R {ib['r'].size}",
+                _ints("id_h_rows", ib["H"].rows), _ints("id_h_cols", ib["H"].cols),
+                f"static const int id_h_off = {ib['H'].offset};",
+                _ints("id_r_rows", ib["r"].rows), f"static const int id_r_off = {ib['r'].offset};",
+                f"static const int id_det_off = {ib['det'].offset};",
+                f"static const int id_guard_off = {ib['guard'].offset};"]
+        driver = ("/* made by pmdyn.codegen.reduced; do not edit */\n" + "\n".join(defs) + "\n"
+                  + _INVERSE_DRIVER.replace("@LINALG@", _LINALG).replace("@NAME@", func).replace("@ID@", func + "_id"))
+        (tmp / "driver.c").write_text(driver)
+        (tmp / "inverse.c").write_text(id_low["c_src"])
+        t_gen = time.perf_counter() - t0
+        t1 = time.perf_counter()
+        with stage(f"compiling the inverse dynamics {name!r}"):
+            compile_c([cc, *CFLAGS, "-o", str(tmp / "inverse.so"), str(tmp / "driver.c"), str(tmp / "inverse.c"),
+                       "-lm"], f"the inverse dynamics {name!r}")
+        return dict(generator=__name__, name=name, func=func, inverse_raw_ops=id_low["raw_ops"],
+                    inverse_cse_ops=id_low["cse_ops"], inverse_ops_by_type=ops_by_type(id_low),
+                    c_bytes=len(driver.encode()) + id_low["c_bytes"],
+                    seconds=dict(generate=t_gen, compile=time.perf_counter() - t1))
+
+    if inverse_entry is not None:
+        _INVERSE_BUILDS.setdefault(inverse_entry, build_inverse)
 
     try:
         kern = _LOADED[full_key] = cache.load(full_key, build, ReducedKernel, f"reduced right-hand side {name!r}")

@@ -70,7 +70,7 @@ def model_side(task):
         slots = b.rows if b.name != "J" else b.rows * n + b.cols
         kidx[b.offset:b.offset + b.size] = start + slots
     so, func = fast.entry / "reduced.so", fast.meta["func"]
-    return _SideOf(task, cc.address(so, func + "_rhs"), cc.address(so, func + "_inverse"),
+    return _SideOf(task, cc.address(so, func + "_rhs"), cc.address(fast.inverse_library, func + "_inverse"),
                    cc.address(K.entry / "kernel.so", K.meta["func"]),
                    np.array(fast.p, dtype=float), np.array(fast.lim, dtype=float), kidx, n, m, na, ng)
 

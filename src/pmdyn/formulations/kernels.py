@@ -23,7 +23,7 @@ from ..codegen import cache, keys
 from ..codegen.driver import Sampler, sample_kernel
 from ..codegen.kernel import Kernel, generate
 from ..codegen.model import Model
-from ..codegen.reduced import ReducedKernel, generate_reduced, load_reduced
+from ..codegen.reduced import ReducedKernel, generate_reduced, load_reduced, provide_inverse
 from ..symbolic.inverse import closed_form_rates, inverse_dynamics_system, jets_and_jacobian
 from . import manifest
 from .constrained import COND_LIMIT, Projection
@@ -98,6 +98,9 @@ def compiled_task_kernel(spec, model: Model, projection: Projection, cond_limit=
         kern = task_kernel(model, projection, spec.inverse_kinematics, spec.limits(), cond_limit)
         if kern is not None:
             manifest.record(spec, slot, {"entry": kern.entry.name})
+    else:       # its inverse dynamics, generated on first use, needs the full path's symbolic system
+        provide_inverse(kern, lambda: task_kernel(model, projection, spec.inverse_kinematics, spec.limits(),
+                                                  cond_limit))
     _WARM[memo] = (spec, kern)
     return kern
 
