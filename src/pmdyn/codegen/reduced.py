@@ -16,14 +16,15 @@ translation unit that does the whole right-hand side in a single foreign call:
 4. c = [0; -J_y^-1 gamma], M_x = S^T M S, b_x = S^T (Q - h - G - M c), a Cholesky factorisation of M_x
    and the solve for xddot.
 
-Only the map (and the inverse dynamics) is generated here: the model's kernels, generated once for every
-formulation of the model, are called through function pointers bound when the library is loaded. Substituting
-the closed form into the model's expressions instead (so that e.g. sin(atan2(a, b)) becomes a / sqrt(a^2 + b^2))
-saves the trigonometric calls but makes a kernel several times larger to generate and to compile.
+Only the map is generated here: the model's kernels, generated once for every formulation of the model, are
+called through function pointers bound when the library is loaded. Substituting the closed form into the model's
+expressions instead (so that e.g. sin(atan2(a, b)) becomes a / sqrt(a^2 + b^2)) saves the trigonometric calls but
+makes a kernel several times larger to generate and to compile. The inverse dynamics (from the symbolic system of
+:mod:`pmdyn.symbolic.inverse`) is a library of its own, generated when it is first used: a simulation does not
+need it.
 
-The generated model expressions come only from the kernels (their C sources are compiled into the same
-library); what this module writes itself is generic dense linear algebra with the kernels' sparsity
-patterns as index tables. Failures return a code that the Python side turns into the error of the
+The model expressions come only from generated kernels; what this module writes itself is generic dense linear
+algebra with the kernels' sparsity patterns as index tables. Failures return a code that the Python side turns into the error of the
 numpy path (:class:`ReducedKernel` documents them). The numpy path stays the reference the tests
 compare with.
 """
