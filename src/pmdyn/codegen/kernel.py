@@ -16,7 +16,6 @@ import os
 import shutil
 import subprocess
 import sys
-import threading
 import time
 import warnings
 from dataclasses import dataclass
@@ -176,7 +175,6 @@ def _emit_py(func, inputs, decls, subexprs, results):
 #: compilers that failed in this process (path -> reason): not tried again, the Python kernels are used
 _BROKEN: dict[str, str] = {}
 _NOTICES: set[str] = set()
-_FAILING = threading.Lock()
 SLOWDOWN = "about 40x slower (37x measured for the SRSPM free fall)"
 
 
@@ -216,10 +214,7 @@ def compile_c(cmd, what):
 def compiler_failed(cc, exc: CompilerError, instead=f"the pure-Python kernels, {SLOWDOWN}"):
     """Remember that ``cc`` failed (so no further kernel tries it) and say once what runs ``instead``."""
     first = next((ln for ln in str(exc).splitlines()[1:] if ln.strip()), str(exc).splitlines()[0])
-    with _FAILING:
-        if cc in _BROKEN:           # said already (kernels generated side by side fail together)
-            return
-        _BROKEN[cc] = first
+    _BROKEN[cc] = first
     _once(f"the C compiler {cc} failed ({first.strip()[:120]}); using {instead}: fix the compiler or set CC, "
           "or set PMDYN_BACKEND=python to choose the Python kernels")
 

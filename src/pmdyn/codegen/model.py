@@ -20,18 +20,6 @@ from . import cache, keys
 from .kernel import Kernel, generate
 
 
-_WORKER = []
-
-
-def _background():
-    """The worker that generates a model's energy and constraint kernels beside its dynamics kernel (one: the
-    derivation they read is done before it starts), made on first use (a warm start needs none)."""
-    if not _WORKER:
-        from concurrent.futures import ThreadPoolExecutor
-        _WORKER.append(ThreadPoolExecutor(max_workers=1, thread_name_prefix="pmdyn-kernels"))
-    return _WORKER[0]
-
-
 @dataclass
 class Terms:
     """Numeric coefficients at one state: M qdd + h + G = Q + J^T lambda, J qdd + gamma = 0."""
@@ -63,28 +51,14 @@ class Model:
             type(self), __name__, "pmdyn.symbolic.lagrange", "pmdyn.description.mechanism"))
         m = mechanism
         q, qd, u, p = m.coordinates, m.speeds(), m.inputs, m.parameters
-        side = {}
-
-        def energy_and_constraints():
-            return (generate(self.key, f"{m.name}-energy", [("q", q), ("qd", qd), ("p", p)],
-                             lambda: [("T", sp.Matrix([self.dynamics.T]), False),
-                                      ("V", sp.Matrix([self.dynamics.V]), False)], backend),
-                    generate(self.key, f"{m.name}-constraints", [("q", q), ("p", p)],
-                             lambda: [("eta", self.dynamics.eta, False), ("J", self.dynamics.J, False)], backend))
-
-        def dynamics_outputs():
-            outs = self.dynamics_outputs()
-            if "energy_and_constraints" not in side:
-                # the derivation is done: the two smaller kernels are generated while the dynamics kernel is
-                # (its compiler is another process, so the two overlap on two cores)
-                side["energy_and_constraints"] = _background().submit(energy_and_constraints)
-            return outs
-
         self.kernel = generate(self.key, f"{m.name}-dynamics", [("q", q), ("qd", qd), ("u", u), ("p", p)],
-                               dynamics_outputs, backend)
-        later = side.get("energy_and_constraints")
-        self.energy_kernel, self.constraint_kernel = (energy_and_constraints() if later is None
-                                                      else later.result())
+                               self.dynamics_outputs, backend)
+        self.energy_kernel = generate(self.key, f"{m.name}-energy", [("q", q), ("qd", qd), ("p", p)],
+                                      lambda: [("T", sp.Matrix([self.dynamics.T]), False),
+                                               ("V", sp.Matrix([self.dynamics.V]), False)], backend)
+        self.constraint_kernel = generate(self.key, f"{m.name}-constraints", [("q", q), ("p", p)],
+                                          lambda: [("eta", self.dynamics.eta, False),
+                                                   ("J", self.dynamics.J, False)], backend)
         #: what loading the model needs of its description (:meth:`record`, :meth:`load`)
         self.name, self.coordinate_names = m.name, [c.name for c in m.coordinates]
         self.parameter_names, self.n_inputs = [p.name for p in m.parameters], len(m.inputs)
@@ -137,8 +111,15 @@ class Model:
     # -- symbolic ----------------------------------------------------------------------------------
     @cached_property
     def dynamics(self) -> Dynamics:
-        """The symbolic derivation (computed on first use)."""
-        return derive(self.mechanism, angular=self.angular)
+        """The symbolic derivation: derived on first use, then kept in the cache under the model's content key
+        (a later process, or a kernel generated later, loads it instead of deriving it again)."""
+        return self._remembered(lambda: derive(self.mechanism, angular=self.angular))
+
+    def _remembered(self, derivation) -> Dynamics:
+        """``derivation()`` kept in the cache under this model's key; its description is this model's."""
+        d = cache.remember(f"{self.key}-dynamics", derivation, f"the derivation of {self.mechanism.name!r}")
+        d.mechanism = self.mechanism
+        return d
 
     def dynamics_outputs(self):
         """The dynamics kernel's outputs [("M", M, True), ("h", h, False), ("G", ...), ("Q", ...), ("gamma", ...)]
