@@ -111,15 +111,8 @@ class Model:
     # -- symbolic ----------------------------------------------------------------------------------
     @cached_property
     def dynamics(self) -> Dynamics:
-        """The symbolic derivation: derived on first use, then kept in the cache under the model's content key
-        (a later process, or a kernel generated later, loads it instead of deriving it again)."""
-        return self._remembered(lambda: derive(self.mechanism, angular=self.angular))
-
-    def _remembered(self, derivation) -> Dynamics:
-        """``derivation()`` kept in the cache under this model's key; its description is this model's."""
-        d = cache.remember(f"{self.key}-dynamics", derivation, f"the derivation of {self.mechanism.name!r}")
-        d.mechanism = self.mechanism
-        return d
+        """The symbolic derivation (computed on first use)."""
+        return derive(self.mechanism, angular=self.angular)
 
     def dynamics_outputs(self):
         """The dynamics kernel's outputs [("M", M, True), ("h", h, False), ("G", ...), ("Q", ...), ("gamma", ...)]
