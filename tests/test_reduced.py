@@ -177,3 +177,36 @@ def test_python_backend_and_numpy_path_give_the_compiled_trajectory():
     assert fast.nfev == slow.nfev == python.nfev
     assert np.abs(fast.pose - slow.pose).max() < 1e-12
     assert np.abs(fast.pose - python.pose).max() < 1e-12
+
+
+_LAZY_CHILD = """
+import json, sys
+from pathlib import Path
+import numpy as np
+import pmdyn
+from pmdyn.formulations.extended import TaskSpace
+pmdyn.simulate([0.05, -0.05, 0.1], model="3rpr", t_end=0.01, samples=2)
+def inverse_entries():
+    return sum('"inverse_cse_ops"' in p.read_text() for p in Path(sys.argv[1]).glob("*/meta.json"))
+before = inverse_entries()
+form = TaskSpace("3rpr")
+y = form.initial_state([0.05, -0.05, 0.1])
+u, Qx = form.inverse_dynamics(None, y[:3], y[3:], np.array([0.1, -0.2, 0.3]))
+u_ref, Qx_ref = form.inverse_dynamics_reference(None, y[:3], y[3:], np.array([0.1, -0.2, 0.3]))
+print(json.dumps(dict(before=before, after=inverse_entries(), has=form.reduced.has_inverse,
+                      agree=bool(np.allclose(u, u_ref, rtol=1e-9, atol=1e-9)))))
+"""
+
+
+@needs_cc
+def test_the_inverse_dynamics_is_generated_on_first_use_not_for_a_simulation(tmp_path):
+    import json
+    import os
+    import subprocess
+    import sys
+    res = subprocess.run([sys.executable, "-c", _LAZY_CHILD, str(tmp_path)], capture_output=True, text=True,
+                         env=dict(os.environ, PMDYN_CACHE_DIR=str(tmp_path), PMDYN_PROGRESS="0"), timeout=600)
+    assert res.returncode == 0, res.stderr[-3000:]
+    out = json.loads(res.stdout.strip().splitlines()[-1])
+    # a cold simulation leaves the inverse dynamics ungenerated; the first inverse call generates it (once)
+    assert out == dict(before=0, after=1, has=True, agree=True)
