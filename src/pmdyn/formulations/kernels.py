@@ -23,7 +23,7 @@ from ..codegen import cache, keys
 from ..codegen.driver import Sampler, sample_kernel
 from ..codegen.kernel import Kernel, generate
 from ..codegen.model import Model
-from ..codegen.reduced import ReducedKernel, generate_reduced, load_reduced
+from ..codegen.reduced import ReducedKernel, generate_reduced, load_reduced, provide_inverse
 from ..symbolic.inverse import closed_form_rates, inverse_dynamics_system, jets_and_jacobian
 from . import manifest
 from .constrained import COND_LIMIT, Projection
@@ -98,6 +98,9 @@ def compiled_task_kernel(spec, model: Model, projection: Projection, cond_limit=
         kern = task_kernel(model, projection, spec.inverse_kinematics, spec.limits(), cond_limit)
         if kern is not None:
             manifest.record(spec, slot, {"entry": kern.entry.name})
+    else:       # its inverse dynamics, generated on first use, needs the full path's symbolic system
+        provide_inverse(kern, lambda: task_kernel(model, projection, spec.inverse_kinematics, spec.limits(),
+                                                  cond_limit))
     _WARM[memo] = (spec, kern)
     return kern
 
@@ -158,7 +161,7 @@ _REDUCED = {}      # content key of the inputs (keys.key) -> the loaded ReducedK
 
 def task_kernel(model: Model, projection: Projection, inverse_kinematics, limits=(), cond_limit=COND_LIMIT):
     """The compiled ECS -> task-space right-hand side and inverse dynamics of the model
-    (:mod:`pmdyn.codegen.reduced`): the symbolic closed-form IK, the model's constraint Jacobian and dynamics
+    (:mod:`pmdyn.codegen.reduced`): the symbolic closed-form IK, the model's constraint and dynamics kernels
     and the per-leg block reduction in one C function, with the inverse dynamics of
     :func:`task_inverse_system`. ``limits``: the run-time symbols of the IK's guards. None without a C backend.
     Each call returns its own buffers (parameters, inputs) on the one loaded library, which is kept per process
@@ -189,8 +192,8 @@ def task_kernel(model: Model, projection: Projection, inverse_kinematics, limits
     kern = _REDUCED[content] = generate_reduced(
         f"{mech.name}-task-rhs", model.key, mapping, [(f"leg {i} {why}", e) for i, why, e in guards],
         [mech.coordinates[i] for i in indep], mech.parameters, limits, q_symbols=mech.coordinates,
-        qd_symbols=mech.speeds(), u_symbols=mech.inputs, jacobian=lambda: model.dynamics.J,
-        dynamics=model.dynamics_outputs, n=mech.n, indep=indep, backend=model.kernel.kind,
+        u_symbols=mech.inputs, dynamics_kernel=model.kernel, constraints_kernel=model.constraint_kernel,
+        n=mech.n, indep=indep, backend=model.kernel.kind,
         block_rows=solver.block_rows, block_cols=projection.dep[solver.block_cols], inverse=inverse,
         inverse_key=keys.sources(__name__, "pmdyn.symbolic.inverse"), cond_limit=cond_limit)
     return kern
