@@ -371,8 +371,9 @@ def test_concurrent_generation_is_safe(tmp_path):
              for _ in range(3)]
     outs = [p.communicate(timeout=120)[0] for p in procs]
     assert all(p.returncode == 0 for p in procs) and all("done" in o for o in outs)
-    entries = [d for d in tmp_path.iterdir() if d.is_dir()]
-    # the derivation and the dynamics, energy and constraint kernels: once each
+    # the derivation and the dynamics, energy and constraint kernels: once each, complete (the cache's other
+    # folders, e.g. the compiler's answers, are not entries)
+    entries = [d for d in tmp_path.iterdir() if d.is_dir() and len(d.name) >= 64]
     assert sorted(len(d.name) for d in entries) == [64, 64, 64, 64 + len("-dynamics")]
     assert all((d / cache.COMPLETE).is_file() for d in entries)
 

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from pmdyn.codegen import driver
-from pmdyn.errors import KinematicsError, SimulationError
+from pmdyn.errors import KinematicsError, SimulationError, SingularityError
+from pmdyn.kinematics.tracking import ILL_CONDITIONED
 from pmdyn.ode import rkf45
 from pmdyn.simulation import compiled, make_formulation, simulate
 
@@ -128,8 +129,14 @@ def test_a_tracking_failure_in_c_is_the_numpy_paths_error(monkeypatch):
             simulate(SRSPM_HOME, compiled=compiled_path, **kw)
         errors.append(exc.value)
     c, ref = errors
-    assert isinstance(c.cause, KinematicsError) and isinstance(ref.cause, KinematicsError)
-    assert "Newton-Raphson root tracking did not converge" in str(c)
+    # the same failure at the same time on both paths. Whether it is worded as a singularity depends on the
+    # condition number at the last of the 25 Newton iterates, which wander at the singular pose and so follow
+    # round-off (1.3e3 and 3.8e4 have been seen here): each cause must agree with its own condition number
+    for err in (c, ref):
+        assert "Newton-Raphson root tracking did not converge" in str(err)
+        cond = float(str(err.cause).split("condition number ")[1].split(",")[0])
+        assert isinstance(err.cause, SingularityError if cond > ILL_CONDITIONED else KinematicsError)
+    assert str(c.cause).split(" (max")[0] == str(ref.cause).split(" (max")[0]      # "... at t = 0.48758 s"
     assert len(c.partial.t) == len(ref.partial.t) > 50 and c.partial.nfev == ref.partial.nfev
     assert abs(c.partial.t[-1] - ref.partial.t[-1]) == 0.0
     assert np.abs(c.partial.state - ref.partial.state).max() < 1e-9

@@ -210,3 +210,40 @@ def test_the_inverse_dynamics_is_generated_on_first_use_not_for_a_simulation(tmp
     out = json.loads(res.stdout.strip().splitlines()[-1])
     # a cold simulation leaves the inverse dynamics ungenerated; the first inverse call generates it (once)
     assert out == dict(before=0, after=1, has=True, agree=True)
+
+
+_WARM_RHS_CHILD = """
+import json, sys
+import numpy as np
+import pmdyn
+from pmdyn.formulations.extended import TaskSpace
+if sys.argv[2] == "simulate":
+    pmdyn.simulate([0.05, -0.05, 0.1], model="3rpr", t_end=0.01, samples=2)
+    print(json.dumps({}))
+else:
+    form = TaskSpace("3rpr")
+    y = form.initial_state([0.05, -0.05, 0.1])
+    u, _ = form.inverse_dynamics(None, y[:3], y[3:], np.array([0.1, -0.2, 0.3]))
+    u_ref, _ = form.inverse_dynamics_reference(None, y[:3], y[3:], np.array([0.1, -0.2, 0.3]))
+    print(json.dumps(dict(has=form.reduced.has_inverse, agree=bool(np.allclose(u, u_ref, rtol=1e-9, atol=1e-9)))))
+"""
+
+
+@needs_cc
+def test_a_warm_right_hand_side_can_still_generate_its_inverse_dynamics(tmp_path):
+    """A process that loads the right-hand side from the cache (its manifest record), where an earlier process
+    generated it without the inverse dynamics, generates the inverse on its first call."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    def child(what):
+        res = subprocess.run([sys.executable, "-c", _WARM_RHS_CHILD, str(tmp_path), what], capture_output=True,
+                             text=True, env=dict(os.environ, PMDYN_CACHE_DIR=str(tmp_path), PMDYN_PROGRESS="0"),
+                             timeout=600)
+        assert res.returncode == 0, res.stderr[-3000:]
+        return json.loads(res.stdout.strip().splitlines()[-1])
+
+    child("simulate")
+    assert child("inverse") == dict(has=True, agree=True)

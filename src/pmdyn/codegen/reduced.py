@@ -599,9 +599,6 @@ def generate_reduced(name, key, mapping, guards, x_symbols, p_symbols, lim_symbo
         flags=CFLAGS)
     _KERNELS.setdefault(dyn_key, dynamics_kernel)
     _KERNELS.setdefault(con_key, constraints_kernel)
-    if full_key in _LOADED:
-        kern = _LOADED[full_key]
-        return ReducedKernel(kern.entry, kern.meta)
     func = "pmdyn_" + "".join(ch if ch.isalnum() else "_" for ch in name)
     covered = sorted([int(i) for i, _ in mapping] + list(map(int, indep)))
     if covered != list(range(n)):
@@ -705,6 +702,9 @@ def generate_reduced(name, key, mapping, guards, x_symbols, p_symbols, lim_symbo
 
     if inverse_entry is not None:
         _INVERSE_BUILDS.setdefault(inverse_entry, build_inverse)
+    if full_key in _LOADED:          # loaded already (e.g. from the manifest): its inverse can now be generated
+        kern = _LOADED[full_key]
+        return ReducedKernel(kern.entry, kern.meta)
 
     try:
         kern = _LOADED[full_key] = cache.load(full_key, build, ReducedKernel, f"reduced right-hand side {name!r}")

@@ -256,6 +256,13 @@ def parameter_set(spec, prior_params, pi, groups):
             c = np.zeros(3)
         I = np.array([[Io[0], Io[1], Io[2]], [Io[1], Io[3], Io[4]], [Io[2], Io[4], Io[5]]])
         Ic = I - m * (c @ c * np.eye(3) - np.outer(c, c))
+        # an estimate on the boundary of the consistent set (a moment the data do not support) leaves a diagonal
+        # entry at round-off from zero, either side (-1.8e-10 kg m^2 has been seen): written as a hair above zero
+        # (1e-9 of the body's inertia scale), as a parameter set needs a positive moment
+        scale = max(float(np.trace(np.abs(I))), float(m * (c @ c)), 1e-300)
+        for r in range(3):
+            if -1e-6 * scale < Ic[r, r] < 1e-9 * scale:
+                Ic[r, r] = 1e-9 * scale
         mass = sp.sympify(g.mass)
         if isinstance(mass, sp.Symbol):
             values[mass.name] = float(m)
