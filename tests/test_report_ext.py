@@ -106,7 +106,7 @@ def test_an_executed_page_links_its_figure_data_and_states_its_run_time(tmp_path
     assert (out / links[0]).read_text().splitlines()[:2] == ["height: t (s),height: y", "0.0,1.0"]
     assert plotting.FIGURE_LOG_ENV not in os.environ     # set only while the page was read
     runtime = _text(re.search(r'<p class="pmdyn-runtime">(.*?)</p>', html, re.DOTALL).group(1))
-    assert re.search(r"ran in [\d.]+ s on .+, \d+ cores? when this book was built", runtime)
+    assert re.search(r"ran in [\d.]+ s on .+, \d+ cores?( \(\d+ notebooks running at a time\))? when this book was built", runtime)
     assert "make chapter NB=index.ipynb" in runtime
 
 

@@ -28,6 +28,16 @@ FIGURE_LOG_ENV = "PMDYN_FIGURE_LOG"   # the name pmdyn.plotting reads (the book'
 FIGURES = "figures"                   # save_figure's folder, relative to the book's source folder
 
 
+def sharing() -> str:
+    """How many notebooks the build executed at a time, if more than one (``PMDYN_EXECUTE_JOBS``, set by
+    `make book` for tools/execute.py's workers): a page's time then includes waiting for the cores it shared."""
+    try:
+        jobs = int(os.environ.get("PMDYN_EXECUTE_JOBS", "1"))
+    except ValueError:
+        jobs = 1
+    return f" ({jobs} notebooks running at a time)" if jobs > 1 else ""
+
+
 def machine() -> str:
     """The processor's model name and the number of cores, e.g. ``"AMD EPYC, 2 cores"``."""
     model = ""
@@ -141,7 +151,7 @@ class RunTime(SphinxTransform):
         para = nodes.paragraph(classes=["pmdyn-runtime"])
         if data.get("succeeded") and data.get("runtime") is not None:
             para += nodes.Text(f"The code of this page ran in {duration(float(data['runtime']))} "
-                               f"on {machine()} when this book was built. To run it again: ")
+                               f"on {machine()}{sharing()} when this book was built. To run it again: ")
         else:
             para += nodes.Text("This page shows the results stored with its notebook. To run its code: ")
         para += nodes.literal("", f"make chapter NB={rel}")
