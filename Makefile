@@ -81,7 +81,7 @@ scenes: venv
 book: venv peers mathjax scenes
 	rm -rf _build
 	$(STAGE) "execute" $(BIN)/python tools/execute.py --jobs $(JOBS)
-	PMDYN_EXECUTE_JOBS=$(JOBS) $(STAGE) "book build" $(BIN)/jupyter-book build . --config $(BOOK_CONFIG) $(JB_FLAGS)
+	PMDYN_EXECUTE_JOBS=$(JOBS) PMDYN_EXECUTED_FIGURES=$(CURDIR)/_build/executed $(STAGE) "book build" $(BIN)/jupyter-book build . --config $(BOOK_CONFIG) $(JB_FLAGS)
 	@echo
 	@echo "Open the book: $(CURDIR)/_build/html/index.html"
 

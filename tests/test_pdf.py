@@ -83,7 +83,8 @@ def pdf():
     from pypdf import PdfReader
 
     reader = PdfReader(str(PDF))
-    pages = [page.extract_text() or "" for page in reader.pages]
+    # each page's text without its footer ("12 / 563"), so that a line broken across pages reads as one
+    pages = [re.sub(r"\s*\d+\s*/\s*\d+\s*$", "", page.extract_text() or "") for page in reader.pages]
     return reader, pages
 
 
@@ -162,6 +163,7 @@ def test_every_notebook_page_states_its_run_time(pdf):
     _, pages = pdf
     text = squeeze(" ".join(pages))
     notebooks = [d for d in toc_documents() if (TOP / f"{d}.ipynb").is_file()]
-    rerun = [d for d in notebooks if squeeze(f"make chapter NB={d}.ipynb") not in text]
+    # the command's argument: a page break, or the PDF's text order, may separate it from "make chapter"
+    rerun = [d for d in notebooks if squeeze(f"NB={d}.ipynb") not in text]
     assert not rerun, f"no rerun line for {rerun}"
     assert text.count(squeeze("when this book was built")) >= 1

@@ -73,11 +73,24 @@ def stored_seconds(nb) -> float:
     return (max(stamps) - min(stamps)).total_seconds() if len(stamps) > 1 else 0.0
 
 
+FIGURE_LOG_ENV = "PMDYN_FIGURE_LOG"      # what pmdyn.plotting.save_figure appends each saved figure to
+
+
+def figure_log(notebook: Path) -> Path:
+    """Where the figures an execution saved are logged: beside the executed notebook, ``NAME.figures.jsonl``."""
+    return (EXECUTED / notebook.relative_to(TOP)).with_suffix(".figures.jsonl")
+
+
 def _execute(path: str, timeout, allow_errors) -> tuple[str, str, float, str | None]:
     """In a worker: execute one notebook as MyST-NB does; (path, executed notebook, seconds, traceback)."""
     from jupyter_cache.executors.utils import single_nb_execution
 
     nb = nbformat.read(path, as_version=4)
+    # the figures it saves, logged for the build's data links (book/_ext/pmdyn_report.py reads the log)
+    log = figure_log(Path(path))
+    log.parent.mkdir(parents=True, exist_ok=True)
+    log.unlink(missing_ok=True)
+    os.environ[FIGURE_LOG_ENV] = str(log)
     result = single_nb_execution(nb, cwd=str(Path(path).parent), timeout=timeout, allow_errors=allow_errors,
                                  meta_override=True)
     error = None if result.err is None else (result.exc_string or repr(result.err))

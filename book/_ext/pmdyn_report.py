@@ -4,8 +4,9 @@
   :func:`pmdyn.plotting.save_figure`): every figure the notebook saves appends its name and the execution count of
   the cell that saved it. After the page is parsed, :class:`FigureData` puts a "data (CSV)" download link
   under that cell's output, to ``figures/<name>.csv`` (written by ``save_figure`` beside the SVG); Sphinx copies
-  the file into the built book. A page rendered from stored outputs (not executed in this build) gets no links:
-  its CSV files may be older than its outputs.
+  the file into the built book. `make book` executes the notebooks before the build (tools/execute.py), each
+  with its own log, which the page then reads (``PMDYN_EXECUTED_FIGURES`` names their folder). A page rendered
+  from stored outputs (not executed in this build) gets no links: its CSV files may be older than its outputs.
 * **Each chapter's run time.** :class:`RunTime` ends every notebook page with one line: how long its code ran in
   this build (MyST-NB's execution data), on which processor and how many cores, and how to rerun it
   (``make chapter NB=book/...``). It is page chrome, not a cell output, so no output comparison sees it.
@@ -26,6 +27,7 @@ from sphinx.transforms import SphinxTransform
 
 FIGURE_LOG_ENV = "PMDYN_FIGURE_LOG"   # the name pmdyn.plotting reads (the book's extension imports no pmdyn)
 FIGURES = "figures"                   # save_figure's folder, relative to the book's source folder
+EXECUTED_ENV = "PMDYN_EXECUTED_FIGURES"  # the folder of tools/execute.py's figure logs (set by `make book`)
 
 
 def sharing() -> str:
@@ -90,6 +92,14 @@ def _start_log(app, docname, source) -> None:
     path = figure_log(app, docname)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.unlink(missing_ok=True)
+    # executed before the build (tools/execute.py, `make book`): the log of that execution, which the page's
+    # cached outputs come from
+    ahead = os.environ.get(EXECUTED_ENV)
+    if ahead and app.config.nb_execution_mode == "cache":
+        done = Path(ahead) / f"{docname}.figures.jsonl"
+        if done.is_file():
+            path.write_bytes(done.read_bytes())
+            return
     os.environ[FIGURE_LOG_ENV] = str(path)
 
 
