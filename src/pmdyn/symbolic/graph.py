@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from ..lazy import sympy as sp
 
-__all__ = ["tree_ops", "replace_all", "free_symbols_all", "free_symbols_each"]
+__all__ = ["tree_ops", "fold", "replace_all", "free_symbols_all", "free_symbols_each"]
 
 
 def _local_ops(a):
@@ -95,6 +95,41 @@ def tree_ops(exprs) -> int:
     return int(total)
 
 
+def fold(exprs, leaf, combine, memo=None) -> list:
+    """The value of every expression in ``exprs`` by one post-order walk of their graph, each distinct node once:
+    ``leaf(node)`` gives a node's value outright (or None: its arguments are walked), ``combine(node, values)``
+    a node's value from its arguments' values. ``memo`` (node -> value) may hold known values.
+
+    Examples
+    --------
+    >>> import sympy as sp
+    >>> x = sp.Symbol("x")
+    >>> fold([x + 1, (x + 1) ** 2], lambda n: 1 if not n.args else None, lambda n, v: 1 + sum(v))
+    [3, 5]
+    """
+    memo = {} if memo is None else memo
+    out = []
+    for e in exprs:
+        e = sp.sympify(e)
+        stack = [e]
+        while stack:
+            node = stack[-1]
+            if node in memo:
+                stack.pop()
+                continue
+            value = leaf(node)
+            if value is None:
+                pending = [a for a in node.args if a not in memo]
+                if pending:
+                    stack.extend(pending)
+                    continue
+                value = combine(node, [memo[a] for a in node.args])
+            memo[node] = value
+            stack.pop()
+        out.append(memo[e])
+    return out
+
+
 def replace_all(exprs, rule):
     """``[e.xreplace(rule) for e in exprs]``, each distinct node rebuilt once.
 
@@ -105,31 +140,11 @@ def replace_all(exprs, rule):
     >>> replace_all([sp.sin(x) * x, x + 1], {x: y})
     [y*sin(y), y + 1]
     """
-    memo = {}
-    out = []
-    for e in exprs:
-        e = sp.sympify(e)
-        stack = [e]
-        while stack:
-            node = stack[-1]
-            if node in memo:
-                stack.pop()
-                continue
-            if node in rule:
-                memo[node] = rule[node]
-                stack.pop()
-                continue
-            args = node.args
-            pending = [a for a in args if a not in memo]
-            if pending:
-                stack.extend(pending)
-                continue
-            new = tuple(memo[a] for a in args)
-            # as xreplace: a node is rebuilt only when one of its arguments changed
-            memo[node] = node.func(*new) if any(n is not a for n, a in zip(new, args)) else node
-            stack.pop()
-        out.append(memo[e])
-    return out
+    def rebuilt(node, new):
+        # as xreplace: a node is rebuilt only when one of its arguments changed
+        return node.func(*new) if any(n is not a for n, a in zip(new, node.args)) else node
+
+    return fold(exprs, lambda node: rule.get(node), rebuilt)
 
 
 def free_symbols_all(exprs) -> set:
@@ -168,26 +183,11 @@ def free_symbols_each(exprs) -> list:
     >>> [sorted(s, key=str) for s in free_symbols_each([sp.sin(x) + y, sp.Integer(2)])]
     [[x, y], []]
     """
-    memo = {}
-    out = []
-    for e in exprs:
-        e = sp.sympify(e)
-        stack = [e]
-        while stack:
-            node = stack[-1]
-            if node in memo:
-                stack.pop()
-                continue
-            if node.is_Symbol:
-                memo[node] = frozenset((node,))
-            elif not node.args or isinstance(node, (sp.Derivative, sp.Subs, sp.Lambda)):
-                memo[node] = frozenset(node.free_symbols)
-            else:
-                pending = [a for a in node.args if a not in memo]
-                if pending:
-                    stack.extend(pending)
-                    continue
-                memo[node] = frozenset().union(*(memo[a] for a in node.args))
-            stack.pop()
-        out.append(memo[e])
-    return out
+    def leaf(node):
+        if node.is_Symbol:
+            return frozenset((node,))
+        if not node.args or isinstance(node, (sp.Derivative, sp.Subs, sp.Lambda)):
+            return frozenset(node.free_symbols)
+        return None
+
+    return fold(exprs, leaf, lambda node, found: frozenset().union(*found))

@@ -79,7 +79,7 @@ from .configuration import (LENGTHS, check_platform_frame, configuration_mechani
 from .description import inverse_kinematics, parameter_values, stroke_symbols
 from .parameters import SRSPMParameters
 from ... import validation as check
-from ...symbolic.graph import free_symbols_all
+from ...symbolic.graph import fold, free_symbols_all
 from ...symbolic.inverse import jets
 from ...symbolic.lagrange import Dynamics, derive, time_derivative_times
 from ...numerics import condition_number
@@ -201,41 +201,25 @@ def evaluate_graph(exprs, values):
     ``values`` maps every free symbol to a float. This is the plain-sympy reference for expressions too
     large to print as source (no CSE, no generated code: each node is computed from its own arguments).
     """
-    memo = dict(values)
-    out = []
-    for e in exprs:
-        e = sp.sympify(e)
-        stack = [e]
-        while stack:
-            node = stack[-1]
-            if node in memo:
-                stack.pop()
-                continue
-            if node.is_Number:
-                memo[node] = float(node)
-                stack.pop()
-                continue
-            if node.is_Symbol:
-                raise KeyError(f"no value for symbol {node}")
-            pending = [arg for arg in node.args if arg not in memo]
-            if pending:
-                stack.extend(pending)
-                continue
-            args = [memo[arg] for arg in node.args]
-            if node.is_Add:
-                v = math.fsum(args)
-            elif node.is_Mul:
-                v = math.prod(args)
-            elif node.is_Pow:
-                v = args[0] ** args[1]
-            elif node.func in _functions():
-                v = _functions()[node.func](*args)
-            else:
-                raise TypeError(f"evaluate_graph: unsupported node {node.func}")
-            memo[node] = float(v)
-            stack.pop()
-        out.append(memo[e])
-    return out
+    def leaf(node):
+        if node.is_Number:
+            return float(node)
+        if node.is_Symbol:
+            raise KeyError(f"no value for symbol {node}")
+        return None
+
+    def combine(node, args):
+        if node.is_Add:
+            return math.fsum(args)
+        if node.is_Mul:
+            return float(math.prod(args))
+        if node.is_Pow:
+            return float(args[0] ** args[1])
+        if node.func in _functions():
+            return float(_functions()[node.func](*args))
+        raise TypeError(f"evaluate_graph: unsupported node {node.func}")
+
+    return fold(exprs, leaf, combine, memo=dict(values))
 
 
 def route_tag():
