@@ -31,6 +31,9 @@ from .progress import stage
 # sympy's cse(order="none") depends on hash order, so the generated code (and its operation count) would differ
 # a little from process to process; "canonical" makes it reproducible
 CSE_ORDER = "canonical"
+#: the modules whose source the lowering is made of (part of every key of lowered code)
+LOWERING = (__name__, "pmdyn.symbolic.graph")
+
 CFLAGS = ("-O2", "-fPIC", "-shared", "-fno-math-errno")
 BACKENDS = ("c", "python")
 
@@ -354,7 +357,7 @@ def kernel_key(key, name, inputs, kind, cc):
     backend ``kind`` ("c": compiled by ``cc``; "python": ``cc`` is ignored): :func:`pmdyn.codegen.keys.key`."""
     c = cc if kind == "c" else None
     return keys.key("kernel", [key, name, [[g, list(s)] for g, s in inputs], kind, CSE_ORDER],
-                    generators=(__name__,), cc=c, flags=CFLAGS if c else ())
+                    generators=LOWERING, cc=c, flags=CFLAGS if c else ())
 
 
 def _generate(key, name, inputs, outputs, kind, cc, prologue=()):

@@ -41,7 +41,7 @@ from ..lazy import sympy as sp
 
 from . import cache, keys
 from ..errors import CompilerError
-from .kernel import CFLAGS, Kernel, compile_c, compiler, compiler_failed, lower
+from .kernel import CFLAGS, LOWERING, Kernel, compile_c, compiler, compiler_failed, lower
 from .progress import stage
 
 # the driver's loops have compile-time bounds (the sizes are #defines): unrolled they run ~1.3x faster (measured)
@@ -592,10 +592,10 @@ def generate_reduced(name, key, mapping, guards, x_symbols, p_symbols, lim_symbo
         list(p_symbols), list(lim_symbols), list(q_symbols), list(u_symbols), int(n),
         list(map(int, indep)), block_rows.tolist(), block_cols.tolist(), float(cond_limit),
         inverse_key if inverse is not None else None, dyn_key, con_key],
-        generators=(__name__, "pmdyn.codegen.kernel"), cc=cc, flags=CFLAGS + DRIVER_FLAGS)
+        generators=(__name__, *LOWERING), cc=cc, flags=CFLAGS + DRIVER_FLAGS)
     # the inverse dynamics is its own library, generated on first use (a simulation does not need it)
     inverse_entry = None if inverse is None else keys.key(
-        "reduced-inverse", [full_key, inverse_key], generators=(__name__, "pmdyn.codegen.kernel"), cc=cc,
+        "reduced-inverse", [full_key, inverse_key], generators=(__name__, *LOWERING), cc=cc,
         flags=CFLAGS)
     _KERNELS.setdefault(dyn_key, dynamics_kernel)
     _KERNELS.setdefault(con_key, constraints_kernel)

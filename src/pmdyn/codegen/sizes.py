@@ -10,7 +10,7 @@ subexpressions of a large matrix again.
 from __future__ import annotations
 
 from . import cache, keys
-from .kernel import lower
+from .kernel import LOWERING, lower
 
 #: what :func:`code_size` reports of :func:`~pmdyn.codegen.kernel.lower`'s result (no timings: those are not kept)
 FIELDS = ("raw_ops", "cse_ops", "c_bytes", "py_bytes", "nonzeros")
@@ -28,7 +28,7 @@ def code_size(name, inputs, outputs, func="kernel", prologue=()) -> dict:
     2
     """
     key = keys.key("sizes", [name, [(n, list(s)) for n, s in inputs], [list(o) for o in outputs], func,
-                             [list(d) for d in prologue]], generators=("pmdyn.codegen.kernel", __name__))
+                             [list(d) for d in prologue]], generators=(*LOWERING, __name__))
 
     def measure():
         low = lower(name, inputs, outputs, func, prologue)

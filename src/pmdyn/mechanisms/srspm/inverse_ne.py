@@ -29,7 +29,7 @@ import numpy as np
 from ...lazy import sympy as sp
 
 from ...codegen import cache, keys
-from ...codegen.kernel import Block, lower
+from ...codegen.kernel import LOWERING, Block, lower
 from ...codegen.reduced import ops_by_type, solve_flops
 from .description import inverse_kinematics, stroke_symbols
 from ...symbolic.newton_euler import twist_inverse_system
@@ -148,7 +148,7 @@ def _generated(task: ExtendedTask, legs="kane", zero=()):
     zero = tuple(sorted(zero))
     key = keys.key("twist-inverse", [task.model.key, keys.ik_fingerprint(inverse_kinematics), legs, list(zero),
                                      list(stroke_symbols())],
-                   generators=(__name__, "pmdyn.symbolic.newton_euler", "pmdyn.codegen.kernel",
+                   generators=(__name__, "pmdyn.symbolic.newton_euler", *LOWERING,
                                "pmdyn.codegen.reduced"))
 
     def build(tmp: Path):
